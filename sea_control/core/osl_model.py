@@ -1,0 +1,179 @@
+"""Nominal linear model of the OSL knee SEA testbed (paper 001, eqs. (1)-(12)).
+
+Harris, Rouse, Gregg, Thomas, "A Control Framework for Accurate Mechanical
+Impedance Rendering with Series-Elastic Joints in Prosthetic Actuation
+Applications" (IEEE RA-L 2024), Section II-A and II-B.1.
+
+Two DC motors (knee ``a`` and environment ``j``), each behind an ``N``:1
+gearbox, coupled by a torsional spring ``K_s`` on the joint side:
+
+    J phi_a'' = K_t I_a - b phi_a' + N^-1 tau_s                          (1)
+    V_a = R I_a + K_t phi_a'                                              (2)
+    tau_s = K_s (theta_j - theta_a)                                       (3)
+    phi_a = N theta_a,  phi_j = N theta_j                                 (4)
+
+This module holds the *nominal* model only (what controllers assume). The true,
+imperfect plant lives in :mod:`sea_sim.osl_testbed`. Matrices are computed once
+(:func:`zoh`); nothing here runs per sample.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, asdict
+from typing import Dict, Tuple
+
+import numpy as np
+from scipy.linalg import expm
+
+Array = np.ndarray
+
+
+@dataclass(frozen=True)
+class OSLParams:
+    """Motor-frame parameters of one OSL actuator (Table II).
+
+    Attributes
+    ----------
+    J : float
+        Rotor + gearbox inertia, motor frame [kg m^2]. Table II: 2.0e-4.
+    b : float
+        Viscous damping, motor frame [N m s/rad]. Table II: 1.16e-3.
+    K_t : float
+        Torque constant [N m/A]. Table II: 0.14.
+    R : float
+        Winding resistance [ohm]. Table II: 0.28.
+    N : float
+        Transmission ratio [-]. Table II: 50.
+    K_s : float
+        Series spring stiffness, joint frame [N m/rad]. Table II: 191.
+    T_s : float
+        Controller sample time [s]. Paper: 1/450.
+    """
+
+    J: float = 2.0e-4
+    b: float = 1.16e-3
+    K_t: float = 0.14
+    R: float = 0.28
+    N: float = 50.0
+    K_s: float = 191.0
+    T_s: float = 1.0 / 450.0
+
+    def as_dict(self) -> Dict[str, float]:
+        return asdict(self)
+
+    def scaled(self, **fractions: float) -> "OSLParams":
+        """Copy with each named parameter multiplied by ``1 + fraction``.
+
+        >>> OSLParams().scaled(K_t=0.03).K_t
+        0.1442
+        """
+        d = self.as_dict()
+        for k, f in fractions.items():
+            d[k] = d[k] * (1.0 + f)
+        return OSLParams(**d)
+
+    # --- derived quantities --------------------------------------------------
+    @property
+    def alpha(self) -> float:
+        """alpha = K_s / (J N^2) [1/s^2], eq. (8)."""
+        return self.K_s / (self.J * self.N**2)
+
+    @property
+    def beta(self) -> float:
+        """beta = -(b + K_t^2/R) / J [1/s], eq. (8)."""
+        return -(self.b + self.K_t**2 / self.R) / self.J
+
+    @property
+    def J_hat(self) -> float:
+        """Joint-frame inertia J N^2 [kg m^2], eq. (25)."""
+        return self.J * self.N**2
+
+    @property
+    def b_hat(self) -> float:
+        """Joint-frame damping incl. back-EMF, b N^2 + K_t^2 N^2 / R [N m s/rad], eq. (25)."""
+        return self.b * self.N**2 + self.K_t**2 * self.N**2 / self.R
+
+    @property
+    def Psi(self) -> float:
+        """Spring coupling as a voltage, R K_s / (K_t N^2) [V/rad of phi_j], eq. (6)."""
+        return self.R * self.K_s / (self.K_t * self.N**2)
+
+
+def actuator_tf(p: OSLParams) -> Tuple[Array, Array]:
+    """G(s) = phi_a / V_a with phi_j held, eq. (5), as (num, den) in descending powers of s.
+
+    G(s) = (K_t/R) / (J s^2 + (b + K_t^2/R) s + K_s/N^2)   [rad/V]
+
+    Examples
+    --------
+    >>> num, den = actuator_tf(OSLParams())
+    >>> round(num[-1] / den[-1], 3)   # DC gain K_t N^2 / (R K_s)  [rad/V]
+    6.545
+    """
+    num = np.array([p.K_t / p.R])
+    den = np.array([p.J, p.b + p.K_t**2 / p.R, p.K_s / p.N**2])
+    return num, den
+
+
+def testbed_ss(p: OSLParams, p_env: OSLParams | None = None) -> Tuple[Array, Array, Array]:
+    """Continuous state space (7)-(8) of the coupled testbed.
+
+    x = [phi_a, phi_a', phi_j, phi_j'] (motor frame, rad, rad/s),
+    u = [V_a, V_j] (V), y = [tau_s, tau_s', theta_j, theta_j'] (N m, N m/s, rad, rad/s).
+
+    ``p_env`` gives the environment motor's own constants (the paper's mirrored
+    testbed uses the same, which is the default). The spring ``K_s`` and ``N``
+    are taken from ``p``.
+
+    Returns
+    -------
+    A : (4, 4) ndarray, B : (4, 2) ndarray, C : (4, 4) ndarray
+    """
+    q = p_env or p
+    N, Ks = p.N, p.K_s
+    a_a = Ks / (p.J * N**2)
+    a_j = Ks / (q.J * N**2)
+    A = np.array(
+        [
+            [0.0, 1.0, 0.0, 0.0],
+            [-a_a, p.beta, a_a, 0.0],
+            [0.0, 0.0, 0.0, 1.0],
+            [a_j, 0.0, -a_j, q.beta],
+        ]
+    )
+    B = np.array(
+        [
+            [0.0, 0.0],
+            [p.K_t / (p.J * p.R), 0.0],
+            [0.0, 0.0],
+            [0.0, q.K_t / (q.J * q.R)],
+        ]
+    )
+    C = (1.0 / N) * np.array(
+        [
+            [-Ks, 0.0, Ks, 0.0],
+            [0.0, -Ks, 0.0, Ks],
+            [0.0, 0.0, 1.0, 0.0],
+            [0.0, 0.0, 0.0, 1.0],
+        ]
+    )
+    return A, B, C
+
+
+def zoh(A: Array, B: Array, T_s: float) -> Tuple[Array, Array]:
+    """Zero-order-hold discretisation, eqs. (11)-(12).
+
+    A_k = e^{A T_s},  B_k = int_0^{T_s} e^{A tau} B dtau,
+    computed exactly with one block-matrix exponential (Van Loan).
+
+    Examples
+    --------
+    >>> Ak, Bk = zoh(np.array([[0.0]]), np.array([[1.0]]), 0.5)
+    >>> float(Ak[0, 0]), float(Bk[0, 0])
+    (1.0, 0.5)
+    """
+    n, m = B.shape
+    M = np.zeros((n + m, n + m))
+    M[:n, :n] = A
+    M[:n, n:] = B
+    E = expm(M * T_s)
+    return E[:n, :n], E[:n, n:]

@@ -1,0 +1,107 @@
+"""``sea_experiment NAME [--set section.param=value ...] [--seed N] [--out DIR]``.
+
+One entry point for the offline (pure Python, no ROS) experiments of both
+papers. Each experiment module ``sea_control.experiments.<NAME>`` provides:
+
+- ``tables() -> dict[str, ParamTable]``: its parameter sections;
+- ``run(params: dict[str, dict], seed: int) -> dict``: the metrics;
+- ``PAPER: dict``: the paper's figures for the same metric names;
+- ``format_table(summary: dict) -> str``: the results beside the paper.
+
+Defaults come from the tables, then from the scenario file
+``config/<NAME>.yaml`` (ROS 2 params-file layout: top-level keys are the
+sections, i.e. node names), then from ``--set``. The summary is written to
+``DIR/summary.json`` as ``{"experiment", "parameters", "metrics", "paper",
+"seed"}``. An invalid ``--set`` exits 2 with a one-line reason and writes no
+summary.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import sys
+from pathlib import Path
+from types import ModuleType
+from typing import Any, Dict, List, Mapping, Optional
+
+from sea_control.params import ParamError, ParamTable, load_params_file, parse_set_args
+from sea_control.share import config_path
+
+EXPERIMENTS = (
+    "osl_frequency_response",
+    "osl_walking_perturbation",
+    "rfsea_mass_estimation",
+    "rfsea_force_step",
+)
+
+
+def load_experiment(name: str) -> ModuleType:
+    if name not in EXPERIMENTS:
+        raise ParamError(f"unknown experiment {name!r}: expected one of {', '.join(EXPERIMENTS)}")
+    return importlib.import_module(f"sea_control.experiments.{name}")
+
+
+def resolve_params(
+    tables: Mapping[str, ParamTable],
+    scenario: Optional[Mapping[str, Mapping[str, Any]]] = None,
+    overrides: Optional[Mapping[str, Mapping[str, Any]]] = None,
+) -> Dict[str, Dict[str, Any]]:
+    """Defaults <- scenario file <- overrides, section by section; raises ParamError."""
+    scenario = scenario or {}
+    overrides = overrides or {}
+    for src, label in ((scenario, "scenario file"), (overrides, "--set")):
+        for section in src:
+            if section not in tables and section not in ("sea_run", "**"):
+                raise ParamError(f"{label}: unknown section {section!r}: expected one of {', '.join(tables)}")
+    shared = scenario.get("**", {})  # ROS '/**' wildcard: applies to every section declaring the name
+    out: Dict[str, Dict[str, Any]] = {}
+    for s, t in tables.items():
+        base = {k: v for k, v in shared.items() if k in t}
+        base.update(scenario.get(s, {}))
+        out[s] = t.resolve(overrides.get(s, {}), base=base)
+    return out
+
+
+def run_experiment(
+    name: str,
+    sets: Optional[Mapping[str, Mapping[str, Any]]] = None,
+    seed: int = 0,
+    scenario_file: Optional[str] = None,
+) -> Dict[str, Any]:
+    """Run one experiment and return its summary dict (nothing written)."""
+    mod = load_experiment(name)
+    tables = mod.tables()
+    try:
+        scenario = load_params_file(config_path(scenario_file or name))
+    except FileNotFoundError:
+        scenario = {}
+    params = resolve_params(tables, scenario, sets)
+    metrics = mod.run(params, seed)
+    return {"experiment": name, "seed": seed, "parameters": params, "metrics": metrics, "paper": mod.PAPER}
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    ap = argparse.ArgumentParser(prog="sea_experiment", description=__doc__.split("\n\n")[0])
+    ap.add_argument("name", help=f"one of: {', '.join(EXPERIMENTS)}")
+    ap.add_argument("--set", dest="sets", action="append", default=[], metavar="section.param=value")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", default=None, help="output directory (default runs/<name>)")
+    ap.add_argument("--scenario", default=None, help="params file (default config/<name>.yaml)")
+    args = ap.parse_args(argv)
+    try:
+        mod = load_experiment(args.name)
+        summary = run_experiment(args.name, parse_set_args(args.sets), args.seed, args.scenario)
+    except (ParamError, FileNotFoundError) as e:
+        print(f"sea_experiment: error: {e}", file=sys.stderr)
+        return 2
+    out = Path(args.out or Path("runs") / args.name)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, sort_keys=False, default=float))
+    print(mod.format_table(summary))
+    print(f"\nsummary: {out / 'summary.json'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,285 @@
+"""Parameter tables: every parameter declared once, validated from the table.
+
+In the style of ros2_controllers' ``generate_parameter_library`` YAML: one
+:class:`ParamSpec` per parameter (type from its default, description, units,
+bounds, read_only), grouped in a :class:`ParamTable`. Checks that involve
+several parameters are named functions registered on the table. The same
+table serves the offline experiments (``--set section.param=value``) and the
+rclpy nodes (converted to ``ParameterDescriptor`` in ``sea_control.nodes``),
+so a value is accepted or rejected with the same reason everywhere.
+
+This module has no rclpy import.
+
+Examples
+--------
+>>> t = ParamTable("dob", [ParamSpec("f_q_hz", 10.0, "Q-filter cutoff", "Hz", 0.1, 200.0)])
+>>> t.validate_one("f_q_hz", 500.0)
+"dob.f_q_hz = 500.0 is out of range: expected 0.1 <= f_q_hz <= 200.0 Hz"
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Union
+
+import yaml
+
+Scalar = Union[bool, int, float, str]
+Value = Union[Scalar, List[float], List[int], List[str]]
+#: A named cross-parameter check: takes the full candidate value dict and
+#: returns None if consistent, else a reason string.
+CrossCheck = Callable[[Mapping[str, Any]], Optional[str]]
+
+
+class ParamError(ValueError):
+    """A parameter value was rejected; ``str(err)`` says what, where and why."""
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One declared parameter.
+
+    Parameters
+    ----------
+    name : str
+        Parameter name (may contain dots for ROS namespaces, e.g. ``mismatch.K_t``).
+    default : bool, int, float, str or list
+        Default value; its Python type is the parameter type.
+    description : str
+        Physical meaning, with the paper symbol where there is one.
+    units : str
+        SI units ("" for dimensionless).
+    min, max : float, optional
+        Inclusive bounds for numeric parameters (each element for lists).
+    choices : tuple, optional
+        Allowed values for string parameters.
+    read_only : bool
+        True if unsafe to change while running (ROS descriptor ``read_only``).
+    min_exclusive, max_exclusive : bool
+        Make the corresponding bound strict (e.g. forgetting factor in (0, 1]).
+    """
+
+    name: str
+    default: Value
+    description: str
+    units: str = ""
+    min: Optional[float] = None
+    max: Optional[float] = None
+    choices: Optional[Tuple[str, ...]] = None
+    read_only: bool = False
+    min_exclusive: bool = False
+    max_exclusive: bool = False
+
+    @property
+    def type(self) -> type:
+        return type(self.default)
+
+    @property
+    def element_type(self) -> Optional[type]:
+        if isinstance(self.default, list):
+            return type(self.default[0]) if self.default else float
+        return None
+
+    def coerce(self, value: Any) -> Value:
+        """Return ``value`` converted to this parameter's type, or raise ParamError."""
+        t = self.type
+        if t is bool:
+            if isinstance(value, bool):
+                return value
+            if isinstance(value, str) and value.lower() in ("true", "false"):
+                return value.lower() == "true"
+            raise ParamError(f"{self.name} = {value!r} has the wrong type: expected true or false")
+        if t is int:
+            if isinstance(value, bool) or not isinstance(value, (int, str)):
+                if isinstance(value, float) and value.is_integer():
+                    return int(value)
+                raise ParamError(f"{self.name} = {value!r} has the wrong type: expected an integer")
+            try:
+                return int(value)
+            except ValueError:
+                raise ParamError(f"{self.name} = {value!r} has the wrong type: expected an integer") from None
+        if t is float:
+            if isinstance(value, bool):
+                raise ParamError(f"{self.name} = {value!r} has the wrong type: expected a number")
+            try:
+                return float(value)
+            except (TypeError, ValueError):
+                raise ParamError(f"{self.name} = {value!r} has the wrong type: expected a number") from None
+        if t is str:
+            if not isinstance(value, str):
+                raise ParamError(f"{self.name} = {value!r} has the wrong type: expected a string")
+            return value
+        if t is list:
+            if isinstance(value, str):
+                try:
+                    value = yaml.safe_load(value)
+                except yaml.YAMLError:
+                    pass
+            if not isinstance(value, (list, tuple)):
+                raise ParamError(f"{self.name} = {value!r} has the wrong type: expected a list")
+            et = self.element_type or float
+            sub = ParamSpec(self.name, et() if et is not str else "", self.description)
+            return [sub.coerce(v) for v in value]
+        raise ParamError(f"{self.name}: unsupported parameter type {t.__name__}")
+
+    def check_range(self, value: Value, prefix: str = "") -> Optional[str]:
+        """Reason string if ``value`` (already coerced) violates bounds or choices."""
+        full = f"{prefix}{self.name}"
+        if self.choices is not None and value not in self.choices:
+            return f"{full} = {value!r} is not allowed: expected one of {', '.join(map(str, self.choices))}"
+        values = value if isinstance(value, list) else [value]
+        for v in values:
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                continue
+            if v != v or v in (float("inf"), float("-inf")):
+                return f"{full} = {v!r} is not finite: expected a finite number{self._unit_suffix()}"
+            lo_bad = self.min is not None and (v <= self.min if self.min_exclusive else v < self.min)
+            hi_bad = self.max is not None and (v >= self.max if self.max_exclusive else v > self.max)
+            if lo_bad or hi_bad:
+                return f"{full} = {v!r} is out of range: expected {self.range_text()}"
+        return None
+
+    def _unit_suffix(self) -> str:
+        return f" {self.units}" if self.units else ""
+
+    def range_text(self) -> str:
+        lo = "" if self.min is None else f"{self.min:g} {'<' if self.min_exclusive else '<='} "
+        hi = "" if self.max is None else f" {'<' if self.max_exclusive else '<='} {self.max:g}"
+        return f"{lo}{self.name}{hi}{self._unit_suffix()}"
+
+
+@dataclass
+class ParamTable:
+    """A named group of :class:`ParamSpec` plus named cross-parameter checks.
+
+    Parameters
+    ----------
+    section : str
+        Group name: the node name, or the experiment section (``plant``, ``dob`` ...).
+    specs : sequence of ParamSpec
+    checks : sequence of callables
+        Each takes the candidate value dict and returns a reason or None.
+    """
+
+    section: str
+    specs: Sequence[ParamSpec]
+    checks: Sequence[CrossCheck] = field(default_factory=tuple)
+
+    def __post_init__(self) -> None:
+        self._by_name: Dict[str, ParamSpec] = {}
+        for s in self.specs:
+            if s.name in self._by_name:
+                raise ValueError(f"parameter {self.section}.{s.name} declared twice")
+            self._by_name[s.name] = s
+
+    def __contains__(self, name: str) -> bool:
+        return name in self._by_name
+
+    def __getitem__(self, name: str) -> ParamSpec:
+        return self._by_name[name]
+
+    def names(self) -> List[str]:
+        return list(self._by_name)
+
+    def defaults(self) -> Dict[str, Value]:
+        return {s.name: (list(s.default) if isinstance(s.default, list) else s.default) for s in self.specs}
+
+    def validate_one(self, name: str, value: Any) -> Optional[str]:
+        """Reason if ``value`` is not acceptable for ``name`` alone, else None."""
+        if name not in self._by_name:
+            return f"{self.section}.{name} is not a parameter of {self.section}: expected one of {', '.join(self.names())}"
+        try:
+            v = self._by_name[name].coerce(value)
+        except ParamError as e:
+            return f"{self.section}.{e}"
+        return self._by_name[name].check_range(v, prefix=f"{self.section}.")
+
+    def validate(self, values: Mapping[str, Any]) -> List[str]:
+        """All reasons ``values`` (a complete dict) is not acceptable."""
+        reasons = [r for n, v in values.items() if (r := self.validate_one(n, v))]
+        if reasons:
+            return reasons
+        for check in self.checks:
+            r = check(values)
+            if r:
+                reasons.append(f"{self.section}: {check.__name__}: {r}")
+        return reasons
+
+    def resolve(self, overrides: Optional[Mapping[str, Any]] = None, base: Optional[Mapping[str, Any]] = None) -> Dict[str, Value]:
+        """Defaults, then ``base``, then ``overrides``; coerced and validated.
+
+        Raises
+        ------
+        ParamError
+            With every reason, joined by "; ".
+        """
+        values: Dict[str, Any] = self.defaults()
+        for src in (base or {}, overrides or {}):
+            for n, v in src.items():
+                r = self.validate_one(n, v)
+                if r:
+                    raise ParamError(r)
+                values[n] = self._by_name[n].coerce(v)
+        reasons = self.validate(values)
+        if reasons:
+            raise ParamError("; ".join(reasons))
+        return values
+
+
+def flatten(d: Mapping[str, Any], prefix: str = "") -> Dict[str, Any]:
+    """Flatten nested dicts with dots, as ROS 2 params files do."""
+    out: Dict[str, Any] = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, Mapping):
+            out.update(flatten(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+def load_params_file(path: Union[str, Path]) -> Dict[str, Dict[str, Any]]:
+    """Read a ROS 2 params file into ``{node_name: {param: value}}`` (flattened).
+
+    Accepts the standard layout ``node: {ros__parameters: {...}}`` (``/**`` for
+    every node). Raises ParamError naming the file when it is not of that form.
+    """
+    path = Path(path)
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise ParamError(f"params file {path} does not exist") from None
+    except yaml.YAMLError as e:
+        raise ParamError(f"params file {path} is not valid YAML: {e}") from None
+    if not isinstance(doc, Mapping):
+        raise ParamError(f"params file {path}: expected a mapping of node names to {{ros__parameters: ...}}")
+    out: Dict[str, Dict[str, Any]] = {}
+    for node, body in doc.items():
+        if not isinstance(body, Mapping) or "ros__parameters" not in body:
+            raise ParamError(f"params file {path}: node '{node}' has no 'ros__parameters' mapping")
+        params = body["ros__parameters"]
+        if not isinstance(params, Mapping):
+            raise ParamError(f"params file {path}: '{node}.ros__parameters' must be a mapping")
+        out[str(node).lstrip("/")] = flatten(params)
+    return out
+
+
+def parse_set_args(items: Iterable[str]) -> Dict[str, Dict[str, Any]]:
+    """Parse ``section.param=value`` strings (values in YAML syntax) by section.
+
+    Raises ParamError for an item without ``=`` or without a section.
+    """
+    out: Dict[str, Dict[str, Any]] = {}
+    for item in items:
+        if "=" not in item:
+            raise ParamError(f"--set {item!r}: expected section.param=value")
+        key, raw = item.split("=", 1)
+        if "." not in key:
+            raise ParamError(f"--set {item!r}: expected section.param=value (no section in {key!r})")
+        section, name = key.split(".", 1)
+        try:
+            value = yaml.safe_load(raw) if raw != "" else ""
+        except yaml.YAMLError:
+            value = raw
+        out.setdefault(section, {})[name] = value
+    return out
