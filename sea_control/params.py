@@ -14,7 +14,7 @@ Examples
 --------
 >>> t = ParamTable("dob", [ParamSpec("f_q_hz", 10.0, "Q-filter cutoff", "Hz", 0.1, 200.0)])
 >>> t.validate_one("f_q_hz", 500.0)
-"dob.f_q_hz = 500.0 is out of range: expected 0.1 <= f_q_hz <= 200.0 Hz"
+'dob.f_q_hz = 500.0 is out of range: expected 0.1 <= f_q_hz <= 200 Hz'
 """
 from __future__ import annotations
 

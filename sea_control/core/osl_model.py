@@ -63,7 +63,7 @@ class OSLParams:
     def scaled(self, **fractions: float) -> "OSLParams":
         """Copy with each named parameter multiplied by ``1 + fraction``.
 
-        >>> OSLParams().scaled(K_t=0.03).K_t
+        >>> round(OSLParams().scaled(K_t=0.03).K_t, 6)
         0.1442
         """
         d = self.as_dict()
@@ -106,7 +106,7 @@ def actuator_tf(p: OSLParams) -> Tuple[Array, Array]:
     Examples
     --------
     >>> num, den = actuator_tf(OSLParams())
-    >>> round(num[-1] / den[-1], 3)   # DC gain K_t N^2 / (R K_s)  [rad/V]
+    >>> round(float(num[-1] / den[-1]), 3)   # DC gain K_t N^2 / (R K_s)  [rad/V]
     6.545
     """
     num = np.array([p.K_t / p.R])
