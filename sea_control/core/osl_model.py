@@ -177,3 +177,39 @@ def zoh(A: Array, B: Array, T_s: float) -> Tuple[Array, Array]:
     M[:n, n:] = B
     E = expm(M * T_s)
     return E[:n, :n], E[:n, n:]
+
+
+def nominal_specs() -> list:
+    """ParamSpec list for the nominal OSL model, ``nominal.<symbol>`` (Table II).
+
+    Declared by every node/section that needs the nominal model; set once under
+    ``/**`` in a params file.
+
+    >>> [s.name for s in nominal_specs()][:2]
+    ['nominal.J', 'nominal.b']
+    """
+    from sea_control.params import ParamSpec
+
+    d = OSLParams()
+    return [
+        ParamSpec("nominal.J", d.J, "J: rotor+gearbox inertia, motor frame (Table II)", "kg m^2", 1e-7, 1e-1, read_only=True, min_exclusive=True),
+        ParamSpec("nominal.b", d.b, "b: viscous damping, motor frame (Table II)", "N m s/rad", 0.0, 1.0, read_only=True),
+        ParamSpec("nominal.K_t", d.K_t, "K_t: motor torque constant (Table II)", "N m/A", 1e-4, 10.0, read_only=True),
+        ParamSpec("nominal.R", d.R, "R: motor winding resistance (Table II)", "ohm", 1e-3, 100.0, read_only=True),
+        ParamSpec("nominal.N", d.N, "N: transmission ratio (Table II)", "", 1.0, 1000.0, read_only=True),
+        ParamSpec("nominal.K_s", d.K_s, "K_s: series spring stiffness, joint frame (Table II)", "N m/rad", 1.0, 1e5, read_only=True),
+        ParamSpec("nominal.T_s", d.T_s, "T_s: controller sample time (paper: 1/450 s)", "s", 1e-5, 0.1, read_only=True),
+    ]
+
+
+def params_from(values: Dict[str, float]) -> OSLParams:
+    """OSLParams from a resolved dict holding ``nominal.*`` keys.
+
+    >>> params_from({"nominal.K_s": 200.0}).K_s
+    200.0
+    """
+    d = OSLParams().as_dict()
+    for k in d:
+        if f"nominal.{k}" in values:
+            d[k] = float(values[f"nominal.{k}"])
+    return OSLParams(**d)
