@@ -6,7 +6,13 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
-.PHONY: setup demo demo-all test bench clean
+COMPAT_VENV := .venv-compat
+COMPAT_STAMP := $(COMPAT_VENV)/.installed
+# Core tests: everything that needs neither rclpy nor bag libraries.
+ROS_TESTS_RE := nodes|contract|bringup|colcon|equivalence|recorder|bagio|analysis|replay
+CORE_TESTS = $(shell ls test/test_*.py | grep -vE '$(ROS_TESTS_RE)')
+
+.PHONY: setup demo demo-all test test-main test-compat bench clean
 
 $(STAMP): constraints.txt setup.py package.xml
 	$(PY) -m venv $(VENV)
@@ -27,12 +33,24 @@ demo-all: $(STAMP)
 	$(BIN)/sea_experiment rfsea_mass_estimation --out runs/rfsea_mass_estimation
 	$(BIN)/sea_experiment rfsea_force_step --out runs/rfsea_force_step
 
-## The whole test suite (this is what .ci/run runs).
-test: $(STAMP)
+$(COMPAT_STAMP): constraints-jazzy-apt.txt setup.py
+	$(PY) -m venv $(COMPAT_VENV)
+	$(COMPAT_VENV)/bin/pip install --quiet -r constraints-jazzy-apt.txt
+	$(COMPAT_VENV)/bin/pip install --quiet --no-deps -e .
+	touch $(COMPAT_STAMP)
+
+## The whole test suite (this is what .ci/run runs): everything on the pinned
+## versions, then the core tests again on Ubuntu 24.04's numpy 1.26 / scipy 1.11.
+test: test-main test-compat
+
+test-main: $(STAMP)
 	$(BIN)/python -m pytest -q test
+
+test-compat: $(COMPAT_STAMP)
+	$(COMPAT_VENV)/bin/python -m pytest -q -p no:cacheprovider $(CORE_TESTS)
 
 bench: $(STAMP)
 	$(BIN)/python bench/run_all.py
 
 clean:
-	rm -rf $(VENV) build install log runs
+	rm -rf $(VENV) $(COMPAT_VENV) build install log runs
