@@ -1,0 +1,80 @@
+"""Table III metric definitions and the wavelet/phasor identification (paper 001, Sec. III-A)."""
+import numpy as np
+import pytest
+from scipy import signal
+
+from sea_control.core.freq_id import (
+    error_metrics, identify, log_frequencies, phasor_fit, table3_metrics, wavelet_schedule, wavelet_signal,
+)
+from sea_control.core.walking_metrics import impedance_rmse, tracking_rmse
+
+
+def test_phasor_fit_recovers_amplitude_phase_with_offset_and_noise():
+    rng = np.random.default_rng(0)
+    t = np.arange(0.0, 3.0, 1 / 450)
+    x = 0.2 * np.cos(2 * np.pi * 5 * t + 0.7) + 0.3 + 0.01 * t + 1e-3 * rng.standard_normal(t.size)
+    X = phasor_fit(t, x, 5.0)
+    assert abs(abs(X) - 0.2) < 1e-3
+    assert abs(np.angle(X) - 0.7) < 1e-2
+
+
+def test_identify_recovers_known_lti_system():
+    """A 2nd-order LTI 'compliance' driven by the wavelet schedule is recovered within 1 %."""
+    fs = 450.0
+    sched = wavelet_schedule([0.5, 5.0, 20.0], repetitions=2, cycles=6, pause_s=0.5)
+    t = np.arange(0.0, sched[-1].t1 + 0.5, 1 / fs)
+    tau = np.array([wavelet_signal(x, sched, amplitude=1.0) for x in t])
+    num, den = [1.0, 20.0], [0.02 * 1.0, 0.02 * 50.0, 0.02 * 2000.0]   # H(s)
+    dsys = signal.cont2discrete((num, den), 1 / fs, method="bilinear")
+    th = signal.lfilter(np.ravel(dsys[0]), dsys[1], tau)
+    r = identify(t, th, tau, sched)
+    for f, v in r.items():
+        s = 2j * np.pi * f
+        # bilinear warping is < 1 % up to 20 Hz at 450 Hz
+        H = np.polyval(num, s) / np.polyval(den, s)
+        Hm = complex(v["H_re"], v["H_im"])
+        assert abs(Hm - H) / abs(H) < 0.01, f
+
+
+def test_table3_metric_definitions_and_bands():
+    f = np.array([0.5, 1.0, 5.0, 10.0, 50.0])
+    Hd = np.ones(5, complex)
+    Hm = np.array([1.1, 1.0, 1.0, np.exp(1j * np.radians(30)), 1.0])
+    m = table3_metrics(f, Hm, Hd)
+    assert m["0.5"]["magnitude_rmspe_pct"] == pytest.approx(10.0)
+    # [0.5, 5] includes 0.5: errors (10, 0, 0) %
+    assert m["0.5-5"]["magnitude_rmspe_pct"] == pytest.approx(10.0 / np.sqrt(3))
+    # (0.5, 50] excludes 0.5: only the 30 deg phase error at 10 Hz, among 4 points
+    assert m["0.5-50"]["magnitude_rmspe_pct"] == pytest.approx(0.0, abs=1e-12)
+    assert m["0.5-50"]["phase_rmse_deg"] == pytest.approx(30.0 / 2.0)
+    comb = abs(np.exp(1j * np.radians(30)) - 1.0)
+    assert m["0.5-50"]["combined_rmspe_pct"] == pytest.approx(100 * comb / 2.0)
+
+
+def test_table3_rejects_missing_band_and_bad_shapes():
+    with pytest.raises(ValueError, match="band '0.5'"):
+        table3_metrics(np.array([1.0, 2.0]), np.ones(2), np.ones(2))
+    with pytest.raises(ValueError, match="shapes"):
+        table3_metrics(np.array([0.5, 2.0]), np.ones(3), np.ones(2))
+
+
+def test_phase_error_wraps():
+    m = error_metrics(np.array([np.exp(1j * np.radians(179))]), np.array([np.exp(-1j * np.radians(179))]))
+    assert m["phase_rmse_deg"] == pytest.approx(2.0)
+
+
+def test_log_frequencies_hits_band_edges():
+    f = log_frequencies(0.5, 50.0, 5)
+    assert f[0] == 0.5 and f[-1] == 50.0 and 5.0 in f
+
+
+def test_impedance_rmse_zero_for_ideal_and_positive_for_off():
+    t = np.arange(0.0, 1.2, 1 / 450)
+    dth = np.radians(5) * np.sin(np.pi * np.clip(t / 0.3, 0, 1)) ** 2
+    Ks, Kk, Bk = 191.0, 50.0, 1.59
+    tau_ideal = Kk * dth + Bk * np.gradient(dth, t)
+    z = np.zeros_like(t)
+    assert impedance_rmse(t, tau_ideal / Ks, z, dth, z, Ks, Kk, Bk)["impedance_rmse_nm"] < 1e-12
+    r = impedance_rmse(t, 1.2 * tau_ideal / Ks, z, dth, z, Ks, Kk, Bk)
+    assert r["impedance_rmse_nm"] == pytest.approx(0.2 * np.sqrt(np.mean(tau_ideal**2)))
+    assert tracking_rmse(np.radians([1.0, -1.0]), [0, 0], [0, 0], [0, 0])["angle_tracking_rmse_deg"] == pytest.approx(1.0)
