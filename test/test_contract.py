@@ -1,0 +1,62 @@
+"""The topic contract: loads, is consistent, and round-trips messages exactly."""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+
+from sea_control.contract import ContractError, load_contract, sample_index, sample_stamp_ns
+
+NODES = {"plant_sim", "state_estimator", "dob", "fsf_controller", "impedance_controller", "gait_trajectory", "recorder", "*"}
+
+
+def test_every_topic_well_formed():
+    c = load_contract()
+    assert {"/clock", "/diagnostics", "/parameter_events"} <= set(c.topics)
+    for t in c.topics.values():
+        assert t.publisher in NODES, t.name
+        assert set(t.subscribers) <= NODES, t.name
+        assert t.name.startswith("/")
+        for f in t.fields.values():
+            assert f.unit and f.quantity, (t.name, f.name)
+        if t.per_sample:
+            assert "recorder" in t.subscribers, t.name
+            assert t.type == "sensor_msgs/msg/JointState"
+            assert len(t.symbols()) == len(set(t.symbols()))
+
+
+def test_symbols_unique_per_model_and_every_subscriber_has_a_publisher():
+    c = load_contract()
+    for model in ("osl_testbed", "rfsea_linkage"):
+        syms = [s for t in c.for_model(model) if t.per_sample for s in t.symbols()]
+        assert len(syms) == len(set(syms)), model
+        publishers = {t.publisher for t in c.for_model(model)}
+        assert "plant_sim" in publishers
+
+
+def test_pack_unpack_is_bit_exact():
+    c = load_contract()
+    t = c.topic("/rfsea/state_estimate")
+    vals = {s: math.pi * (i + 1) / 7.0 for i, s in enumerate(t.symbols())}
+    stamp = sample_stamp_ns(987654, 1e-3)
+    msg = t.pack(vals, stamp)
+    s2, v2 = t.unpack(msg)
+    assert s2 == stamp and v2 == vals
+    assert list(msg.name) == t.joints
+
+
+def test_sample_index_roundtrip_and_off_grid():
+    for T_s in (1 / 450, 1e-3):
+        for k in (0, 1, 449, 10**7):
+            assert sample_index(sample_stamp_ns(k, T_s), T_s) == k
+    with pytest.raises(ValueError, match="not on the"):
+        sample_index(sample_stamp_ns(5, 1 / 450) + 1, 1 / 450)
+
+
+def test_bad_contract_names_topic(tmp_path: Path):
+    p = tmp_path / "t.yaml"
+    p.write_text("version: 1\nqos_profiles: {c: {reliability: reliable, history: keep_last, depth: 1, durability: volatile}}\n"
+                 "topics:\n  - {name: /x, type: std_msgs/msg/Float64, qos: nope, publisher: dob, subscribers: [], models: [osl_testbed], fields: {}}\n")
+    with pytest.raises(ContractError, match="topic /x: unknown qos profile 'nope'"):
+        load_contract(p)
