@@ -1,0 +1,66 @@
+"""Helpers for the bag/recorder/analysis tests: real rclpy-serialised messages, real bags.
+
+Imported by test_bagio*.py, test_recorder*.py, test_analysis*.py, test_replay*.py.
+ROS domains 150-199 are this area's (other areas use 100-140).
+"""
+from __future__ import annotations
+
+import itertools
+import os
+from pathlib import Path
+from typing import Dict, Iterable, List, Sequence
+
+from sea_control.bagio import BagWriter
+
+_DOMAINS = itertools.count(150 + (os.getpid() % 10) * 5)
+
+
+def ros_env(domain: int | None = None) -> Dict[str, str]:
+    """Environment for a ROS subprocess on its own domain (150-199), localhost discovery only."""
+    env = dict(os.environ)
+    d = next(_DOMAINS) if domain is None else domain
+    env["ROS_DOMAIN_ID"] = str(150 + (d - 150) % 50)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def joint_state_bytes(stamp_ns: int, names: Sequence[str], position=(), velocity=(), effort=()) -> bytes:
+    """A sensor_msgs/msg/JointState serialised by rclpy (the bytes a raw subscription delivers)."""
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+    m = JointState()
+    m.header.stamp.sec, m.header.stamp.nanosec = divmod(int(stamp_ns), 10**9)
+    m.name = list(names)
+    m.position = [float(v) for v in position]
+    m.velocity = [float(v) for v in velocity]
+    m.effort = [float(v) for v in effort]
+    return serialize_message(m)
+
+
+def write_signal_bag(path: Path, topics: Dict[str, Dict[str, List[List[float]]]], dt_ns: int,
+                     names: Dict[str, Sequence[str]], params: Dict[str, dict] | None = None,
+                     chunk_size: int = 64 * 1024, skip: Dict[str, Iterable[int]] | None = None) -> Path:
+    """Write a bag with the real writer: ``topics[name][field][k]`` is the row of sample k.
+
+    ``skip[name]`` lists sample indices not written (to simulate drops).
+    """
+    w = BagWriter(path, chunk_size=chunk_size).open()
+    try:
+        cids = {t: w.add_topic(t, "sensor_msgs/msg/JointState", {"depth": 100}) for t in topics}
+        for node, p in (params or {}).items():
+            w.record_parameters(node, p)
+        n = max(len(next(iter(f.values()))) for f in topics.values())
+        skip = {t: set(s) for t, s in (skip or {}).items()}
+        seq = {t: 0 for t in topics}
+        for k in range(n):
+            for t, fields in topics.items():
+                seq[t] += 1
+                if k in skip.get(t, ()):
+                    continue
+                data = joint_state_bytes(k * dt_ns, names[t], fields.get("position", [[]] * n)[k],
+                                         fields.get("velocity", [[]] * n)[k], fields.get("effort", [[]] * n)[k])
+                w.write(cids[t], data, 10**18 + k * dt_ns, sequence=seq[t])
+    finally:
+        w.close()
+    return path

@@ -1,0 +1,162 @@
+"""sea_control.bagio: rosbag2/MCAP writer and recovering reader, on real rclpy-serialised messages."""
+from __future__ import annotations
+
+import shutil
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+from conftest_bags import joint_state_bytes  # noqa: E402
+
+from sea_control.bagio import BagError, BagReader, BagWriter  # noqa: E402
+
+DT = 2_222_222  # ns, 450 Hz
+
+
+def _write(path: Path, n: int = 3000, chunk_size: int = 16 * 1024, close: bool = True) -> BagWriter:
+    w = BagWriter(path, chunk_size=chunk_size).open()
+    a = w.add_topic("/osl/measurement", "sensor_msgs/msg/JointState", {"depth": 100})
+    b = w.add_topic("/clock", "rosgraph_msgs/msg/Clock", {"reliability": "best_effort", "depth": 1})
+    from rclpy.serialization import serialize_message
+    from rosgraph_msgs.msg import Clock
+    w.record_parameters("plant_sim", {"T_s": 1 / 450, "model": "osl_testbed"})
+    for k in range(n):
+        w.write(a, joint_state_bytes(k * DT, ["knee_motor", "environment_motor"], [0.1 * k, -0.2 * k]),
+                10**9 + k * DT, 10**9 + k * DT - 1000, sequence=k + 1)
+        c = Clock()
+        c.clock.sec, c.clock.nanosec = divmod(k * DT, 10**9)
+        w.write(b, serialize_message(c), 10**9 + k * DT, sequence=k + 1)
+    if close:
+        w.close()
+    return w
+
+
+def test_round_trip_bytes_types_qos_params_and_rosbags_compat(tmp_path: Path) -> None:
+    bag = tmp_path / "bag"
+    _write(bag, n=500)
+    r = BagReader(bag)
+    assert r.recovery.complete, r.recovery.describe()
+    assert r.topics["/osl/measurement"].msgtype == "sensor_msgs/msg/JointState"
+    assert r.topics["/osl/measurement"].count == 500 and r.topics["/clock"].count == 500
+    assert r.topics["/clock"].qos[0]["reliability"] == "best_effort"
+    assert r.parameters["plant_sim"]["model"] == "osl_testbed"
+    msgs = [m for m in r.messages(["/osl/measurement"])]
+    assert [m.sequence for m in msgs] == list(range(1, 501))
+    assert msgs[7].data == joint_state_bytes(7 * DT, ["knee_motor", "environment_motor"], [0.1 * 7, -0.2 * 7])
+    assert msgs[7].publish_time_ns == msgs[7].log_time_ns - 1000
+    # bare .mcap works too
+    assert BagReader(bag / "bag.mcap").topics["/clock"].count == 500
+    # rosbags (an independent reader) reads the same bag, metadata.yaml v9 included
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    with Reader(bag) as rb:
+        assert rb.message_count == 1000
+        conn = [c for c in rb.connections if c.topic == "/osl/measurement"][0]
+        raw = next(rb.messages([conn]))[2]
+        # rclpy's serialize_message pads JointState with trailing bytes that rosbags'
+        # strict deserialize_cdr rejects; its per-type decoder reads the message itself.
+        md = ts.get_msgdef(conn.msgtype)
+        m, _ = md.deserialize_cdr_le(raw[4:], 0, md.cls, ts)
+        assert list(m.name) == ["knee_motor", "environment_motor"]
+        assert rb.metadata["version"] == 9 and rb.metadata["storage_identifier"] == "mcap"
+        assert "plant_sim" in rb.metadata["custom_data"]["sea_control.parameters"]
+
+
+def test_close_in_finally_keeps_bag_after_exception(tmp_path: Path) -> None:
+    bag = tmp_path / "bag"
+    w = BagWriter(bag).open()
+    cid = w.add_topic("/x", "std_msgs/msg/Float64")
+    with pytest.raises(RuntimeError):
+        try:
+            for k in range(100):
+                w.write(cid, b"\x00\x01\x00\x00" + bytes(8), k)
+            raise RuntimeError("boom")
+        finally:
+            w.close()
+    r = BagReader(bag)
+    assert r.recovery.complete and r.topics["/x"].count == 100
+
+
+def test_flushed_data_is_on_disk_while_open(tmp_path: Path) -> None:
+    """What a SIGKILL would leave: the file as it is on disk before close()."""
+    bag = tmp_path / "bag"
+    w = _write(bag, n=1000, close=False)
+    w.flush()
+    snap = tmp_path / "snap"
+    shutil.copytree(bag, snap)
+    w.close()
+    r = BagReader(snap)
+    assert not r.recovery.complete
+    assert r.topics["/osl/measurement"].count == 1000  # everything up to the flush
+    assert "TRUNCATED" in r.recovery.describe()
+
+
+@pytest.mark.parametrize("frac", [0.3, 0.77, 0.999])
+def test_truncated_file_recovers_complete_chunks(tmp_path: Path, frac: float) -> None:
+    bag = tmp_path / "bag"
+    _write(bag, n=3000)
+    f = bag / "bag.mcap"
+    data = f.read_bytes()
+    f.write_bytes(data[: int(len(data) * frac)])
+    r = BagReader(bag)
+    rec = r.recovery
+    assert not rec.complete and rec.bytes_lost > 0 and rec.chunks_read >= 1
+    n = r.topics["/osl/measurement"].count
+    assert 0 < n < 3000 if frac < 0.99 else 0 < n <= 3000
+    seqs = [m.sequence for m in r.messages(["/osl/measurement"])]
+    assert seqs == list(range(1, n + 1))  # a clean prefix: nothing garbled, nothing skipped
+    assert rec.metadata_counts["/osl/measurement"] == 3000  # what metadata.yaml claims
+
+
+def test_damaged_chunk_stops_at_damage(tmp_path: Path) -> None:
+    bag = tmp_path / "bag"
+    _write(bag, n=3000, chunk_size=16 * 1024)
+    f = bag / "bag.mcap"
+    data = bytearray(f.read_bytes())
+    i = len(data) // 2
+    data[i:i + 4000] = bytes(4000)  # spans at least one compressed chunk body
+    f.write_bytes(bytes(data))
+    r = BagReader(bag)
+    assert not r.recovery.complete and r.recovery.reason
+    assert 0 < r.topics["/osl/measurement"].count < 3000
+
+
+def test_not_a_bag_and_foreign_errors(tmp_path: Path) -> None:
+    with pytest.raises(BagError, match="does not exist"):
+        BagReader(tmp_path / "nope")
+    (tmp_path / "x.txt").write_text("hello")
+    with pytest.raises(BagError, match="not a bag"):
+        BagReader(tmp_path / "x.txt")
+    (tmp_path / "junk.mcap").write_bytes(b"not an mcap at all" * 10)
+    with pytest.raises(BagError, match="not a readable MCAP"):
+        BagReader(tmp_path / "junk.mcap")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(BagError, match="no .mcap"):
+        BagReader(tmp_path / "empty")
+
+
+def test_require_names_missing_and_wrong_types(tmp_path: Path) -> None:
+    bag = tmp_path / "bag"
+    _write(bag, n=10)
+    r = BagReader(bag)
+    r.require({"/osl/measurement": "sensor_msgs/msg/JointState"})
+    with pytest.raises(BagError) as e:
+        r.require({"/osl/motor_command": "sensor_msgs/msg/JointState", "/clock": "std_msgs/msg/Float64"})
+    msg = str(e.value)
+    assert "missing topics: /osl/motor_command" in msg
+    assert "/clock is rosgraph_msgs/msg/Clock, expected std_msgs/msg/Float64" in msg
+
+
+def test_writer_refuses_existing_dir_and_unknown_type(tmp_path: Path) -> None:
+    (tmp_path / "bag").mkdir()
+    with pytest.raises(BagError, match="exists already"):
+        BagWriter(tmp_path / "bag").open()
+    w = BagWriter(tmp_path / "b2").open()
+    try:
+        with pytest.raises(BagError, match="unknown"):
+            w.add_topic("/y", "nonexistent_msgs/msg/Foo")
+    finally:
+        w.close()
