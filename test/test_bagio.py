@@ -22,9 +22,11 @@ def _write(path: Path, n: int = 3000, chunk_size: int = 16 * 1024, close: bool =
     from rclpy.serialization import serialize_message
     from rosgraph_msgs.msg import Clock
     w.record_parameters("plant_sim", {"T_s": 1 / 450, "model": "osl_testbed"})
+    w.written = []
     for k in range(n):
-        w.write(a, joint_state_bytes(k * DT, ["knee_motor", "environment_motor"], [0.1 * k, -0.2 * k]),
-                10**9 + k * DT, 10**9 + k * DT - 1000, sequence=k + 1)
+        data = joint_state_bytes(k * DT, ["knee_motor", "environment_motor"], [0.1 * k, -0.2 * k])
+        w.written.append(data)
+        w.write(a, data, 10**9 + k * DT, 10**9 + k * DT - 1000, sequence=k + 1)
         c = Clock()
         c.clock.sec, c.clock.nanosec = divmod(k * DT, 10**9)
         w.write(b, serialize_message(c), 10**9 + k * DT, sequence=k + 1)
@@ -35,7 +37,7 @@ def _write(path: Path, n: int = 3000, chunk_size: int = 16 * 1024, close: bool =
 
 def test_round_trip_bytes_types_qos_params_and_rosbags_compat(tmp_path: Path) -> None:
     bag = tmp_path / "bag"
-    _write(bag, n=500)
+    w = _write(bag, n=500)
     r = BagReader(bag)
     assert r.recovery.complete, r.recovery.describe()
     assert r.topics["/osl/measurement"].msgtype == "sensor_msgs/msg/JointState"
@@ -44,7 +46,7 @@ def test_round_trip_bytes_types_qos_params_and_rosbags_compat(tmp_path: Path) ->
     assert r.parameters["plant_sim"]["model"] == "osl_testbed"
     msgs = [m for m in r.messages(["/osl/measurement"])]
     assert [m.sequence for m in msgs] == list(range(1, 501))
-    assert msgs[7].data == joint_state_bytes(7 * DT, ["knee_motor", "environment_motor"], [0.1 * 7, -0.2 * 7])
+    assert all(m.data == d for m, d in zip(msgs, w.written))  # byte for byte (padding included)
     assert msgs[7].publish_time_ns == msgs[7].log_time_ns - 1000
     # bare .mcap works too
     assert BagReader(bag / "bag.mcap").topics["/clock"].count == 500
