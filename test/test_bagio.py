@@ -63,8 +63,10 @@ def test_round_trip_bytes_types_qos_params_and_rosbags_compat(tmp_path: Path) ->
         md = ts.get_msgdef(conn.msgtype)
         m, _ = md.deserialize_cdr_le(raw[4:], 0, md.cls, ts)
         assert list(m.name) == ["knee_motor", "environment_motor"]
-        assert rb.metadata["version"] == 9 and rb.metadata["storage_identifier"] == "mcap"
-        assert "plant_sim" in rb.metadata["custom_data"]["sea_control.parameters"]
+    import yaml
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["version"] == 9 and meta["storage_identifier"] == "mcap"
+    assert "plant_sim" in meta["custom_data"]["sea_control.parameters"]
 
 
 def test_close_in_finally_keeps_bag_after_exception(tmp_path: Path) -> None:
