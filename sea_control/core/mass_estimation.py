@@ -1,0 +1,429 @@
+"""Load-mass estimation for the RFSEA linkage arm: RLS (24)-(30), LMS/NLMS baselines.
+
+Kim & Lee, "Implementation of Mass-Independent Impedance Control for RFSEA
+Using a Linkage Arm", IEEE Access 7 (2019), Section III-B, eqs. (18), (23)-(30).
+
+Linear-in-parameters arm model (18), written as a regression (25)-(26):
+
+    tau_L = J_a theta'' - m g r cos(theta)                              (18)
+          = sigma^T Theta,   sigma = [theta'', -g r cos(theta)]^T,       (26)
+                              Theta = [J_a, m]^T
+
+With ``r_I > 0`` the load's own inertia ``m r_I^2`` (a point mass at radius
+``r_I``, which (18) leaves out) is moved into the mass regressor,
+``sigma_m = r_I^2 theta'' - g r cos(theta)``. J_a then is the arm alone and
+does not change with the load, so it can keep its information from one
+estimation window to the next (see the reset policy below).
+
+RLS, (28)-(30), with forgetting factor lambda in (0, 1]:
+
+    K_k     = P_{k-1} sigma_k / (lambda + sigma_k^T P_{k-1} sigma_k)     (29)
+    Theta_k = Theta_{k-1} + K_k (tau_L,k - sigma_k^T Theta_{k-1})       (28)
+    P_k     = (P_{k-1} - K_k sigma_k^T P_{k-1}) / lambda                 (30)
+
+(29) is the paper's form multiplied through by lambda.
+
+Policies (the "window trap" and windup)
+---------------------------------------
+- *Gating*: estimation only runs while ``active`` (the +-0.3 s windows around
+  the lowest points, :mod:`sea_control.core.gating`). Outside, nothing changes:
+  no forgetting, so P cannot grow while there is no data.
+- *Reset at the window start* (``reset_on_window=True``): on every rising edge
+  of ``active`` the mass part of P is reset to ``P0_m`` and its cross-covariance
+  zeroed; the J_a part is kept. In a 0.6 s window theta'' and cos(theta) are
+  nearly collinear; with lambda near 1 and no reset the old load's data keep
+  most of their weight (the window trap). The load only changes between
+  windows, so the window's own data are the relevant ones; with the reset,
+  lambda = 1 inside the window gives the least-squares fit of that window with
+  the previous estimate as a weak prior.
+- *Covariance bound*: trace(P) is kept <= ``P_max`` by scaling P down (only
+  when forgetting with lambda < 1 and weak excitation would grow it).
+- *Excitation check*: a sample with ``sigma^T sigma < sigma_min_sq`` or a
+  non-finite input is skipped and counted (``n_skipped``), never propagated.
+- *Calibration*: ``tau_scale`` multiplies the measured torque, see
+  :func:`calibrate_tau_scale` (a torque-chain scale from a known reference load).
+
+Examples
+--------
+>>> import numpy as np
+>>> est = RLSMassEstimator(r=0.2, r_I=0.2, J_a0=0.06)
+>>> t = np.arange(0.0, 0.6, 1e-3)
+>>> th = 0.3 * np.sin(2 * np.pi * t); thdd = -(2 * np.pi) ** 2 * th
+>>> tau = 0.06 * thdd + 5.0 * (0.04 * thdd - 9.81 * 0.2 * np.cos(th))
+>>> for a, b, c in zip(th, thdd, tau):
+...     m_hat = est.update(a, b, c, True)
+>>> round(m_hat, 3)
+5.0
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Any, Dict, List, Mapping, Optional
+
+from sea_control.params import ParamError, ParamSpec
+
+G: float = 9.81  #: gravitational acceleration [m/s^2]
+
+
+def regressor(theta: float, theta_ddot: float, r: float, r_I: float = 0.0, g: float = G) -> tuple:
+    """Regressor sigma of (26), optionally with the load inertia in the mass column.
+
+    Parameters
+    ----------
+    theta : float
+        Arm angle theta [rad] (0 = horizontal, as in (17)).
+    theta_ddot : float
+        Arm angular acceleration [rad/s^2].
+    r : float
+        Load radius r of (17) [m].
+    r_I : float
+        Radius of the load's point inertia m r_I^2 [m]; 0 reproduces (26).
+    g : float
+        Gravity [m/s^2].
+
+    Returns
+    -------
+    (sigma_J, sigma_m) : tuple of float
+        [rad/s^2, N m/kg].
+
+    >>> [round(v, 6) for v in regressor(0.0, 1.0, 0.2)]
+    [1.0, -1.962]
+    """
+    return theta_ddot, r_I * r_I * theta_ddot - g * r * math.cos(theta)
+
+
+@dataclass(frozen=True)
+class EstimatorConfig:
+    """Configuration shared by the RLS, LMS and NLMS load-mass estimators.
+
+    Attributes
+    ----------
+    r : float
+        Nominal load radius r [m] (linkage geometry, nominal).
+    J_a0 : float
+        Initial arm-inertia estimate J_a [kg m^2] (nominal).
+    m0 : float
+        Initial mass estimate [kg].
+    r_I : float
+        Load point-inertia radius [m] (0: paper's (26) exactly).
+    lam : float
+        RLS forgetting factor lambda, 0 < lambda <= 1 (24).
+    P0_J, P0_m : float
+        Initial covariance of J_a [kg^2 m^4] and m [kg^2] (RLS).
+    P_max : float
+        Upper bound of trace(P) (RLS), no windup.
+    reset_on_window : bool
+        Reset the mass covariance at every rising edge of ``active`` (RLS).
+    mu : float
+        LMS step [1/(N m)^2 per sample] or NLMS normalised step (0, 2).
+    eps : float
+        NLMS regularisation [(N m/kg)^2].
+    sigma_min_sq : float
+        Excitation threshold on sigma^T sigma; weaker samples are skipped.
+    tau_scale : float
+        Torque-chain calibration factor applied to tau_L [-].
+    m_max : float
+        Physical upper bound of the load mass [kg]; estimates are not clipped
+        (a clipped estimate hides a fault) but ``out_of_range`` reports it.
+    g : float
+        Gravity [m/s^2].
+    """
+
+    r: float = 0.2
+    J_a0: float = 0.05
+    m0: float = 0.0
+    r_I: float = 0.0
+    lam: float = 1.0
+    P0_J: float = 1e-4
+    P0_m: float = 1e3
+    P_max: float = 1e4
+    reset_on_window: bool = True
+    mu: float = 6e-4
+    eps: float = 1e-3
+    sigma_min_sq: float = 1e-6
+    tau_scale: float = 1.0
+    m_max: float = 50.0
+    g: float = G
+
+    def reasons(self) -> List[str]:
+        """Every reason this configuration is invalid (empty if valid)."""
+        out: List[str] = []
+        for k, v in self.__dict__.items():
+            if isinstance(v, float) and not math.isfinite(v):
+                out.append(f"{k} = {v!r} is not finite: expected a finite number")
+        if not (0.0 < self.lam <= 1.0):
+            out.append(f"lam = {self.lam!r} is out of range: forgetting factor lambda must satisfy 0 < lambda <= 1 (24)")
+        if self.m0 < 0.0:
+            out.append(f"m0 = {self.m0!r} is a negative mass: expected m0 >= 0 kg")
+        if self.m_max <= 0.0:
+            out.append(f"m_max = {self.m_max!r}: expected a positive mass bound in kg")
+        if self.r <= 0.0:
+            out.append(f"r = {self.r!r}: expected a positive load radius in m")
+        if self.r_I < 0.0:
+            out.append(f"r_I = {self.r_I!r}: expected r_I >= 0 m")
+        if self.J_a0 < 0.0:
+            out.append(f"J_a0 = {self.J_a0!r} is a negative inertia: expected J_a0 >= 0 kg m^2")
+        if self.P0_J <= 0.0 or self.P0_m <= 0.0:
+            out.append(f"P0_J = {self.P0_J!r}, P0_m = {self.P0_m!r}: initial covariances must be > 0")
+        if self.P_max < self.P0_J + self.P0_m:
+            out.append(f"P_max = {self.P_max!r} < P0_J + P0_m = {self.P0_J + self.P0_m!r}: the bound must admit the initial covariance")
+        if self.mu <= 0.0:
+            out.append(f"mu = {self.mu!r}: expected a positive step size")
+        if self.eps <= 0.0 or self.sigma_min_sq < 0.0:
+            out.append(f"eps = {self.eps!r}, sigma_min_sq = {self.sigma_min_sq!r}: expected eps > 0 and sigma_min_sq >= 0")
+        if self.tau_scale <= 0.0:
+            out.append(f"tau_scale = {self.tau_scale!r}: expected a positive calibration factor")
+        if self.g <= 0.0:
+            out.append(f"g = {self.g!r}: expected g > 0 m/s^2")
+        return out
+
+    def checked(self) -> "EstimatorConfig":
+        """Return self, or raise ParamError with every reason."""
+        r = self.reasons()
+        if r:
+            raise ParamError("mass estimator: " + "; ".join(r))
+        return self
+
+
+class _Base:
+    """Common state handling: gating edges, excitation check, skip counting."""
+
+    def __init__(self, cfg: Optional[EstimatorConfig] = None, **kw: Any) -> None:
+        self.cfg = replace(cfg or EstimatorConfig(), **kw).checked()
+        self._pending: Optional[EstimatorConfig] = None
+        self.reset()
+
+    def reset(self) -> None:
+        """Restore the initial estimate (and covariance)."""
+        self.J_a_hat: float = self.cfg.J_a0
+        self.m_hat: float = self.cfg.m0
+        self.was_active: bool = False
+        self.n_updates: int = 0
+        self.n_skipped: int = 0
+
+    def set_params(self, changes: Mapping[str, Any]) -> None:
+        """Validate ``changes`` (EstimatorConfig field names) now, apply at the next update.
+
+        Raises
+        ------
+        ParamError
+            Unknown name or invalid value; nothing is changed.
+        """
+        unknown = [k for k in changes if k not in EstimatorConfig.__dataclass_fields__]
+        if unknown:
+            raise ParamError(f"mass estimator: unknown parameter(s) {unknown}: expected one of {list(EstimatorConfig.__dataclass_fields__)}")
+        self._pending = replace(self._pending or self.cfg, **changes).checked()
+
+    @property
+    def out_of_range(self) -> bool:
+        """True if the estimate is outside [0, m_max] kg (reported, not clipped)."""
+        return not (0.0 <= self.m_hat <= self.cfg.m_max)
+
+    def _prepare(self, theta: float, theta_ddot: float, tau_L: float, active: bool) -> Optional[tuple]:
+        if self._pending is not None:
+            self.cfg, self._pending = self._pending, None
+        rising = active and not self.was_active
+        self.was_active = bool(active)
+        if not active:
+            return None
+        if not (math.isfinite(theta) and math.isfinite(theta_ddot) and math.isfinite(tau_L)):
+            self.n_skipped += 1
+            return None
+        c = self.cfg
+        s_J, s_m = regressor(theta, theta_ddot, c.r, c.r_I, c.g)
+        if s_J * s_J + s_m * s_m < c.sigma_min_sq:
+            self.n_skipped += 1
+            return None
+        self.n_updates += 1
+        return rising, float(s_J), float(s_m), float(c.tau_scale * tau_L)
+
+
+class RLSMassEstimator(_Base):
+    """Recursive least squares (24)-(30) for Theta = [J_a, m].
+
+    Hook interface: ``update(theta, theta_ddot, tau_L, active) -> m_hat`` [kg].
+    Construct with an :class:`EstimatorConfig` and/or its fields as keywords.
+
+    >>> est = RLSMassEstimator(lam=0.98, P0_m=10.0, P_max=20.0)
+    >>> for _ in range(10000):                    # constant input: J_a unexcited, P bounded
+    ...     _ = est.update(0.0, 0.0, 0.0, True)
+    >>> est.m_hat, est.P00 + est.P11 <= 20.0 + 1e-9
+    (0.0, True)
+    >>> _ = est.update(math.pi / 2, 0.0, 0.0, True)   # sigma = 0: skipped, counted
+    >>> est.n_skipped
+    1
+    """
+
+    def reset(self) -> None:
+        super().reset()
+        c = self.cfg
+        self.P00, self.P01, self.P11 = c.P0_J, 0.0, c.P0_m  # P (30), symmetric 2x2
+
+    def update(self, theta: float, theta_ddot: float, tau_L: float, active: bool) -> float:
+        """One sample; returns m_hat [kg].
+
+        Parameters
+        ----------
+        theta : float  arm angle [rad]
+        theta_ddot : float  arm acceleration [rad/s^2] (Kalman estimate)
+        tau_L : float  measured arm torque tau_L = f(phi) F_l (14) [N m]
+        active : bool  gate: True inside an estimation window
+        """
+        prep = self._prepare(theta, theta_ddot, tau_L, active)
+        if prep is None:
+            return self.m_hat
+        rising, s0, s1, tau = prep
+        c = self.cfg
+        if rising and c.reset_on_window:
+            self.P01, self.P11 = 0.0, c.P0_m                   # forget the old load, keep J_a
+        lam = c.lam
+        Ps0 = self.P00 * s0 + self.P01 * s1                    # P_{k-1} sigma_k
+        Ps1 = self.P01 * s0 + self.P11 * s1
+        den = lam + s0 * Ps0 + s1 * Ps1                        # lambda + sigma^T P sigma  (29)
+        K0, K1 = Ps0 / den, Ps1 / den                          # K_k  (29)
+        e = tau - (s0 * self.J_a_hat + s1 * self.m_hat)        # e_k  (25)
+        self.J_a_hat += K0 * e                                 # Theta_k  (28)
+        self.m_hat += K1 * e
+        self.P00 = (self.P00 - K0 * Ps0) / lam                 # P_k  (30)
+        self.P01 = (self.P01 - K0 * Ps1) / lam
+        self.P11 = (self.P11 - K1 * Ps1) / lam
+        tr = self.P00 + self.P11
+        if tr > c.P_max:                                       # covariance bound: no windup
+            f = c.P_max / tr
+            self.P00, self.P01, self.P11 = self.P00 * f, self.P01 * f, self.P11 * f
+        return self.m_hat
+
+    @property
+    def P(self) -> List[List[float]]:
+        """Covariance (inverse correlation matrix) P_k of (30)."""
+        return [[self.P00, self.P01], [self.P01, self.P11]]
+
+
+class LMSMassEstimator(_Base):
+    """LMS baseline, Theta += mu sigma e; ``normalized=True`` gives NLMS.
+
+    LMS: Theta_k = Theta_{k-1} + mu sigma_k e_k.
+    NLMS: Theta_k = Theta_{k-1} + mu sigma_k e_k / (eps + sigma_k^T sigma_k), 0 < mu < 2.
+    Same hook interface as :class:`RLSMassEstimator`; no covariance, so nothing to reset
+    at window starts.
+
+    >>> est = LMSMassEstimator(mu=0.5, normalized=True)
+    >>> for _ in range(200):
+    ...     _ = est.update(0.0, 0.0, -9.81 * 0.2 * 2.0, True)   # static 2 kg
+    >>> round(est.m_hat, 3)
+    2.0
+    """
+
+    def __init__(self, cfg: Optional[EstimatorConfig] = None, normalized: bool = False, **kw: Any) -> None:
+        self.normalized = bool(normalized)
+        super().__init__(cfg, **kw)
+        if self.normalized and not (0.0 < self.cfg.mu < 2.0):
+            raise ParamError(f"NLMS: mu = {self.cfg.mu!r} is out of range: expected 0 < mu < 2 (normalised step)")
+
+    def update(self, theta: float, theta_ddot: float, tau_L: float, active: bool) -> float:
+        """One sample; returns m_hat [kg]. Arguments as :meth:`RLSMassEstimator.update`."""
+        prep = self._prepare(theta, theta_ddot, tau_L, active)
+        if prep is None:
+            return self.m_hat
+        _, s0, s1, tau = prep
+        c = self.cfg
+        e = tau - (s0 * self.J_a_hat + s1 * self.m_hat)        # e_k (25)
+        step = c.mu / (c.eps + s0 * s0 + s1 * s1) if self.normalized else c.mu
+        self.J_a_hat += step * s0 * e
+        self.m_hat += step * s1 * e
+        return self.m_hat
+
+
+def lms_mu_for_time_constant(tau_s: float, r: float, T_s: float, g: float = G) -> float:
+    """LMS step giving a mass-error time constant ``tau_s`` at theta = 0 [1/(N m)^2].
+
+    The mass error decays as (1 - mu (g r)^2)^k, i.e. with time constant
+    T_s / (mu (g r)^2). The paper's Fig. 9 LMS error falls from 57.77 % (1.5 s)
+    to 17.18 % (2.0 s): tau = 0.5 / ln(57.77/17.18) = 0.41 s ("paper-like").
+
+    >>> round(lms_mu_for_time_constant(0.41, 0.2, 1e-3) * 1e4, 3)
+    6.336
+    """
+    if tau_s <= 0.0 or r <= 0.0 or T_s <= 0.0:
+        raise ParamError(f"lms_mu_for_time_constant: tau_s = {tau_s}, r = {r}, T_s = {T_s}: expected all > 0")
+    return T_s / (tau_s * (g * r) ** 2)
+
+
+def calibrate_tau_scale(m_ref_kg: float, m_hat_raw_kg: float) -> float:
+    """Torque-chain scale from a known reference load: tau_scale = m_ref / m_hat_raw.
+
+    A relative error in the torque chain (spring rate K_s, lever f(phi), radius
+    r) scales every estimate by the same factor, whatever the estimator. With
+    a known reference mass on the arm (the m_ref of (33)), the factor is
+    measured once and multiplies tau_L afterwards.
+
+    Raises
+    ------
+    ParamError
+        If the reference mass is not positive or the raw estimate is not
+        within a factor of 2 of it (no calibration from a failed run).
+
+    >>> round(calibrate_tau_scale(5.0, 5.1), 4)
+    0.9804
+    """
+    if not (m_ref_kg > 0.0 and math.isfinite(m_ref_kg)):
+        raise ParamError(f"calibration: reference mass {m_ref_kg!r} kg: expected a known mass > 0 kg")
+    if not (math.isfinite(m_hat_raw_kg) and 0.5 * m_ref_kg <= m_hat_raw_kg <= 2.0 * m_ref_kg):
+        raise ParamError(f"calibration: raw estimate {m_hat_raw_kg!r} kg is not within a factor 2 of the reference {m_ref_kg} kg: calibration run failed")
+    return m_ref_kg / m_hat_raw_kg
+
+
+def estimator_specs(prefix: str = "mass_estimator.") -> List[ParamSpec]:
+    """ParamSpec list for the estimators (one table entry per parameter).
+
+    >>> [s.name for s in estimator_specs()][:3]
+    ['mass_estimator.method', 'mass_estimator.lam', 'mass_estimator.P0_J']
+    """
+    d = EstimatorConfig()
+    p = prefix
+    return [
+        ParamSpec(p + "method", "rls", "estimator used by the impedance controller", choices=("rls", "lms", "nlms")),
+        ParamSpec(p + "lam", d.lam, "RLS forgetting factor lambda (24)", "", 0.0, 1.0, min_exclusive=True),
+        ParamSpec(p + "P0_J", d.P0_J, "RLS initial covariance of J_a", "kg^2 m^4", 0.0, 1e6, min_exclusive=True),
+        ParamSpec(p + "P0_m", d.P0_m, "RLS initial/reset covariance of m", "kg^2", 0.0, 1e8, min_exclusive=True),
+        ParamSpec(p + "P_max", d.P_max, "RLS bound on trace(P) (no windup)", "", 0.0, 1e9, min_exclusive=True),
+        ParamSpec(p + "reset_on_window", d.reset_on_window, "RLS: reset the mass covariance at each window start"),
+        ParamSpec(p + "m0", d.m0, "initial mass estimate", "kg", 0.0, 1000.0),
+        ParamSpec(p + "load_inertia", True, "put the load inertia m r^2 theta'' in the mass regressor (r_I = r)"),
+        ParamSpec(p + "lms_mu", d.mu, "LMS step size mu", "1/(N m)^2", 0.0, 1.0, min_exclusive=True),
+        ParamSpec(p + "nlms_mu", 0.05, "NLMS normalised step size", "", 0.0, 2.0, min_exclusive=True, max_exclusive=True),
+        ParamSpec(p + "sigma_min_sq", d.sigma_min_sq, "excitation threshold on sigma^T sigma", "(N m/kg)^2", 0.0, 1e6),
+        ParamSpec(p + "m_max", d.m_max, "physical upper bound of the load mass (reported)", "kg", 0.0, 1000.0, min_exclusive=True),
+    ]
+
+
+def config_from(values: Mapping[str, Any], r: float, J_a0: float, prefix: str = "mass_estimator.", method: Optional[str] = None) -> EstimatorConfig:
+    """EstimatorConfig from a resolved section dict and the nominal geometry.
+
+    >>> config_from({"mass_estimator.lam": 0.99}, r=0.2, J_a0=0.05).lam
+    0.99
+    """
+    d = EstimatorConfig()
+    v: Dict[str, Any] = {k[len(prefix):]: x for k, x in values.items() if k.startswith(prefix)}
+    method = method or v.get("method", "rls")
+    mu = v.get("nlms_mu", 0.05) if method == "nlms" else v.get("lms_mu", d.mu)
+    return EstimatorConfig(
+        r=r, J_a0=J_a0, m0=float(v.get("m0", d.m0)), r_I=r if v.get("load_inertia", True) else 0.0,
+        lam=float(v.get("lam", d.lam)), P0_J=float(v.get("P0_J", d.P0_J)), P0_m=float(v.get("P0_m", d.P0_m)),
+        P_max=float(v.get("P_max", d.P_max)), reset_on_window=bool(v.get("reset_on_window", d.reset_on_window)),
+        mu=float(mu), sigma_min_sq=float(v.get("sigma_min_sq", d.sigma_min_sq)), m_max=float(v.get("m_max", d.m_max)),
+    ).checked()
+
+
+def make_estimator(method: str, cfg: EstimatorConfig) -> _Base:
+    """``"rls"``, ``"lms"`` or ``"nlms"`` estimator from one config.
+
+    >>> type(make_estimator("nlms", EstimatorConfig(mu=0.1))).__name__
+    'LMSMassEstimator'
+    """
+    if method == "rls":
+        return RLSMassEstimator(cfg)
+    if method in ("lms", "nlms"):
+        return LMSMassEstimator(cfg, normalized=(method == "nlms"))
+    raise ParamError(f"mass estimator method {method!r}: expected one of rls, lms, nlms")
