@@ -1,0 +1,55 @@
+# OSL knee SEA testbed (paper 001, Harris et al. RA-L 2024): nominal model,
+# true plant with its unmodelled effects, FSF compliance shaping, gait reference.
+# ROS 2 params-file layout (docs/ARCHITECTURE.md). Units: SI; motor frame for
+# phi/friction, joint frame for theta/tau/gains.
+/**:
+  ros__parameters:
+    # Table II (nominal model every controller uses)
+    nominal.J: 2.0e-4        # kg m^2, motor frame
+    nominal.b: 1.16e-3       # N m s/rad, motor frame
+    nominal.K_t: 0.14        # N m/A
+    nominal.R: 0.28          # ohm
+    nominal.N: 50.0
+    nominal.K_s: 191.0       # N m/rad, joint frame
+    nominal.T_s: 0.0022222222222222222   # s (450 Hz)
+
+plant_sim:
+  ros__parameters:
+    # true = nominal * (1 + mismatch)
+    mismatch.K_t: -0.03
+    mismatch.R: 0.04
+    mismatch.J: 0.05
+    mismatch.b: 0.05
+    # gearbox friction at the motor shaft (x N = 50 for joint frame); calibrated values: see docs
+    friction.coulomb_nm: 0.02
+    friction.stiction_nm: 0.03
+    friction.stribeck_velocity_rad_s: 0.5
+    friction.viscous_nms: 2.0e-4
+    latency_samples: 1
+    encoder_resolution_deg: 0.022
+    noise.phi_std_rad: 1.0e-4
+    noise.phi_dot_std_rad_s: 0.05
+    v_supply: 36.0           # V, assumed (ActPack-class supply; not stated in the paper)
+    substeps: 10
+    env.mode: ideal
+    env.max_speed_rad_s: 5.0
+    env.max_accel_rad_s2: 400.0
+    env.bandwidth_hz: 30.0
+    env.damping_ratio: 1.0
+    seed: 0
+    enable.mismatch: true
+    enable.coulomb: true
+    enable.stiction: true
+    enable.viscous: true
+    enable.quantisation: true
+    enable.saturation: true
+    enable.noise: true
+
+fsf_controller:
+  ros__parameters:
+    K_k: 50.0                # N m/rad
+    B_k: 1.59                # N m s/rad
+    p2_hz: 50.0              # errata to (30): 2 pi 50 rad/s
+    limit_hz: 50.0
+    latency_samples: 1
+    predictor.enable: false

@@ -1,0 +1,312 @@
+"""True OSL knee SEA testbed plant (paper 001, eqs. (1)-(8)) with its unmodelled effects.
+
+Harris, Rouse, Gregg, Thomas, RA-L 2024, Sec. II-A and III. The knee motor is
+voltage driven,
+
+    J phi_a'' = K_t I_a - (b + b_g) phi_a' + N^-1 tau_s + tau_f          (1)
+    V_a = R I_a + K_t phi_a'                                              (2)
+    tau_s = K_s (theta_j - theta_a),  phi = N theta                       (3)-(4)
+
+and the environment motor imposes theta_j (position controlled, see
+:mod:`sea_sim.osl_env`). The *true* parameters are ``nominal * (1 + mismatch)``
+(K_t, R, J, b); the controllers only ever get :attr:`OSLTestbed.nominal`.
+
+Unmodelled effects, each switchable (``enable.*``), all ON by default:
+
+- gearbox Coulomb ``F_c``, stiction ``F_s`` (Stribeck) and viscous ``b_g``
+  friction, at the motor shaft (:mod:`sea_sim.friction`);
+- encoder quantisation of phi_a and phi_j (``encoder_resolution_deg``, motor
+  frame, 0.022 deg = one count of a 14-bit encoder);
+- loop latency of ``latency_samples = d >= 1``: a FIFO of d commands
+  (initially 0 V); ``step(V_k)`` applies V_{k-d} over [t_k, t_{k+1})
+  (docs/ARCHITECTURE.md);
+- voltage saturation at +-``v_supply`` (36 V assumed, an ActPack-class
+  supply; the paper does not state it);
+- seeded Gaussian measurement noise on positions and velocities;
+- K_t, R, J, b mismatch.
+
+Between samples the voltage is held (ZOH, (11)-(12)); the knee motor is
+integrated over ``substeps`` substeps with the exact ZOH of its linear part
+(theta_j piecewise linear per substep) and an implicit stick/slip friction
+resolution per substep, so stiction neither chatters nor drifts.
+
+Examples
+--------
+>>> plant = OSLTestbed(plant_table().resolve())
+>>> plant.step(1.0, 0.0); plant.step(1.0, 0.0)
+>>> m = plant.measure()
+>>> m.t == 2 * plant.T_s and m.phi_j == 0.0
+True
+"""
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+from typing import Any, Dict, Mapping, Optional
+
+import numpy as np
+
+from sea_control.core.osl_model import OSLParams, nominal_specs, params_from, zoh
+from sea_control.params import ParamError, ParamSpec, ParamTable
+from sea_sim.friction import GearboxFriction
+from sea_sim.osl_env import EnvMotor
+
+SECTION = "plant_sim"
+EFFECTS = ("mismatch", "coulomb", "stiction", "viscous", "quantisation", "saturation", "noise")
+
+
+def _friction_order(v: Mapping[str, Any]) -> Optional[str]:
+    """Breakaway (stiction) friction below the sliding (Coulomb) level is not physical."""
+    if v["friction.stiction_nm"] < v["friction.coulomb_nm"]:
+        return (f"friction.stiction_nm = {v['friction.stiction_nm']} < friction.coulomb_nm = "
+                f"{v['friction.coulomb_nm']}: expected stiction >= Coulomb")
+    return None
+
+
+def plant_table() -> ParamTable:
+    """Parameter table of the true testbed, section ``plant_sim``.
+
+    >>> t = plant_table()
+    >>> t.validate_one("latency_samples", 0)
+    'plant_sim.latency_samples = 0 is out of range: expected 1 <= latency_samples <= 50 samples'
+    """
+    S = ParamSpec
+    specs = list(nominal_specs()) + [
+        S("mismatch.K_t", -0.03, "true K_t = nominal.K_t * (1 + mismatch.K_t)", "", -0.5, 0.5),
+        S("mismatch.R", 0.04, "true R = nominal.R * (1 + mismatch.R)", "", -0.5, 0.5),
+        S("mismatch.J", 0.05, "true J = nominal.J * (1 + mismatch.J)", "", -0.5, 0.5),
+        S("mismatch.b", 0.05, "true b = nominal.b * (1 + mismatch.b)", "", -0.5, 5.0),
+        S("friction.coulomb_nm", 0.02, "gearbox Coulomb friction F_c, at the motor shaft (x N for joint frame)", "N m", 0.0, 5.0),
+        S("friction.stiction_nm", 0.03, "gearbox breakaway friction F_s >= F_c, at the motor shaft", "N m", 0.0, 5.0),
+        S("friction.stribeck_velocity_rad_s", 0.5, "Stribeck velocity v_s, motor frame", "rad/s", 1e-3, 1e3),
+        S("friction.viscous_nms", 2.0e-4, "gearbox viscous friction b_g, at the motor shaft (added to b)", "N m s/rad", 0.0, 1.0),
+        S("latency_samples", 1, "loop latency d: V_k is applied over [t_{k+d}, t_{k+d+1})", "samples", 1, 50, read_only=True),
+        S("encoder_resolution_deg", 0.022, "encoder quantisation step of phi_a, phi_j (motor frame)", "deg", 1e-6, 10.0),
+        S("noise.phi_std_rad", 1.0e-4, "std of Gaussian noise on measured phi_a, phi_j (motor frame)", "rad", 0.0, 1.0),
+        S("noise.phi_dot_std_rad_s", 0.05, "std of Gaussian noise on measured phi_a', phi_j' (motor frame)", "rad/s", 0.0, 100.0),
+        S("v_supply", 36.0, "driver supply: applied |V_a| <= v_supply (assumed ActPack-class 36 V)", "V", 1.0, 1000.0),
+        S("substeps", 10, "internal integration substeps per controller sample", "", 1, 1000, read_only=True),
+        S("env.mode", "ideal", "environment motor: ideal (kinematic) or motor (servo with limits)", "", choices=("ideal", "motor")),
+        S("env.max_speed_rad_s", 5.0, "environment motor speed limit, joint frame (36 V / K_t / N ~ 5.1)", "rad/s", 1e-3, 1e4),
+        S("env.max_accel_rad_s2", 400.0, "environment motor acceleration limit, joint frame (~210 N m / J N^2)", "rad/s^2", 1e-3, 1e7),
+        S("env.bandwidth_hz", 30.0, "environment position-servo natural frequency", "Hz", 0.1, 1000.0),
+        S("env.damping_ratio", 1.0, "environment position-servo damping ratio", "", 0.05, 10.0),
+        S("seed", 0, "noise seed (added to the constructor's seed)", "", 0, 2**31 - 1, read_only=True),
+    ] + [S(f"enable.{e}", True, f"switch for the unmodelled effect '{e}'", "") for e in EFFECTS]
+    return ParamTable(SECTION, specs, checks=(_friction_order,))
+
+
+@dataclass
+class OSLMeasurement:
+    """y_k: what the ActPack encoders report at t_k (sampled, quantised, noisy).
+
+    Attributes
+    ----------
+    t : float
+        Sample time t_k = k T_s [s].
+    phi_a, phi_j : float
+        Knee / environment motor angle, motor frame [rad].
+    phi_a_dot, phi_j_dot : float
+        Their rates, motor frame [rad/s].
+    """
+
+    t: float
+    phi_a: float
+    phi_j: float
+    phi_a_dot: float
+    phi_j_dot: float
+
+
+class OSLTestbed:
+    """The true testbed: knee motor, spring, environment motor and unmodelled effects.
+
+    Parameters
+    ----------
+    params : dict
+        Resolved :func:`plant_table` values.
+    seed : int
+        Added to ``params["seed"]`` for the noise generator.
+
+    Attributes
+    ----------
+    T_s : float
+        Controller sample time [s].
+    nominal : OSLParams
+        The model the controllers get (Table II).
+    true : OSLParams
+        ``nominal * (1 + mismatch)`` (equal to nominal with ``enable.mismatch`` off).
+    """
+
+    def __init__(self, params: Mapping[str, Any], seed: int = 0) -> None:
+        self._table = plant_table()
+        self._p: Dict[str, Any] = self._table.resolve(base=dict(params))
+        self._seed = int(self._p["seed"]) + int(seed)
+        self._configure()
+        self.reset()
+
+    # --- configuration --------------------------------------------------------
+    def _configure(self) -> None:
+        p = self._p
+        on = {e: bool(p[f"enable.{e}"]) for e in EFFECTS}
+        self._on = on
+        self.nominal: OSLParams = params_from(p)
+        self.T_s: float = self.nominal.T_s
+        mm = {k: p[f"mismatch.{k}"] for k in ("K_t", "R", "J", "b")} if on["mismatch"] else {}
+        self.true: OSLParams = self.nominal.scaled(**mm)
+        tp = self.true
+        self._n = int(p["substeps"])
+        h = self.T_s / self._n
+        b_tot = tp.b + (p["friction.viscous_nms"] if on["viscous"] else 0.0)
+        # augmented state z = [phi_a, phi_a', theta_j], inputs [V_a, tau_f, theta_j']
+        A = np.array([[0.0, 1.0, 0.0],
+                      [-tp.K_s / (tp.J * tp.N**2), -(b_tot + tp.K_t**2 / tp.R) / tp.J, tp.K_s / (tp.J * tp.N)],
+                      [0.0, 0.0, 0.0]])
+        B = np.array([[0.0, 0.0, 0.0], [tp.K_t / (tp.J * tp.R), 1.0 / tp.J, 0.0], [0.0, 0.0, 1.0]])
+        Ad, Bd = zoh(A, B, h)
+        self._Ad = [[float(x) for x in row] for row in Ad[:2]]
+        self._Bd = [[float(x) for x in row] for row in Bd[:2]]
+        self._friction = GearboxFriction(
+            coulomb_nm=p["friction.coulomb_nm"] if on["coulomb"] else 0.0,
+            stiction_nm=(p["friction.stiction_nm"] if on["stiction"] else 0.0),
+            stribeck_velocity_rad_s=p["friction.stribeck_velocity_rad_s"],
+        )
+        self._q = math.radians(p["encoder_resolution_deg"])
+        self._vmax = p["v_supply"] if on["saturation"] else math.inf
+        self._d = int(p["latency_samples"])
+        env = getattr(self, "_env", None)
+        self._env = EnvMotor(self.T_s, self._n, p["env.mode"], p["env.max_speed_rad_s"], p["env.max_accel_rad_s2"],
+                             p["env.bandwidth_hz"], p["env.damping_ratio"])
+        if env is not None:  # keep the environment's state across set_params
+            self._env.theta, self._env.theta_dot = env.theta, env.theta_dot
+            self._env._ref, self._env._ref_dot = env._ref, env._ref_dot
+
+    @property
+    def params(self) -> Dict[str, Any]:
+        """Copy of the effective parameter values."""
+        return dict(self._p)
+
+    def set_params(self, changes: Mapping[str, Any]) -> None:
+        """Validate ``changes`` (all or nothing) and apply them from the next :meth:`step`.
+
+        Raises
+        ------
+        ParamError
+            Unknown name, bad value, failed cross-check, or a read-only parameter.
+        """
+        for name in changes:
+            if name in self._table and self._table[name].read_only:
+                raise ParamError(f"{SECTION}.{name} is read-only: set it before constructing the plant")
+        new = self._table.resolve(dict(changes), base=self._p)
+        self._p = new
+        self._configure()
+
+    # --- simulation -------------------------------------------------------------
+    def reset(self) -> None:
+        """Rest at the origin, empty (0 V) latency FIFO, noise generator re-seeded."""
+        self._k = 0
+        self._phi_a = 0.0
+        self._phi_a_dot = 0.0
+        self._env.reset(0.0)
+        self._fifo: deque = deque([0.0] * self._d, maxlen=self._d)
+        self._V_applied = 0.0
+        self._tau_f = 0.0
+        self._tau_f_mean = 0.0
+        self._rng = np.random.default_rng(self._seed)
+        self._draw_noise()
+
+    def _draw_noise(self) -> None:
+        if self._on["noise"]:
+            sp, sv = self._p["noise.phi_std_rad"], self._p["noise.phi_dot_std_rad_s"]
+            e = self._rng.standard_normal(4)
+            self._noise = (sp * e[0], sp * e[1], sv * e[2], sv * e[3])
+        else:
+            self._noise = (0.0, 0.0, 0.0, 0.0)
+
+    def _quantise(self, phi: float) -> float:
+        return self._q * round(phi / self._q) if self._on["quantisation"] else phi
+
+    def measure(self) -> OSLMeasurement:
+        """y_k at t_k: quantised, noisy motor-frame angles and rates (same values if called twice)."""
+        N = self.true.N
+        na, nj, nad, njd = self._noise
+        return OSLMeasurement(
+            t=self._k * self.T_s,
+            phi_a=self._quantise(self._phi_a + na),
+            phi_j=self._quantise(N * self._env.theta + nj),
+            phi_a_dot=self._phi_a_dot + nad,
+            phi_j_dot=N * self._env.theta_dot + njd,
+        )
+
+    def step(self, V_a: float, theta_j_cmd: float, theta_j_dot_cmd: Optional[float] = None) -> None:
+        """Advance [t_k, t_{k+1}).
+
+        Parameters
+        ----------
+        V_a : float
+            Knee motor voltage command u_k [V]; enters the latency FIFO, and
+            V_{k-d} (saturated at +-v_supply) is held over this interval.
+        theta_j_cmd : float
+            Joint angle the environment motor must reach at t_{k+1} [rad, joint frame].
+        theta_j_dot_cmd : float, optional
+            Its rate at t_{k+1} [rad/s] for the Hermite interpolation; default: the secant.
+
+        Raises
+        ------
+        ValueError
+            If an input is not a finite number.
+        """
+        for name, v in (("V_a", V_a), ("theta_j_cmd", theta_j_cmd), ("theta_j_dot_cmd", theta_j_dot_cmd)):
+            if v is not None and not math.isfinite(v):
+                raise ValueError(f"OSLTestbed.step: {name} = {v!r} is not finite: expected a number")
+        V = self._fifo[0]
+        self._fifo.append(float(V_a))
+        V = min(max(V, -self._vmax), self._vmax)
+        self._V_applied = V
+        (a00, a01, a02), (a10, a11, a12) = self._Ad
+        (b00, b01, b02), (b10, b11, b12) = self._Bd
+        fr = self._friction
+        h = self.T_s / self._n
+        phi, v = self._phi_a, self._phi_a_dot
+        th0 = self._env.theta
+        tf_sum = 0.0
+        tau_f = 0.0
+        for th1, _ in self._env.advance(theta_j_cmd, theta_j_dot_cmd):
+            r = (th1 - th0) / h
+            phi_free = a00 * phi + a01 * v + a02 * th0 + b00 * V + b02 * r
+            v_free = a10 * phi + a11 * v + a12 * th0 + b10 * V + b12 * r
+            tau_f = fr.resolve(v_free, v, b11)
+            phi = phi_free + b01 * tau_f
+            v = 0.0 if tau_f != 0.0 and abs(v_free + b11 * tau_f) < 1e-12 else v_free + b11 * tau_f
+            tf_sum += tau_f
+            th0 = th1
+        self._phi_a, self._phi_a_dot = phi, v
+        self._tau_f, self._tau_f_mean = tau_f, tf_sum / self._n
+        self._k += 1
+        self._draw_noise()
+
+    def truth(self) -> Dict[str, float]:
+        """True state at t_k (motor frame phi, joint frame theta/tau) and last-interval inputs.
+
+        Keys: t, phi_a, phi_a_dot, phi_j, phi_j_dot [rad, rad/s motor frame], theta_a,
+        theta_j, theta_j_dot [rad, rad/s joint frame], tau_s [N m], V_applied [V, after
+        saturation, held over the last interval], tau_friction [N m motor frame, last
+        substep], tau_friction_mean [N m, mean over the last interval], latency_samples.
+        """
+        N = self.true.N
+        th_a = self._phi_a / N
+        return {
+            "t": self._k * self.T_s,
+            "phi_a": self._phi_a,
+            "phi_a_dot": self._phi_a_dot,
+            "phi_j": N * self._env.theta,
+            "phi_j_dot": N * self._env.theta_dot,
+            "theta_a": th_a,
+            "theta_j": self._env.theta,
+            "theta_j_dot": self._env.theta_dot,
+            "tau_s": self.true.K_s * (self._env.theta - th_a),
+            "V_applied": self._V_applied,
+            "tau_friction": self._tau_f,
+            "tau_friction_mean": self._tau_f_mean,
+            "latency_samples": float(self._d),
+        }

@@ -1,0 +1,69 @@
+"""FSF compliance shaping (paper 001, (22)-(33)): Table II, rejections, sampled loop."""
+import math
+
+import numpy as np
+import pytest
+
+from sea_control.core.fsf import (FSFController, FSFDesignError, design_fsf, discrete_loop_poles,
+                                  fsf_table)
+from sea_control.core.osl_model import OSLParams
+from sea_control.params import ParamError
+
+TABLE_II = {"K1": 4932.9, "K2": 13719.7, "B1": -5.7, "B2": 21.4}
+
+
+def test_table_ii_reproduced() -> None:
+    d = design_fsf(50.0, 1.59, OSLParams())
+    for k in ("K1", "K2", "B2"):
+        assert abs(getattr(d, k) / TABLE_II[k] - 1) < 0.005, (k, getattr(d, k))
+    assert abs(d.B1 - TABLE_II["B1"]) < 1.0
+    # low-frequency stiffness K1 K_s / (K_s + K1 + K2) = K_k, and (26) asymptotes 1/K_k, 1/K_s
+    assert d.K1 * d.K_s / (d.K_s + d.K1 + d.K2) == pytest.approx(50.0, rel=1e-9)
+    num, den = d.compliance_tf()
+    assert num[-1] / den[-1] == pytest.approx(1 / 50.0, rel=1e-9)
+    assert num[0] / den[0] == pytest.approx(1 / 191.0, rel=1e-12)
+    assert d.p2 == pytest.approx(2 * math.pi * 50.0)
+
+
+def test_joint_compliance_reduces_to_26_without_inertia() -> None:
+    d = design_fsf(50.0, 1.59, OSLParams())
+    s = 1j * 2 * math.pi * np.array([0.5, 5.0, 40.0])
+    n26, d26 = d.compliance_tf()
+    n28, d28 = d.joint_compliance_tf(0.0)
+    assert np.allclose(np.polyval(n26, s) / np.polyval(d26, s), np.polyval(n28, s) / np.polyval(d28, s))
+    n28, d28 = d.joint_compliance_tf(0.05)
+    assert np.all(np.real(np.roots(d28)) < 0)
+
+
+def test_rejects_pole_above_limit_with_its_name() -> None:
+    with pytest.raises(FSFDesignError, match=r"pole p2 at 60.00 Hz is above limit_hz = 50 Hz"):
+        design_fsf(50.0, 1.59, OSLParams(), p2_hz=60.0)
+    with pytest.raises(FSFDesignError, match=r"pole p1 = K_k/B_k at .* Hz is above limit_hz"):
+        design_fsf(5000.0, 1.59, OSLParams())
+    with pytest.raises(FSFDesignError, match=r"double zero w_z at 71.\d\d Hz is above limit_hz"):
+        design_fsf(5.0, 0.3, OSLParams())
+    with pytest.raises(FSFDesignError, match=r"double zero w_z at 3.90 Hz is not between pole p1"):
+        design_fsf(3000.0, 100.0, OSLParams())
+    with pytest.raises(FSFDesignError, match=r"B_k = -1.0"):
+        design_fsf(50.0, -1.0, OSLParams())
+
+
+def test_table_rejects_unstable_sampled_loop() -> None:
+    # the paper's design, fed back without compensation, loses stability at 6 samples of latency
+    rho = [float(np.max(np.abs(discrete_loop_poles(design_fsf(50, 1.59, OSLParams()), OSLParams(), d)))) for d in (1, 5, 6)]
+    assert rho[0] < rho[1] < 1.0 < rho[2]
+    with pytest.raises(ParamError, match=r"sampled FSF loop unstable with latency_samples = 6 .*largest pole magnitude 1\.00"):
+        fsf_table().resolve({"latency_samples": 6})
+    fsf_table().resolve({"latency_samples": 6, "predictor.enable": True})  # the predictor restores it
+
+
+def test_controller_set_params_validates_first() -> None:
+    fsf = FSFController(fsf_table().resolve())
+    k1 = fsf.design.K1
+    with pytest.raises(ParamError, match="pole p2 at 80.00 Hz"):
+        fsf.set_params({"K_k": 100.0, "p2_hz": 80.0})
+    assert fsf.design.K1 == k1 and fsf.params["K_k"] == 50.0
+    with pytest.raises(ParamError, match="read-only"):
+        fsf.set_params({"nominal.J": 3e-4})
+    fsf.set_params({"K_k": 40.0})
+    assert fsf.design.K1 * 191.0 / (191.0 + fsf.design.K1 + fsf.design.K2) == pytest.approx(40.0)

@@ -1,0 +1,84 @@
+"""True OSL testbed plant (paper 001, (1)-(12)) and its unmodelled effects."""
+import math
+
+import numpy as np
+import pytest
+
+from sea_control.core.osl_model import testbed_ss as ss_model, zoh
+from sea_control.params import ParamError
+from sea_sim.osl_testbed import EFFECTS, OSLTestbed, plant_table
+
+OFF = {f"enable.{e}": False for e in EFFECTS}
+
+
+def test_frictionless_plant_is_the_exact_zoh_model() -> None:
+    pl = OSLTestbed(plant_table().resolve({**OFF, "latency_samples": 2}))
+    A, B, _ = ss_model(pl.nominal)
+    Ak, Bk = zoh(A[:2, :2], B[:2, :1], pl.T_s)
+    x = np.zeros(2)
+    u = [0.0, 0.0] + [1.0 + 0.5 * math.sin(0.1 * k) for k in range(300)]
+    for k in range(300):
+        pl.step(u[k + 2], 0.0)
+        x = Ak @ x + Bk[:, 0] * u[k]     # latency 2: u_k computed at k acts over [t_{k+2}, t_{k+3})
+    tr = pl.truth()
+    assert tr["phi_a"] == pytest.approx(x[0], rel=1e-9)
+    assert tr["phi_a_dot"] == pytest.approx(x[1], rel=1e-9)
+
+
+def test_mismatch_is_applied_and_on_by_default() -> None:
+    pl = OSLTestbed(plant_table().resolve())
+    assert pl.true.K_t == pytest.approx(pl.nominal.K_t * 0.97)
+    assert pl.true.J == pytest.approx(pl.nominal.J * 1.05)
+    assert all(plant_table().defaults()[f"enable.{e}"] for e in EFFECTS)
+
+
+def test_quantisation_noise_and_seed() -> None:
+    p = plant_table().resolve({"enable.noise": False})
+    pl = OSLTestbed(p)
+    for _ in range(50):
+        pl.step(3.0, 0.0)
+    q = math.radians(0.022)
+    m = pl.measure()
+    assert abs(m.phi_a / q - round(m.phi_a / q)) < 1e-9 and abs(m.phi_a - pl.truth()["phi_a"]) <= q / 2
+    a, b = OSLTestbed(plant_table().resolve(), seed=3), OSLTestbed(plant_table().resolve(), seed=3)
+    c = OSLTestbed(plant_table().resolve(), seed=4)
+    for pl in (a, b, c):
+        pl.step(1.0, 0.0)
+    assert a.measure() == b.measure() and a.measure().phi_a_dot != c.measure().phi_a_dot
+    assert a.measure() == a.measure()
+
+
+def test_saturation_at_supply_voltage() -> None:
+    pl = OSLTestbed(plant_table().resolve({"v_supply": 24.0}))
+    pl.step(100.0, 0.0)
+    pl.step(0.0, 0.0)
+    assert pl.truth()["V_applied"] == 24.0
+
+
+def test_stiction_holds_then_breaks_away_without_chatter() -> None:
+    p = plant_table().resolve({**OFF, "enable.coulomb": True, "enable.stiction": True,
+                               "friction.coulomb_nm": 0.02, "friction.stiction_nm": 0.03})
+    pl = OSLTestbed(p)
+    # holding torque K_t V / R = 0.14 * 0.05 / 0.28 = 0.025 N m < F_s: stays stuck, velocity exactly 0
+    for _ in range(200):
+        pl.step(0.05, 0.0)
+        assert pl.truth()["phi_a_dot"] == 0.0
+    # 0.035 N m > F_s: breaks away
+    for _ in range(50):
+        pl.step(0.07, 0.0)
+    assert pl.truth()["phi_a_dot"] > 0.0
+
+
+def test_bad_parameters_and_inputs_rejected() -> None:
+    with pytest.raises(ParamError, match=r"expected stiction >= Coulomb"):
+        plant_table().resolve({"friction.stiction_nm": 0.01, "friction.coulomb_nm": 0.02})
+    with pytest.raises(ParamError, match=r"env.mode = 'robot' is not allowed"):
+        plant_table().resolve({"env.mode": "robot"})
+    pl = OSLTestbed(plant_table().resolve())
+    with pytest.raises(ParamError, match="read-only"):
+        pl.set_params({"latency_samples": 3})
+    with pytest.raises(ParamError, match="mismatch.R"):
+        pl.set_params({"mismatch.R": 2.0, "friction.coulomb_nm": 0.1})
+    assert pl.params["friction.coulomb_nm"] == 0.02
+    with pytest.raises(ValueError, match="V_a = nan is not finite"):
+        pl.step(float("nan"), 0.0)
