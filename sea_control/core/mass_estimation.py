@@ -306,7 +306,8 @@ class LMSMassEstimator(_Base):
     LMS: Theta_k = Theta_{k-1} + mu sigma_k e_k.
     NLMS: Theta_k = Theta_{k-1} + mu sigma_k e_k / (eps + sigma_k^T sigma_k), 0 < mu < 2.
     Same hook interface as :class:`RLSMassEstimator`; no covariance, so nothing to reset
-    at window starts.
+    at window starts. A plain-LMS sample with mu sigma^T sigma >= 2 would make the
+    update diverge; it is skipped and counted in ``n_skipped``.
 
     >>> est = LMSMassEstimator(mu=0.5, normalized=True)
     >>> for _ in range(200):
@@ -329,7 +330,12 @@ class LMSMassEstimator(_Base):
         _, s0, s1, tau = prep
         c = self.cfg
         e = tau - (s0 * self.J_a_hat + s1 * self.m_hat)        # e_k (25)
-        step = c.mu / (c.eps + s0 * s0 + s1 * s1) if self.normalized else c.mu
+        ss = s0 * s0 + s1 * s1
+        if not self.normalized and c.mu * ss >= 2.0:          # LMS step unstable for this sample
+            self.n_skipped += 1                                # (mu sigma^T sigma >= 2): skip, count
+            self.n_updates -= 1
+            return self.m_hat
+        step = c.mu / (c.eps + ss) if self.normalized else c.mu
         self.J_a_hat += step * s0 * e
         self.m_hat += step * s1 * e
         return self.m_hat
