@@ -67,3 +67,51 @@ def test_controller_set_params_validates_first() -> None:
         fsf.set_params({"nominal.J": 3e-4})
     fsf.set_params({"K_k": 40.0})
     assert fsf.design.K1 * 191.0 / (191.0 + fsf.design.K1 + fsf.design.K2) == pytest.approx(40.0)
+
+
+# --- closed loop on the simulated testbed (no friction, no DOB) ---------------------------------
+from sea_sim.osl_testbed import EFFECTS, OSLTestbed, plant_table  # noqa: E402
+
+OFF = {f"enable.{e}": False for e in EFFECTS}
+FREQS = (0.5, 1.0, 2.0, 5.0, 10.0, 15.0, 20.0)
+
+
+def _phasor(t: np.ndarray, x: np.ndarray, w: float) -> complex:
+    """Least-squares phasor of x(t) at w rad/s (sin, cos and offset regressors)."""
+    X = np.column_stack([np.sin(w * t), np.cos(w * t), np.ones_like(t)])
+    c = np.linalg.lstsq(X, x, rcond=None)[0]
+    return complex(c[0], c[1])
+
+
+def closed_loop_compliance(latency: int, predictor: bool, f: float, amp: float = 0.02) -> complex:
+    """theta_j / tau_s of the simulated loop at f Hz, divided by the designed (26)."""
+    plant = OSLTestbed(plant_table().resolve({**OFF, "latency_samples": latency}))
+    fsf = FSFController(fsf_table().resolve({"latency_samples": latency, "predictor.enable": predictor}))
+    T, w = plant.T_s, 2 * math.pi * f
+    n_settle, n = int(round(0.5 / T)), int(round(max(3, int(f)) / f / T))
+    t, th, tau = [], [], []
+    for k in range(n_settle + n):
+        V = fsf.update(plant.measure(), 0.0, 0.0)
+        tn = (k + 1) * T
+        plant.step(V, amp * math.sin(w * tn), amp * w * math.cos(w * tn))
+        if k >= n_settle:
+            tr = plant.truth()
+            t.append(tr["t"]); th.append(tr["theta_j"]); tau.append(tr["tau_s"])
+    H = _phasor(np.array(t), np.array(th), w) / _phasor(np.array(t), np.array(tau), w)
+    num, den = fsf.design.compliance_tf()
+    return H / (np.polyval(num, 1j * w) / np.polyval(den, 1j * w))
+
+
+def test_closed_loop_compliance_matches_26_within_2pct_latency_1() -> None:
+    ratios = [closed_loop_compliance(1, True, f) for f in FREQS]
+    mag_err = [abs(abs(r) - 1) for r in ratios]
+    assert max(mag_err) < 0.02, dict(zip(FREQS, mag_err))
+    # the paper's law without latency compensation does not: -20 % at 20 Hz
+    assert abs(closed_loop_compliance(1, False, 20.0)) < 0.85
+
+
+def test_predictor_brings_latency_4_closer_to_26() -> None:
+    for f in (5.0, 15.0):
+        with_p = abs(closed_loop_compliance(4, True, f) - 1)
+        without = abs(closed_loop_compliance(4, False, f) - 1)
+        assert with_p < 0.5 * without, (f, with_p, without)

@@ -146,25 +146,36 @@ def design_fsf(K_k: float, B_k: float, p: OSLParams, p2_hz: float = 50.0, limit_
     return FSFDesign(K1, K2, B1, B2, K1_t, B1_t, K2_t, B2_t, p1, p2, w_z, p.K_s)
 
 
-def discrete_loop_poles(design: FSFDesign, p: OSLParams, latency_samples: int = 1, horizon: int = 0) -> np.ndarray:
-    """Poles of the sampled FSF loop with the environment held (theta_j = 0).
+def discrete_loop_poles(design: FSFDesign, p: OSLParams, latency_samples: int = 1,
+                        predictor: Optional[StatePredictor] = None) -> np.ndarray:
+    """Poles of the sampled FSF loop on the nominal plant with the environment held (theta_j = 0).
 
-    Nominal ZOH knee model x = [phi_a, phi_a'], FIFO of ``latency_samples`` commands,
-    FSF acting on the ``horizon``-step prediction (0: on the measurement).
+    Nominal ZOH knee model x = [phi_a, phi_a'], a FIFO of ``latency_samples``
+    commands, and the FSF acting on the measurement or on ``predictor``'s
+    prediction. Stable iff every magnitude is < 1.
+
+    >>> d = design_fsf(50.0, 1.59, OSLParams())
+    >>> round(float(max(abs(discrete_loop_poles(d, OSLParams(), 1)))), 4)
+    0.7673
     """
-    d, h = int(latency_samples), int(horizon)
-    A, B = zoh(np.array([[0.0, 1.0], [-p.alpha, p.beta]]), np.array([[0.0], [p.K_t / (p.J * p.R)]]), p.T_s)
+    dl = int(latency_samples)
+    Ac = np.array([[0.0, 1.0], [-p.alpha, p.beta]])
+    A, B = zoh(Ac, np.array([[0.0], [p.K_t / (p.J * p.R)]]), p.T_s)
     G = design.state_gain(p)[:2]
-    n = 2 + d                                              # z = [x_k, V_{k-d}, ..., V_{k-1}]
+    n = 2 + dl                                             # z = [x_k, V_{k-d}, ..., V_{k-1}]
     M = np.zeros((n, n))
     M[:2, :2] = A
     M[:2, 2] = B[:, 0]
-    for i in range(d - 1):
+    for i in range(dl - 1):
         M[2 + i, 3 + i] = 1.0                              # shift the FIFO
-    # V_k = G (A^h x_k + sum_i A^{h-1-i} B V_{k-d+i})
-    M[n - 1, :2] = G @ np.linalg.matrix_power(A, h)
-    for i in range(h):
-        M[n - 1, 2 + i] += float(G @ (np.linalg.matrix_power(A, h - 1 - i) @ B)[:, 0])
+    if predictor is None:
+        M[n - 1, :2] = G                                   # V_k = G x_k
+    else:
+        if predictor.d != dl:
+            raise ValueError(f"predictor latency {predictor.d} != latency_samples {dl}")
+        gain = 1.0 / (1.0 - float(G @ predictor.w[:2]))   # V_k = G (Ah x + W buf + w V_k)
+        M[n - 1, :2] = gain * (G @ predictor._Ah)
+        M[n - 1, 2:] = gain * (G @ predictor._W)
     return np.linalg.eigvals(M)
 
 
@@ -175,12 +186,18 @@ def _design_ok(v: Mapping[str, Any]) -> Optional[str]:
         d = design_fsf(v["K_k"], v["B_k"], p, v["p2_hz"], v["limit_hz"])
     except FSFDesignError as e:
         return str(e)
-    h = v["latency_samples"] if v["predictor.enable"] else 0
-    rho = float(np.max(np.abs(discrete_loop_poles(d, p, v["latency_samples"], h))))
+    pred = _make_predictor(v, p)
+    rho = float(np.max(np.abs(discrete_loop_poles(d, p, v["latency_samples"], pred))))
     if rho >= 1.0:
         return (f"sampled FSF loop unstable with latency_samples = {v['latency_samples']} "
-                f"(predictor {'on' if h else 'off'}): largest pole magnitude {rho:.4f} >= 1")
+                f"(predictor {'on' if pred else 'off'}): largest pole magnitude {rho:.4f} >= 1")
     return None
+
+
+def _make_predictor(v: Mapping[str, Any], p: OSLParams) -> Optional[StatePredictor]:
+    if not v["predictor.enable"]:
+        return None
+    return StatePredictor(p, v["latency_samples"], v["predictor.offset_samples"], v["predictor.env_order"])
 
 
 def fsf_table() -> ParamTable:
@@ -196,7 +213,9 @@ def fsf_table() -> ParamTable:
         S("p2_hz", 50.0, "p2: high-frequency pole of (26) (paper 50 Hz; errata to (30))", "Hz", 0.1, 1e3),
         S("limit_hz", 50.0, "largest allowed pole/zero frequency of the design", "Hz", 0.1, 1e3),
         S("latency_samples", 1, "loop latency d the controller is designed for", "samples", 1, 50),
-        S("predictor.enable", False, "act on the d-step prediction of the state (latency compensation)", ""),
+        S("predictor.enable", False, "act on the predicted state at the centre of the command's hold interval (latency compensation)", ""),
+        S("predictor.offset_samples", 0.5, "prediction horizon beyond latency_samples (0.5: centre of the hold interval)", "samples", 0.0, 1.0, max_exclusive=True),
+        S("predictor.env_order", 3, "polynomial order of the phi_j extrapolation (1 const. velocity, 2 const. acceleration, 3 cubic Hermite)", "", 1, 3),
     ]
     return ParamTable(SECTION, specs, checks=(_design_ok,))
 
@@ -229,8 +248,8 @@ class FSFController:
         self.nominal = params_from(v)
         self.design = design_fsf(v["K_k"], v["B_k"], self.nominal, v["p2_hz"], v["limit_hz"])
         self._G = [float(g) for g in self.design.state_gain(self.nominal)]
-        d = v["latency_samples"]
-        self.predictor: Optional[StatePredictor] = StatePredictor(self.nominal, d) if v["predictor.enable"] else None
+        self.predictor: Optional[StatePredictor] = _make_predictor(v, self.nominal)
+        self._Gw = float(self.design.state_gain(self.nominal) @ self.predictor.w) if self.predictor else 0.0
 
     @property
     def params(self) -> Dict[str, Any]:
@@ -256,17 +275,20 @@ class FSFController:
                phi_j_dot_des: float = 0.0, V_other: float = 0.0) -> float:
         """V_c [V] from y_k (an :class:`~sea_sim.osl_testbed.OSLMeasurement`) and the references (motor frame).
 
-        With the predictor on, the references should be those at t_{k+d}, and
-        ``V_other`` (feedforward - DOB issued with this sample) completes the
-        recorded total command V_c + V_other (use ``predictor.replace_last`` if
-        it is only known later).
+        With the predictor on, the FSF acts on the predicted state at
+        t_k + h T_s (h = latency_samples + offset_samples), so the references
+        should be those at that time, and ``V_other`` (feedforward - DOB issued
+        with this sample) completes the total command V_k = V_c + V_other the
+        prediction depends on (use ``predictor.replace_last`` if it is only known
+        later). Call once per sample.
         """
         x = (meas.phi_a, meas.phi_a_dot, meas.phi_j, meas.phi_j_dot)
         if self.predictor is not None:
-            x = self.predictor.predict(x)
+            x = self.predictor.predict(x)                                 # x^ = x0 + w V_k
         g0, g1, g2, g3 = self._G
         V_c = (g0 * (x[0] - phi_a_des) + g1 * (x[1] - phi_a_dot_des)     # -(K1+K2) dphi_a - (B1+B2) dphi_a'
                + g2 * (x[2] - phi_j_des) + g3 * (x[3] - phi_j_dot_des))  # + K2 dphi_j + B2 dphi_j'
         if self.predictor is not None:
+            V_c = (V_c + self._Gw * V_other) / (1.0 - self._Gw)           # V_c = G(x0 + w (V_c + V_other) - x_des)
             self.predictor.push(V_c + V_other)
         return float(V_c)

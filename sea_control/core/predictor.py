@@ -1,54 +1,63 @@
 """Latency-compensating state predictor for the FSF (a discrete Smith-predictor form).
 
-Paper 001's FSF (22) assumes the measured state is the state its voltage acts
-on, with at most one sample of delay (Sec. II-C.2). A loop with latency
-``d`` samples (docs/ARCHITECTURE.md: V_k is applied over [t_{k+d}, t_{k+d+1}))
-feeds back a state that is ``d`` samples old by the time its command lands.
-This predictor rolls the nominal ZOH model (7), (11)-(12) forward over the
-commands already in flight,
+Paper 001's FSF (22) is designed in continuous time and, in the paper, fed
+back with "delayed feedback" of one sample (Sec. II-C.2). With a loop latency
+of ``d`` samples (docs/ARCHITECTURE.md: V_k is applied over
+[t_{k+d}, t_{k+d+1})) the measured state is d samples old when its command
+lands, and the held command adds half a sample more. The sampled closed loop
+then departs from (24)/(26) by -20 % at 20 Hz already with d = 1, and the
+loop goes unstable at d = 6 (see :func:`sea_control.core.fsf.discrete_loop_poles`).
 
-    x^_{k+h} = A_k^h x_k + sum_{i=0}^{h-1} A_k^{h-1-i} B_k V_{k-d+i},   h <= d,
+This predictor rolls the nominal ZOH model (7), (11)-(12) of the knee motor
+forward to the *middle* of the interval over which the command will be held,
 
-with x = [phi_a, phi_a', phi_j, phi_j'] (motor frame) and the environment side
-extrapolated at constant velocity (phi_j'' = 0: it is position-controlled and
-its future is unknown to the knee controller). The FSF then acts on x^_{k+h}.
-``h = d`` puts the feedback at the instant the command lands; the stored
-commands must be the *total* voltages issued (feedforward + FSF - DOB).
+    h = d + offset_samples            (offset 0.5: the centre of [t_{k+d}, t_{k+d+1}))
+    x^(t_k + h T_s) = e^{A h T_s} x_k + sum_i Phi_i V_{k-d+i} + w V_k + Env(phi_j history),
+
+with x = [phi_a, phi_a', phi_j, phi_j'] (motor frame). The commands in flight
+are the buffered ones; the part of the horizon past t_{k+d} is covered by the
+command being computed, V_k, which enters affinely (``x^ = x0 + w V_k``; the FSF
+solves for V_k). The environment side is position-controlled and its future
+unknown to the knee controller, so phi_j is extrapolated by a polynomial in
+time: order 1 (constant velocity), 2 (acceleration from the last two rates) or
+3 (the cubic Hermite through the last two samples of phi_j and phi_j'). Its
+effect on phi_a through the spring is integrated exactly.
+
+With d = 1, offset 0.5 and order 3 the sampled loop matches (26) within 0.2 %
+up to 20 Hz (see docs/readme/osl_plant_fsf_gait.md).
 
 Examples
 --------
 >>> from sea_control.core.osl_model import OSLParams
 >>> pr = StatePredictor(OSLParams(), latency_samples=3)
->>> x = pr.predict([0.0, 10.0, 0.0, 0.0])      # no commands in flight: free motion
->>> bool(0.0 < x[0] < 3 * OSLParams().T_s * 10.0)
-True
+>>> x0 = pr.predict([0.0, 10.0, 0.0, 0.0])     # no commands in flight: free motion
+>>> bool(0.0 < x0[0] < 3.5 * OSLParams().T_s * 10.0), bool(pr.w[1] > 0)
+(True, True)
 >>> pr.push(1.0); len(pr.buffer)
 3
 """
 from __future__ import annotations
 
+import math
 from collections import deque
-from typing import Optional, Sequence
+from typing import Sequence
 
 import numpy as np
+from scipy.linalg import expm
 
 from sea_control.core.osl_model import OSLParams, zoh
 
 
-def knee_model_with_env_hold(p: OSLParams) -> tuple:
-    """Continuous (A, B) of x = [phi_a, phi_a', phi_j, phi_j'] with V_a input and phi_j'' = 0.
-
-    Rows 1-2 are eq. (7)-(8) for the knee motor; rows 3-4 a constant-velocity
-    environment.
-    """
-    a = p.alpha
-    A = np.array([[0.0, 1.0, 0.0, 0.0], [-a, p.beta, a, 0.0], [0.0, 0.0, 0.0, 1.0], [0.0, 0.0, 0.0, 0.0]])
-    B = np.array([[0.0], [p.K_t / (p.J * p.R)], [0.0], [0.0]])
-    return A, B
+def _knee_matrices(p: OSLParams) -> tuple:
+    """Knee motor (7)-(8) as x_a' = Ac x_a + Bc V_a + Ec phi_j, x_a = [phi_a, phi_a']."""
+    Ac = np.array([[0.0, 1.0], [-p.alpha, p.beta]])
+    Bc = np.array([[0.0], [p.K_t / (p.J * p.R)]])
+    Ec = np.array([[0.0], [p.alpha]])
+    return Ac, Bc, Ec
 
 
 class StatePredictor:
-    """h-step state predictor over the d commands in flight (nominal model).
+    """Predicts the FSF state at the centre of the hold interval of the command being computed.
 
     Parameters
     ----------
@@ -56,37 +65,81 @@ class StatePredictor:
         Nominal model (never the true plant).
     latency_samples : int
         Loop latency d >= 1 the controller is designed for.
-    horizon : int, optional
-        Prediction horizon h, 0 <= h <= d (default d). h = 0 disables prediction.
+    offset_samples : float
+        Horizon beyond d, 0 <= offset < 1 [samples]; 0.5 = centre of the hold interval.
+    env_order : {1, 2, 3}
+        Polynomial order of the phi_j extrapolation.
+
+    Attributes
+    ----------
+    h : float
+        Horizon d + offset [samples].
+    w : ndarray (4,)
+        Sensitivity of the prediction to the command being computed, x^ = x0 + w V_k.
     """
 
-    def __init__(self, p: OSLParams, latency_samples: int, horizon: Optional[int] = None) -> None:
+    def __init__(self, p: OSLParams, latency_samples: int, offset_samples: float = 0.5, env_order: int = 3) -> None:
         d = int(latency_samples)
-        h = d if horizon is None else int(horizon)
-        if d < 1:
+        if d < 1 or d != latency_samples:
             raise ValueError(f"StatePredictor: latency_samples = {latency_samples}: expected an integer >= 1")
-        if not 0 <= h <= d:
-            raise ValueError(f"StatePredictor: horizon = {horizon}: expected 0 <= horizon <= latency_samples = {d}")
-        self.d, self.h = d, h
-        A, B = knee_model_with_env_hold(p)
-        Ak, Bk = zoh(A, B, p.T_s)
-        self._Ah = np.linalg.matrix_power(Ak, h)
-        # column i multiplies V_{k-d+i}, i = 0..h-1
-        self._W = np.zeros((4, d))
-        for i in range(h):
-            self._W[:, i] = (np.linalg.matrix_power(Ak, h - 1 - i) @ Bk)[:, 0]
+        if not 0.0 <= offset_samples < 1.0:
+            raise ValueError(f"StatePredictor: offset_samples = {offset_samples}: expected 0 <= offset < 1")
+        if env_order not in (1, 2, 3):
+            raise ValueError(f"StatePredictor: env_order = {env_order}: expected 1, 2 or 3")
+        self.d, self.order, self.T = d, int(env_order), p.T_s
+        self.h = d + float(offset_samples)
+        T, hT = p.T_s, self.h * p.T_s
+        Ac, Bc, Ec = _knee_matrices(p)
+        self._Ah = expm(Ac * hT)
+        # inputs: V_{k-d+i} held over [t_{k+i}, t_{k+i+1}) for i = 0..d-1, then V_k over [t_{k+d}, t_k + h T)
+        self._W = np.zeros((2, d))
+        _, Bi = zoh(Ac, Bc, T)
+        for i in range(d):
+            self._W[:, i] = (expm(Ac * (hT - (i + 1) * T)) @ Bi)[:, 0]
+        rest = hT - d * T
+        self._w = zoh(Ac, Bc, rest)[1][:, 0] if rest > 0 else np.zeros(2)
+        # phi_j(t_k + tau) = c0 + c1 tau + c2 tau^2 + c3 tau^3 -> chain of integrators driving the knee
+        M = np.zeros((6, 6))
+        M[:2, :2], M[:2, 2] = Ac, Ec[:, 0]
+        M[2, 3] = M[3, 4] = M[4, 5] = 1.0
+        E = expm(M * hT)[:2, 2:]
+        self._Ec = E @ np.diag([1.0, 1.0, 2.0, 6.0])       # multiplies [c0, c1, c2, c3]
+        self._pow = np.array([[1.0, hT, hT**2, hT**3], [0.0, 1.0, 2 * hT, 3 * hT**2]])
+        self.w = np.array([self._w[0], self._w[1], 0.0, 0.0])
         self.reset()
 
     def reset(self) -> None:
-        """Empty pipeline: d commands of 0 V (as the plant's FIFO starts)."""
+        """Empty pipeline (d commands of 0 V, as the plant's FIFO starts) and no phi_j history."""
         self.buffer: deque = deque([0.0] * self.d, maxlen=self.d)
+        self._prev = None
+
+    def env_coefficients(self, phi_j: float, phi_j_dot: float) -> np.ndarray:
+        """[c0..c3] of the phi_j extrapolation from this and the previous sample (updates the history)."""
+        T = self.T
+        c = np.array([phi_j, phi_j_dot, 0.0, 0.0])
+        if self._prev is not None and self.order >= 2:
+            pj, pv = self._prev
+            if self.order == 2:
+                c[2] = 0.5 * (phi_j_dot - pv) / T
+            else:  # cubic Hermite backwards: matches (phi_j, phi_j') at t_k and t_{k-1}
+                r1 = pj - phi_j + phi_j_dot * T          # = c2 T^2 - c3 T^3
+                r2 = pv - phi_j_dot                       # = -2 c2 T + 3 c3 T^2
+                c[3] = (2.0 * r1 + r2 * T) / T**3
+                c[2] = (r1 + c[3] * T**3) / T**2
+        self._prev = (float(phi_j), float(phi_j_dot))
+        return c
 
     def predict(self, x: Sequence[float]) -> np.ndarray:
-        """x^_{k+h} from the measured x_k = [phi_a, phi_a', phi_j, phi_j'] and the buffered commands."""
-        return self._Ah @ np.asarray(x, dtype=float) + self._W @ np.fromiter(self.buffer, float, self.d)
+        """x0 with x^ = x0 + w V_k, from x_k = [phi_a, phi_a', phi_j, phi_j'] (call once per sample)."""
+        c = self.env_coefficients(x[2], x[3])
+        xa = self._Ah @ np.array([x[0], x[1]], dtype=float) + self._W @ np.fromiter(self.buffer, float, self.d) + self._Ec @ c
+        xj = self._pow @ c
+        return np.array([xa[0], xa[1], xj[0], xj[1]])
 
     def push(self, V_a: float) -> None:
-        """Record the total command V_k issued at this sample (call once per sample, after :meth:`predict`)."""
+        """Record the total command V_k issued at this sample (after :meth:`predict`)."""
+        if not math.isfinite(V_a):
+            raise ValueError(f"StatePredictor.push: V_a = {V_a!r} is not finite")
         self.buffer.append(float(V_a))
 
     def replace_last(self, V_a: float) -> None:
