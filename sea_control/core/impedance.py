@@ -17,10 +17,11 @@ discretised with its pole matched (unit DC gain 1/K_d, exact for a step):
 Torque compensation, (32)-(33), written against the arm model (18) (the
 torque tau_L = f(phi) F_l measured through the spring, (14)):
 
-    tau_model(m) = J_a theta'' + m (r_I^2 theta''_f - g r cos(theta))   (18) + load inertia
+    tau_model(m) = (J_a + m r_I^2) theta'' - m g r cos(theta)          (18) + load inertia
     Delta m = m_hat - m_ref                                            (33)
-    tau = s_c [k_s tau_meas - tau_model(m_ref) - Delta m (r_I^2 theta''_f - g r cos theta)]  (32)
-        = s_c [k_s tau_meas - tau_model(m_hat)]
+    tau = s_c [k_s tau_meas - tau_model(m_ref) - Delta m (r_I^2 theta''_I - g r cos theta)]  (32)
+
+with theta''_I the acceleration used for the inertia of Delta m (see below).
 
 ``s_c`` (``contact_sign``, default -1) turns the unexplained actuator torque into
 the contact torque acting on the arm in +theta, so the arm yields the way an
@@ -34,9 +35,13 @@ inertia torque Delta m r^2 theta'' remains (about 0.1 deg per kg at
 K_d = 150 N m/rad), so ``r_I`` (default r: a point load) adds it. A
 compensation that overshoots the true mass renders a negative mass
 (m - m_hat) r^2 s^2 + B_d s + K_d, which is unstable for an ideal position
-loop; ``theta_ddot_lpf_hz`` low-passes theta'' in the inertia term to keep the
-loop gain of that negative mass below one at high frequency. The lowest
-point is where theta''' = 0, so the filter's lag costs little there.
+loop (a position loop much stiffer than K_d follows theta_d closely, and
+(J s^2 + K_v s + K_p)(B_d s + K_d) - K_p (m_hat - m) r^2 s^2 loses its s^2
+coefficient). Therefore the load-inertia term uses the *desired* acceleration
+``theta_ddot_ref`` when the caller passes it (feed-forward: no loop is closed
+through an overshooting m_hat, and the true load inertia left in tau_meas is a
+positive mass); without it, the measured theta'' low-passed at
+``theta_ddot_lpf_hz`` is used (stable only while the overshoot is small).
 
 Examples
 --------
@@ -167,15 +172,14 @@ class ImpedanceModel:
     def tau_model(self, m: float, theta: float, theta_ddot: float) -> float:
         """Model torque tau_L of (18) for a load m [kg], with the load inertia [N m].
 
-        Uses the filtered theta'' from the last :meth:`compensate` in the inertia term.
-
         >>> round(ImpedanceModel().tau_model(2.0, 0.0, 0.0), 3)
         -3.924
         """
         c = self.cfg
-        return c.J_a * theta_ddot + m * (c.r_I * c.r_I * self.theta_ddot_f - c.g * c.r * math.cos(theta))
+        return (c.J_a + m * c.r_I * c.r_I) * theta_ddot - m * c.g * c.r * math.cos(theta)
 
-    def compensate(self, tau_meas: float, m_hat: float, theta: float, theta_ddot: float) -> float:
+    def compensate(self, tau_meas: float, m_hat: float, theta: float, theta_ddot: float,
+                   theta_ddot_ref: Optional[float] = None) -> float:
         """Contact torque tau for the impedance model, (32)-(33) [N m].
 
         Parameters
@@ -184,6 +188,8 @@ class ImpedanceModel:
         m_hat : float  estimated load mass [kg] (m_ref for "without estimation")
         theta : float  arm angle [rad]
         theta_ddot : float  arm acceleration estimate [rad/s^2]
+        theta_ddot_ref : float, optional  desired arm acceleration [rad/s^2]; used for
+            the inertia of Delta m when given (stable when m_hat overshoots)
         """
         if self.a_f > 0.0:
             if not self._f_init:
@@ -192,7 +198,10 @@ class ImpedanceModel:
         else:
             self.theta_ddot_f = theta_ddot
         c = self.cfg
-        return c.contact_sign * (c.tau_scale * tau_meas - self.tau_model(m_hat, theta, theta_ddot))  # (32) with Delta m = m_hat - m_ref
+        dm = m_hat - c.m_ref                                                   # Delta m (33)
+        thdd_I = self.theta_ddot_f if theta_ddot_ref is None else theta_ddot_ref
+        g_dm = dm * (c.r_I * c.r_I * thdd_I - c.g * c.r * math.cos(theta))    # -g(Delta m, theta) + inertia
+        return c.contact_sign * (c.tau_scale * tau_meas - self.tau_model(c.m_ref, theta, theta_ddot) - g_dm)  # (32)
 
 
 def impedance_specs(prefix: str = "impedance.") -> List[ParamSpec]:
