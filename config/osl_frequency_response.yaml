@@ -1,0 +1,26 @@
+# Experiment osl_frequency_response (paper 001, Table III). The plant, FSF and
+# DOB defaults come from config/osl_testbed.yaml (the calibrated testbed);
+# values here override them; `sea_experiment ... --set section.param=value`
+# overrides both.
+experiment:
+  ros__parameters:
+    f_lo_hz: 0.5
+    f_hi_hz: 50.0
+    per_decade: 5            # 11 log-spaced wavelet frequencies, 0.5 ... 50 Hz
+    repetitions: 5           # paper: 5 per frequency
+    cycles: 6.0
+    min_wavelet_s: 1.0
+    pause_s: 2.0             # paper: >= 2 s
+    amplitude_rad: 0.1       # paper: 0.1 rad
+    paper_f_q_hz: 10.0       # paper's DOB setting for dob_paper
+    paper_zeta: 0.7
+    design_for_plant_latency: true
+fsf_controller:
+  ros__parameters:
+    predictor.enable: true   # our default: FSF on the d-step prediction
+dob:
+  ros__parameters:
+    enabled: true
+    variant: zpet
+    f_q_hz: 30.0
+    zeta: 0.7

@@ -1,0 +1,191 @@
+"""Stability of the full discrete OSL loop (plant, latency, DOB, FSF), computed rather than found.
+
+Paper 001 (Harris et al., RA-L 2024), Sec. IV: "By trial and error, the DOB
+was found to be stable for f_q <= 10 Hz and zeta = 0.7 ... and f_q <= 5 Hz
+and zeta = 1.5". Here the closed-loop poles of the sampled loop are computed:
+
+- plant: the knee motor (1)-(2) with the *true* parameters, ZOH (11)-(12),
+  environment held (phi_j = 0; it is position-controlled and exogenous);
+- latency: a FIFO of d commands (docs/ARCHITECTURE.md);
+- FSF (22) with its optional d-step state predictor
+  (:mod:`sea_control.core.fsf`, :mod:`sea_control.core.predictor`);
+- DOB (17)-(21), any variant of :mod:`sea_control.core.dob`.
+
+The loop is linear (friction, quantisation, noise and saturation aside), so
+one sample is a matrix M acting on the stacked state
+``[phi_a, phi_a', FIFO (d), DOB state, predictor buffer]``. M is obtained by
+running *the per-sample components themselves* (FSFController.update,
+DisturbanceObserver/DOBFilter.update, the predictor's buffer) on unit
+states: the analysed loop is exactly the loop that runs. The loop is stable
+iff the spectral radius of M is < 1.
+
+Examples
+--------
+>>> from sea_control.core.osl_model import OSLParams
+>>> from sea_control.core.fsf import FSFController, fsf_table
+>>> fsf = FSFController(fsf_table().resolve())
+>>> rho = spectral_radius(OSLParams(), 1, fsf, None)
+>>> bool(rho < 1.0)
+True
+"""
+from __future__ import annotations
+
+from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
+
+import numpy as np
+
+from sea_control.core.dob import DOBFilter, DisturbanceObserver
+from sea_control.core.osl_model import OSLParams, zoh
+from sea_control.params import ParamError
+
+Array = np.ndarray
+
+
+class _Meas:
+    """Minimal stand-in for an OSLMeasurement (same attribute names)."""
+
+    __slots__ = ("t", "phi_a", "phi_j", "phi_a_dot", "phi_j_dot")
+
+    def __init__(self, phi_a: float, phi_a_dot: float) -> None:
+        self.t, self.phi_a, self.phi_a_dot, self.phi_j, self.phi_j_dot = 0.0, phi_a, phi_a_dot, 0.0, 0.0
+
+
+def knee_zoh(p_true: OSLParams, b_extra: float = 0.0) -> Tuple[Array, Array]:
+    """ZOH (11)-(12) of the knee motor x = [phi_a, phi_a'] with V_a input, phi_j = 0.
+
+    ``b_extra`` adds linear (viscous gearbox) damping [N m s/rad] to b.
+
+    >>> A, B = knee_zoh(OSLParams()); A.shape, B.shape
+    ((2, 2), (2, 1))
+    """
+    p = p_true
+    A = np.array([[0.0, 1.0], [-p.K_s / (p.J * p.N**2), -(p.b + b_extra + p.K_t**2 / p.R) / p.J]])
+    B = np.array([[0.0], [p.K_t / (p.J * p.R)]])
+    return zoh(A, B, p.T_s)
+
+
+def _dob_filter(dob: Any) -> Optional[DOBFilter]:
+    if dob is None:
+        return None
+    if isinstance(dob, DisturbanceObserver):
+        return dob.filter if dob.params["enabled"] else None
+    return dob
+
+
+def loop_matrix(p_true: OSLParams, latency_samples: int, fsf: Any, dob: Any = None, b_extra: float = 0.0) -> Array:
+    """One-sample transition matrix M of the closed loop (no exogenous inputs).
+
+    Parameters
+    ----------
+    p_true : OSLParams
+        True plant parameters (nominal x (1 + mismatch)).
+    latency_samples : int
+        Plant loop latency d >= 1 (FIFO length).
+    fsf : FSFController
+        The FSF component (its gains and predictor are used as they run).
+    dob : DisturbanceObserver, DOBFilter or None
+        None (or a disabled observer): DOB off.
+    b_extra : float
+        Extra linear damping of the true plant (gearbox viscous friction) [N m s/rad].
+
+    Notes
+    -----
+    The components' internal states are saved and restored, so a running
+    loop can be analysed without disturbing it.
+    """
+    d = int(latency_samples)
+    Ap, Bp = knee_zoh(p_true, b_extra)
+    filt = _dob_filter(dob)
+    nq = filt.order if filt is not None else 0
+    pred = getattr(fsf, "predictor", None)
+    nb = pred.d if pred is not None else 0
+    n = 2 + d + nq + nb
+    saved_q = filt.x.copy() if filt is not None else None
+    saved_b = list(pred.buffer) if pred is not None else None
+    M = np.zeros((n, n))
+    try:
+        for i in range(n):
+            s = np.zeros(n)
+            s[i] = 1.0
+            x = s[:2]
+            fifo = s[2:2 + d]
+            if filt is not None:
+                filt.x = s[2 + d:2 + d + nq].copy()
+            if pred is not None:
+                pred.buffer.clear()
+                pred.buffer.extend(float(v) for v in s[2 + d + nq:])
+            V_c = fsf.update(_Meas(float(x[0]), float(x[1])), 0.0, 0.0)
+            V_hat = filt.update(float(x[0]), 0.0, V_c) if filt is not None else 0.0
+            V_cmd = V_c - V_hat
+            if pred is not None:
+                pred.replace_last(V_cmd)
+            out = np.zeros(n)
+            out[:2] = Ap @ x + Bp[:, 0] * fifo[0]          # applies V_{k-d}
+            out[2:2 + d] = np.r_[fifo[1:], V_cmd]
+            if filt is not None:
+                out[2 + d:2 + d + nq] = filt.x
+            if pred is not None:
+                out[2 + d + nq:] = np.fromiter(pred.buffer, float, nb)
+            M[:, i] = out
+    finally:
+        if filt is not None:
+            filt.x = saved_q
+        if pred is not None:
+            pred.buffer.clear()
+            pred.buffer.extend(saved_b)
+    return M
+
+
+def spectral_radius(p_true: OSLParams, latency_samples: int, fsf: Any, dob: Any = None, b_extra: float = 0.0) -> float:
+    """Largest closed-loop pole magnitude; the loop is stable iff it is < 1."""
+    return float(np.max(np.abs(np.linalg.eigvals(loop_matrix(p_true, latency_samples, fsf, dob, b_extra)))))
+
+
+def dob_spectral_radius(
+    p_true: OSLParams, p_nom: OSLParams, latency_samples: int, fsf: Any,
+    f_q_hz: float, zeta: float, variant: str, dob_latency: Optional[int] = None, b_extra: float = 0.0,
+) -> float:
+    """Spectral radius of the loop with a DOB (f_q_hz, zeta, variant) designed on ``p_nom``."""
+    filt = DOBFilter(p_nom, f_q_hz, zeta, variant, latency_samples if dob_latency is None else dob_latency)
+    return spectral_radius(p_true, latency_samples, fsf, filt, b_extra)
+
+
+def max_stable_cutoff(
+    p_true: OSLParams, p_nom: OSLParams, latency_samples: int, fsf: Any, zeta: float, variant: str,
+    f_lo: float = 0.5, f_hi: float = 200.0, n_grid: int = 48, tol_hz: float = 0.05,
+    dob_latency: Optional[int] = None, b_extra: float = 0.0,
+) -> float:
+    """Largest f_q [Hz] such that every cutoff in [f_lo, f_q] gives a stable loop.
+
+    Scans a log grid, then bisects the first stable -> unstable crossing to
+    ``tol_hz``. Returns 0.0 if f_lo is already unstable, f_hi if nothing on the
+    grid is unstable.
+    """
+    def rho(f: float) -> float:
+        return dob_spectral_radius(p_true, p_nom, latency_samples, fsf, f, zeta, variant, dob_latency, b_extra)
+
+    grid = np.logspace(np.log10(f_lo), np.log10(f_hi), n_grid)
+    if rho(grid[0]) >= 1.0:
+        return 0.0
+    for a, b in zip(grid[:-1], grid[1:]):
+        if rho(b) >= 1.0:
+            while b - a > tol_hz:
+                m = 0.5 * (a + b)
+                a, b = (m, b) if rho(m) < 1.0 else (a, m)
+            return float(a)
+    return float(f_hi)
+
+
+def require_stable(p_true: OSLParams, latency_samples: int, fsf: Any, dob: Any, b_extra: float = 0.0, where: str = "dob") -> float:
+    """Raise ParamError if the loop is predicted unstable; return the spectral radius otherwise.
+
+    The reason names the DOB setting and the predicted largest pole magnitude.
+    """
+    rho = spectral_radius(p_true, latency_samples, fsf, dob, b_extra)
+    if not rho < 1.0:
+        filt = _dob_filter(dob)
+        what = (f"f_q_hz = {filt.f_q_hz:g}, zeta = {filt.zeta:g}, variant = {filt.variant}" if filt is not None else "DOB off")
+        raise ParamError(
+            f"{where}: {what} is predicted unstable with the plant's latency_samples = {latency_samples}: "
+            f"largest closed-loop pole magnitude {rho:.4f} >= 1")
+    return rho

@@ -1,0 +1,167 @@
+"""Offline closed loop of the OSL testbed: a composition of the per-sample components.
+
+Paper 001 (Harris et al., RA-L 2024), Fig. 2. Per sample k (docs/ARCHITECTURE.md):
+
+1. ``y_k = plant.measure()`` (quantised, noisy encoders);
+2. ``V_ff`` from the feedforward (13)-(16) when a reference is given;
+3. ``V_c = fsf.update(y_k, refs)`` (22)-(23), on the d-step prediction if enabled;
+4. ``V_des = V_ff + V_c``; ``V^_d = dob.update(phi_a, phi_j, V_des)`` (21);
+5. ``V_cmd = V_des - V^_d`` (recorded in the FSF predictor);
+6. ``plant.step(V_cmd, theta_j(t_{k+1}))``: the environment imposes theta_j.
+
+The values passed are the float64 values the ROS graph passes, in the same
+order. The measured spring torque and joint angle follow (3)-(4) from the
+encoders: tau_s = K_s (phi_j - phi_a) / N, theta_j = phi_j / N.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any, Callable, Dict, Mapping, Optional, Tuple
+
+import numpy as np
+
+from sea_control.core.dob import DisturbanceObserver, dob_table
+from sea_control.core.dob_stability import require_stable, spectral_radius
+from sea_control.core.fsf import FSFController, fsf_table
+from sea_control.params import ParamError, ParamTable, load_params_file
+from sea_control.share import config_path
+from sea_sim.osl_testbed import OSLTestbed, plant_table
+
+Array = np.ndarray
+#: reference(t) -> (theta_j, theta_j_dot, phi_a_des, phi_a_dot_des, V_ff) at time t
+Reference = Callable[[float], Tuple[float, float, float, float, float]]
+
+
+@dataclass
+class OSLLoop:
+    """Plant + FSF + DOB composed per sample.
+
+    Parameters
+    ----------
+    plant : OSLTestbed
+    fsf : FSFController
+    dob : DisturbanceObserver
+    """
+
+    plant: OSLTestbed
+    fsf: FSFController
+    dob: DisturbanceObserver
+
+    @classmethod
+    def build(cls, params: Mapping[str, Mapping[str, Any]], seed: int = 0, check: bool = True) -> "OSLLoop":
+        """From resolved sections ``plant_sim``, ``fsf_controller``, ``dob``.
+
+        With ``check``, a loop predicted unstable raises ParamError (reason:
+        the predicted pole magnitude) before anything is simulated.
+        """
+        loop = cls(OSLTestbed(params["plant_sim"], seed=seed), FSFController(params["fsf_controller"]),
+                   DisturbanceObserver(params["dob"]))
+        if check:
+            loop.require_stable()
+        return loop
+
+    def _b_extra(self) -> float:
+        p = self.plant.params
+        return float(p["friction.viscous_nms"]) if p["enable.viscous"] else 0.0
+
+    def spectral_radius(self) -> float:
+        """Largest closed-loop pole magnitude of this loop (true plant, its latency)."""
+        return spectral_radius(self.plant.true, self.plant.params["latency_samples"], self.fsf, self.dob, self._b_extra())
+
+    def require_stable(self) -> float:
+        return require_stable(self.plant.true, self.plant.params["latency_samples"], self.fsf, self.dob,
+                              self._b_extra(), where="dob")
+
+    def reset(self) -> None:
+        self.plant.reset()
+        self.fsf.reset()
+        self.dob.reset()
+
+    def run(self, t_end: float, theta_j_fn: Callable[[float], float], reference: Optional[Reference] = None,
+            diverge_rad: float = 50.0) -> Dict[str, Array]:
+        """Simulate [0, t_end) and return the sampled signals.
+
+        Parameters
+        ----------
+        t_end : float, s
+        theta_j_fn : callable
+            Joint angle imposed by the environment motor, theta_j(t) [rad].
+        reference : callable, optional
+            Desired trajectory and feedforward (see :data:`Reference`); None:
+            regulate about zero (frequency-response test).
+        diverge_rad : float
+            Stop early (``diverged`` = 1) if |phi_a| exceeds this [rad, motor frame].
+
+        Returns
+        -------
+        dict of arrays
+            t, theta_j, tau_s (measured, from the encoders), theta_a, V_cmd, V_hat,
+            tau_s_true, theta_j_true; and scalar ``diverged`` (0/1).
+        """
+        plant, fsf, dob = self.plant, self.fsf, self.dob
+        T = plant.T_s
+        n = int(round(t_end / T))
+        N = plant.nominal.N
+        K_s = plant.nominal.K_s
+        d = int(self.fsf.params["latency_samples"]) if fsf.predictor is not None else 0
+        pred = fsf.predictor
+        out = {k: np.zeros(n) for k in ("t", "theta_j", "tau_s", "theta_a", "V_cmd", "V_hat", "tau_s_true")}
+        diverged = 0
+        for k in range(n):
+            t = k * T
+            m = plant.measure()
+            if reference is None:
+                V_ff, pa, pad, pj, pjd = 0.0, 0.0, 0.0, 0.0, 0.0
+            else:
+                th, thd, pa, pad, V_ff = reference(t + d * T)   # the FSF acts on x^_{k+d}: references there
+                pj, pjd = N * th, N * thd
+                V_ff = reference(t)[4]
+            V_c = fsf.update(m, pa, pj, pad, pjd, V_ff)
+            V_des = V_ff + V_c
+            V_hat = dob.update(m.phi_a, m.phi_j, V_des)
+            V_cmd = V_des - V_hat
+            if pred is not None:
+                pred.replace_last(V_cmd)
+            out["t"][k] = t
+            out["theta_j"][k] = m.phi_j / N
+            out["theta_a"][k] = m.phi_a / N
+            out["tau_s"][k] = K_s * (m.phi_j - m.phi_a) / N
+            out["V_cmd"][k] = V_cmd
+            out["V_hat"][k] = V_hat
+            out["tau_s_true"][k] = plant.truth()["tau_s"]
+            plant.step(V_cmd, theta_j_fn(t + T))
+            if not abs(m.phi_a) < diverge_rad:
+                diverged = 1
+                for key in out:
+                    out[key] = out[key][: k + 1]
+                break
+        out["diverged"] = np.array(diverged)
+        return out
+
+
+def _with_defaults(table: ParamTable, values: Mapping[str, Any]) -> ParamTable:
+    """Copy of ``table`` whose defaults are ``values`` (validated by the table)."""
+    resolved = table.resolve(base={k: v for k, v in values.items() if k in table})
+    specs = [replace(s, default=resolved[s.name]) for s in table.specs]
+    return ParamTable(table.section, specs, table.checks)
+
+
+def osl_tables(extra: Optional[Mapping[str, ParamTable]] = None) -> Dict[str, ParamTable]:
+    """Sections ``plant_sim``, ``fsf_controller``, ``dob`` with defaults from ``config/osl_testbed.yaml``.
+
+    The testbed file holds the calibrated plant (the default scenario); an
+    experiment's own ``config/<NAME>.yaml`` and ``--set`` override it.
+    """
+    base = {"plant_sim": plant_table(), "fsf_controller": fsf_table(), "dob": dob_table()}
+    try:
+        doc = load_params_file(config_path("osl_testbed"))
+    except (FileNotFoundError, ParamError):
+        doc = {}
+    shared = doc.get("**", {})
+    out: Dict[str, ParamTable] = {}
+    for name, t in base.items():
+        vals = {k: v for k, v in shared.items() if k in t}
+        vals.update({k: v for k, v in doc.get(name, {}).items() if k in t})
+        out[name] = _with_defaults(t, vals)
+    out.update(extra or {})
+    return out
