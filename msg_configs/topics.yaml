@@ -71,17 +71,21 @@ topics:
       changed_parameters: {quantity: "every accepted parameter change (rclpy publishes it)", unit: "per parameter (see its descriptor)"}
 
   # ------------------------------------------------------------------ OSL testbed
+  # sample k: plant_sim -> y_k; gait_trajectory -> references/feedforward and the
+  # environment command for k; fsf_controller -> V_des = FSF (22) + feedforward;
+  # dob -> V_a = V_des - V^_d; plant_sim steps with V_a and theta_j_cmd.
   - name: /osl/measurement
     type: sensor_msgs/msg/JointState
     qos: control
     qos_realtime: control_rt
     publisher: plant_sim
-    subscribers: [dob, fsf_controller, gait_trajectory, recorder]
+    subscribers: [fsf_controller, dob, gait_trajectory, recorder]
     models: [osl_testbed]
     per_sample: true
     joints: [knee_motor, environment_motor]
     fields:
-      position: {symbols: [phi_a, phi_j], quantity: "sampled, quantised encoder angles, motor frame (phi = N theta), eq. (4)", unit: rad}
+      position: {symbols: [phi_a, phi_j], quantity: "y_k: sampled, quantised, noisy encoder angles, motor frame (phi = N theta, eq. (4))", unit: rad}
+      velocity: {symbols: [phi_a_dot, phi_j_dot], quantity: "their measured rates, motor frame", unit: rad/s}
 
   - name: /osl/reference
     type: sensor_msgs/msg/JointState
@@ -93,8 +97,9 @@ topics:
     per_sample: true
     joints: [knee_motor, environment_motor]
     fields:
-      position: {symbols: [phi_a_des, phi_j_des], quantity: "desired motor-frame angles of the FSF law (22)", unit: rad}
-      effort: {symbols: [V_ff, tau_ref], quantity: "V_ff: model-inversion feedforward voltage (13)-(16) [V]; tau_ref: reference joint torque of the gait/impedance test [N m]", unit: "V, N m"}
+      position: {symbols: [phi_a_des, phi_j_des], quantity: "desired motor-frame angles of the FSF law (22) for sample k", unit: rad}
+      velocity: {symbols: [phi_a_dot_des, phi_j_dot_des], quantity: "their desired rates", unit: rad/s}
+      effort: {symbols: [V_ff], quantity: "model-inversion feedforward voltage (13)-(16) on the knee motor (one element: knee_motor)", unit: V}
 
   - name: /osl/environment_command
     type: sensor_msgs/msg/JointState
@@ -106,31 +111,31 @@ topics:
     per_sample: true
     joints: [environment_motor]
     fields:
-      position: {symbols: [theta_j_cmd], quantity: "joint angle imposed by the position-controlled environment motor (wavelets, gait + perturbation), joint frame", unit: rad}
+      position: {symbols: [theta_j_cmd], quantity: "joint angle the position-controlled environment motor must reach at t_{k+1} (wavelets, gait + perturbation), joint frame; the plant interpolates with the secant rate", unit: rad}
 
-  - name: /osl/dob_compensation
+  - name: /osl/voltage_desired
     type: sensor_msgs/msg/JointState
     qos: control
     qos_realtime: control_rt
-    publisher: dob
-    subscribers: [fsf_controller, recorder]
+    publisher: fsf_controller
+    subscribers: [dob, recorder]
     models: [osl_testbed]
     per_sample: true
     joints: [knee_motor]
     fields:
-      effort: {symbols: [V_dob], quantity: "DOB voltage correction for sample k, eqs. (17)-(21) (added to the FSF voltage)", unit: V}
+      effort: {symbols: [V_des], quantity: "V_des = V_c (FSF (22)-(23)) + V_ff: the voltage before the DOB correction", unit: V}
 
   - name: /osl/motor_command
     type: sensor_msgs/msg/JointState
     qos: control
     qos_realtime: control_rt
-    publisher: fsf_controller
-    subscribers: [plant_sim, dob, recorder]
+    publisher: dob
+    subscribers: [plant_sim, fsf_controller, recorder]
     models: [osl_testbed]
     per_sample: true
-    joints: [knee_motor]
+    joints: [knee_motor, dob]
     fields:
-      effort: {symbols: [V_a], quantity: "knee motor voltage command u_k computed from sample k (FSF (22) + feedforward + DOB), before the driver's saturation", unit: V}
+      effort: {symbols: [V_a, V_d_hat], quantity: "V_a = V_des - V^_d: the knee motor voltage command u_k computed from y_k, before the driver's saturation [V]; V^_d: the DOB disturbance estimate (17)-(21) [V]", unit: "V, V"}
 
   # ------------------------------------------------------------------ RFSEA linkage
   - name: /rfsea/measurement

@@ -1,0 +1,330 @@
+"""The shared rclpy adapter every sea_control node is built on.
+
+:class:`SeaNode` turns one :class:`~sea_control.params.ParamTable` into ROS
+parameters (one ``ParameterDescriptor`` per ``ParamSpec``: type, description
+with units, ``FloatingPointRange``/``IntegerRange``, ``read_only``), validates
+them at start (a bad params file or ``-p`` value exits with status 2 and a
+one-line reason) and on every runtime change (``add_on_set_parameters_callback``:
+range, the table's named cross-parameter checks, then the node's
+:meth:`SeaNode.apply_params`, which forwards to the cores' ``set_params`` so a
+DOB/FSF design predicted unstable is rejected with the core's reason). An
+accepted change reaches the core's next ``update``. A rejected one changes
+nothing and the run goes on.
+
+Every node publishes ``/diagnostics`` once per ``diagnostics_period_s`` of wall
+time: loop period/latency p50/p99/max, missed deadlines and fault counts
+(:mod:`sea_control.nodes.diag`). Sample-driven nodes use
+:class:`sea_control.nodes.sampling.SampleNode`.
+
+:func:`run_node` / :func:`run_nodes` are the ``main()`` of every executable:
+they install SIGINT/SIGTERM handlers (clean stop: the node's ``shutdown()``
+runs, status 0), and spin with the executor named by the ``executor``
+parameter: ``events`` (``rclpy.experimental.EventsExecutor``, the default, see
+``bench/bench_ros.py``) or ``single_threaded``. Both are spun as a loop of
+``spin_until_future_complete(stop, timeout_sec=0.1)``, which avoids the
+EventsExecutor's busy ``spin()`` that ignores SIGINT.
+"""
+from __future__ import annotations
+
+import signal
+import sys
+import time
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Type
+
+from sea_control.contract import Contract, load_contract
+from sea_control.nodes.diag import Faults, LoopStats, to_status_values
+from sea_control.params import ParamError, ParamSpec, ParamTable, load_params_file
+
+import rclpy
+from rclpy.node import Node
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult
+from rclpy.parameter import Parameter
+
+#: Parameters every node declares (besides its table); set them under ``/**``.
+COMMON_SPECS = [
+    ParamSpec("mode", "lockstep", "lockstep: sample k+1 only after command k; realtime: wall-clock plant", "", choices=("lockstep", "realtime"), read_only=True),
+    ParamSpec("executor", "events", "executor: events (rclpy.experimental.EventsExecutor) or single_threaded", "", choices=("events", "single_threaded"), read_only=True),
+    ParamSpec("diagnostics_period_s", 1.0, "wall-clock period of /diagnostics", "s", 0.05, 60.0, read_only=True),
+    ParamSpec("stale_timeout_s", 0.05, "realtime mode: an input older than this (wall clock) is a stale-input fault", "s", 1e-4, 10.0),
+]
+_COMMON = {s.name for s in COMMON_SPECS} | {"use_sim_time"}
+
+_PTYPE = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER, float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}
+_ATYPE = {bool: ParameterType.PARAMETER_BOOL_ARRAY, int: ParameterType.PARAMETER_INTEGER_ARRAY, float: ParameterType.PARAMETER_DOUBLE_ARRAY, str: ParameterType.PARAMETER_STRING_ARRAY}
+_INT64 = 2**63 - 1
+
+
+class StartupError(RuntimeError):
+    """The node cannot start: bad params file, value or core configuration."""
+
+
+def descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    """The ROS ``ParameterDescriptor`` of one table entry (units in the description)."""
+    t = spec.type
+    ptype = _ATYPE[spec.element_type or float] if t is list else _PTYPE[t]
+    desc = spec.description + (f" [{spec.units}]" if spec.units else "")
+    if spec.choices:
+        desc += f" (one of: {', '.join(spec.choices)})"
+    if spec.min_exclusive or spec.max_exclusive:
+        desc += f" (range {spec.range_text()})"
+    d = ParameterDescriptor(name=spec.name, type=ptype, description=desc, read_only=spec.read_only, dynamic_typing=False)
+    if spec.min is not None or spec.max is not None:
+        if t is float or (t is list and spec.element_type is float):
+            d.floating_point_range = [FloatingPointRange(
+                from_value=float(spec.min) if spec.min is not None else -float("inf"),
+                to_value=float(spec.max) if spec.max is not None else float("inf"), step=0.0)]
+        elif t is int or (t is list and spec.element_type is int):
+            d.integer_range = [IntegerRange(
+                from_value=int(spec.min) if spec.min is not None else -_INT64,
+                to_value=int(spec.max) if spec.max is not None else _INT64, step=0)]
+    return d
+
+
+def _ros_args_overrides(argv: Sequence[str], node_name: str) -> Dict[str, Dict[str, Any]]:
+    """``{'node': {...}, '**': {...}, '-p': {...}}`` from ``--params-file`` and ``-p`` in ``argv``.
+
+    Raises ParamError naming the file for an unreadable or malformed params file.
+    """
+    out: Dict[str, Dict[str, Any]] = {"node": {}, "**": {}, "-p": {}}
+    in_ros = False
+    it = iter(list(argv))
+    for a in it:
+        if a == "--ros-args":
+            in_ros = True
+        elif a == "--":
+            in_ros = False
+        elif in_ros and a == "--params-file":
+            doc = load_params_file(next(it, ""))
+            for sect, vals in doc.items():
+                if sect in (node_name, f"{node_name}"):
+                    out["node"].update(vals)
+                elif sect in ("**", "*"):
+                    out["**"].update(vals)
+        elif in_ros and a in ("-p", "--param"):
+            item = next(it, "")
+            if ":=" not in item:
+                raise ParamError(f"-p {item!r}: expected name:=value")
+            k, v = item.split(":=", 1)
+            import yaml
+
+            out["-p"][k] = yaml.safe_load(v) if v else ""
+    return out
+
+
+class SeaNode(Node):
+    """Base of every sea_control node: parameters from a table, diagnostics, faults.
+
+    Subclasses set ``NODE_NAME`` and implement :meth:`make_table` (the node's
+    parameters, without :data:`COMMON_SPECS`), :meth:`configure` (build the core
+    objects from the resolved values; raise ParamError to refuse) and, for
+    runtime changes, :meth:`apply_params`.
+    """
+
+    NODE_NAME = "sea_node"
+
+    def __init__(self, argv: Optional[Sequence[str]] = None, contract: Optional[Contract] = None, **kw: Any) -> None:
+        super().__init__(self.NODE_NAME, **kw)
+        self.contract = contract or load_contract()
+        self.faults = Faults()
+        self.stats = LoopStats()
+        own = self.make_table()
+        self.table = ParamTable(own.section, list(COMMON_SPECS) + list(own.specs), own.checks)
+        self._argv = list(argv if argv is not None else sys.argv)
+        self._check_overrides(self._argv)
+        self.values: Dict[str, Any] = {}
+        for spec in self.table.specs:
+            try:
+                p = (self.get_parameter(spec.name) if self.has_parameter(spec.name)
+                     else self.declare_parameter(spec.name, spec.default, descriptor(spec)))
+            except Exception as e:  # rclpy raises its own exception types for type/range
+                raise StartupError(f"{self.NODE_NAME}.{spec.name}: {e}") from None
+            self.values[spec.name] = p.value if not isinstance(p.value, (list, tuple)) else list(p.value)
+            if spec.type is list and not isinstance(self.values[spec.name], list):
+                self.values[spec.name] = list(self.values[spec.name])
+        self.mode: str = str(self.values["mode"])
+        try:
+            self.values = self.table.resolve(self.values)
+            self.configure(dict(self.values))
+        except ParamError as e:
+            raise StartupError(str(e)) from None
+        self.add_on_set_parameters_callback(self._on_set)
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", self.qos("/diagnostics"))
+        from rclpy.clock import Clock, ClockType
+
+        self._diag_timer = self.create_timer(float(self.values["diagnostics_period_s"]), self.publish_diagnostics,
+                                             clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    # ---- to override ---------------------------------------------------------
+    def make_table(self) -> ParamTable:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def configure(self, values: Dict[str, Any]) -> None:
+        """Build the cores from the resolved ``values``; raise ParamError to refuse."""
+
+    def apply_params(self, changes: Dict[str, Any], values: Dict[str, Any]) -> None:
+        """Forward accepted ``changes`` (``values`` = the full new set) to the cores.
+
+        Must raise ParamError, changing nothing, if a core rejects them.
+        """
+
+    def shutdown(self) -> None:
+        """Called once on a clean stop, before the node is destroyed."""
+
+    # ---- helpers -------------------------------------------------------------
+    def qos(self, topic: str) -> Any:
+        from sea_control.contract import qos_profile
+
+        return qos_profile(topic, getattr(self, "mode", "lockstep"), self.contract)
+
+    def declare_early(self, spec: ParamSpec) -> Any:
+        """Declare one parameter before :meth:`make_table` returns (e.g. a read-only ``model``)."""
+        try:
+            p = self.declare_parameter(spec.name, spec.default, descriptor(spec))
+        except Exception as e:
+            raise StartupError(f"{self.NODE_NAME}.{spec.name}: {e}") from None
+        r = spec.check_range(spec.coerce(p.value), prefix=f"{self.NODE_NAME}.")
+        if r:
+            raise StartupError(r)
+        return p.value
+
+    def _check_overrides(self, argv: Sequence[str]) -> None:
+        try:
+            ov = _ros_args_overrides(argv, self.NODE_NAME)
+        except ParamError as e:
+            raise StartupError(str(e)) from None
+        for src, vals in (("params file", ov["node"]), ("-p", ov["-p"])):
+            for k, v in vals.items():
+                if k in _COMMON or k.startswith("qos_overrides."):
+                    continue
+                r = self.table.validate_one(k, v)
+                if r:
+                    raise StartupError(f"{src}: {r}")
+
+    def _on_set(self, params: List[Parameter]) -> SetParametersResult:
+        changes = {p.name: (list(p.value) if isinstance(p.value, (list, tuple)) else p.value) for p in params if p.name in self.table}
+        if not changes:
+            return SetParametersResult(successful=True)
+        cand = dict(self.values)
+        reasons = [r for k, v in changes.items() if (r := self.table.validate_one(k, v))]
+        if not reasons:
+            for k, v in changes.items():
+                cand[k] = self.table[k].coerce(v)
+            reasons = self.table.validate(cand)
+        if not reasons:
+            try:
+                self.apply_params({k: cand[k] for k in changes}, cand)
+            except ParamError as e:
+                reasons = [str(e)]
+        if reasons:
+            reason = "; ".join(reasons)
+            self.faults.raise_("rejected_parameter", reason)
+            self.get_logger().warning(f"rejected parameter change: {reason}")
+            return SetParametersResult(successful=False, reason=reason)
+        self.values = cand
+        self.get_logger().info("parameters changed: " + ", ".join(f"{k}={cand[k]!r}" for k in changes))
+        return SetParametersResult(successful=True)
+
+    def fault(self, kind: str, message: str, throttle_s: float = 1.0) -> None:
+        """Count a fault and log it (throttled)."""
+        self.faults.raise_(kind, message)
+        self.get_logger().warning(f"{kind}: {message}", throttle_duration_sec=throttle_s)
+
+    def publish_diagnostics(self) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        st = DiagnosticStatus(level=bytes([self.faults.level()]), name=self.get_name(), message=self.faults.message(),
+                              hardware_id=self.NODE_NAME)
+        st.values = [KeyValue(key=k, value=v) for k, v in to_status_values(self.stats, self.faults)] + self.extra_status()
+        arr.status = [st]
+        self._diag_pub.publish(arr)
+
+    def extra_status(self) -> list:
+        """More KeyValues for /diagnostics (subclasses)."""
+        return []
+
+
+# ---- main helpers ----------------------------------------------------------------
+def _make_executor(kind: str) -> Any:
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor()
+    from rclpy.executors import SingleThreadedExecutor
+
+    return SingleThreadedExecutor()
+
+
+def run_nodes(node_classes: Sequence[Type[SeaNode]], argv: Optional[Sequence[str]] = None, executor: Optional[str] = None) -> int:
+    """Create ``node_classes`` in one process on one executor and spin until stopped.
+
+    Returns the process exit status: 0 after SIGINT/SIGTERM or a node's
+    :meth:`request_stop`, 2 when a node cannot start (reason on stderr).
+    """
+    argv = list(sys.argv if argv is None else argv)
+    from rclpy.signals import SignalHandlerOptions
+
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    nodes: List[SeaNode] = []
+    status = 0
+    try:
+        try:
+            for cls in node_classes:
+                nodes.append(cls(argv=argv))
+        except (StartupError, ParamError) as e:
+            print(f"{getattr(cls, 'NODE_NAME', cls.__name__)}: error: {e}", file=sys.stderr)
+            return 2
+        kind = executor or str(nodes[0].values["executor"])
+        ex = _make_executor(kind)
+        stop = rclpy.task.Future()
+        for n in nodes:
+            n._stop_future = stop
+            ex.add_node(n)
+
+        def _handler(signum: int, _frame: Any) -> None:
+            if not stop.done():
+                stop.set_result(signal.Signals(signum).name)
+
+        old = {s: signal.signal(s, _handler) for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            while not stop.done() and rclpy.ok():
+                ex.spin_until_future_complete(stop, timeout_sec=0.1)
+        finally:
+            for s, h in old.items():
+                signal.signal(s, h)
+        res = stop.result() if stop.done() else None
+        if isinstance(res, int):
+            status = res
+        for n in nodes:
+            n.get_logger().info(f"stopping ({res})")
+    finally:
+        for n in nodes:
+            try:
+                n.shutdown()
+            except Exception as e:  # a failing shutdown must not hide the others
+                print(f"{n.NODE_NAME}: shutdown failed: {e}", file=sys.stderr)
+                status = status or 1
+            n.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return status
+
+
+def run_node(node_cls: Type[SeaNode], argv: Optional[Sequence[str]] = None) -> int:
+    """``main()`` body of one node executable."""
+    return run_nodes([node_cls], argv)
+
+
+def request_stop(node: SeaNode, status: int = 0) -> None:
+    """Ask the executor that spins ``node`` to stop (exit ``status``)."""
+    fut = getattr(node, "_stop_future", None)
+    if fut is not None and not fut.done():
+        fut.set_result(int(status))
+
+
+def wall() -> float:
+    """Monotonic wall time [s] for latency measurements."""
+    return time.perf_counter()

@@ -1,0 +1,99 @@
+"""``dob``: the OSL discrete disturbance observer (17)-(21) as a node.
+
+Thin adapter around :class:`sea_control.core.dob.DisturbanceObserver`
+(parameters: its table, section ``dob``). Per sample k, as
+:class:`sea_control.experiments.osl_loop.OSLLoop` does:
+``V^_d = dob.update(phi_a, phi_j, V_des)`` and ``V_a = V_des - V^_d``, published
+on ``/osl/motor_command`` (both V_a and V^_d).
+
+Stability check: at start and on every runtime change, the loop
+(nominal plant with the DOB's ``latency_samples``, this DOB, the FSF of the
+``fsf_controller`` section) must be predicted stable by
+:func:`sea_control.core.dob_stability.require_stable`; otherwise the value is
+rejected with the predicted pole magnitude. The node knows the FSF from the
+``fsf_controller`` section of the same params files and follows its runtime
+changes on ``/parameter_events``. The controller side never knows the true
+plant, so the check is on the nominal one (the offline experiments check the
+true plant as well).
+"""
+from __future__ import annotations
+
+import sys
+from typing import Any, Dict, List, Optional
+
+from sea_control.nodes.base import _ros_args_overrides, run_node
+from sea_control.nodes.sampling import Input, SampleNode
+from sea_control.params import ParamError, ParamTable
+
+
+class DOBNode(SampleNode):
+    NODE_NAME = "dob"
+
+    def make_table(self) -> ParamTable:
+        from sea_control.core.dob import dob_table
+
+        return dob_table()
+
+    def _fsf_values(self) -> Dict[str, Any]:
+        import sys as _s
+
+        from sea_control.core.fsf import fsf_table
+
+        t = fsf_table()
+        ov = _ros_args_overrides(getattr(self, "_argv", _s.argv), "fsf_controller")
+        base = {k: v for k, v in ov["**"].items() if k in t}
+        base.update({k: v for k, v in ov["node"].items() if k in t})
+        base.update(getattr(self, "_fsf_changes", {}))
+        return t.resolve(base=base)
+
+    def _check(self, values: Dict[str, Any]) -> None:
+        from sea_control.core.dob import DisturbanceObserver
+        from sea_control.core.dob_stability import require_stable
+        from sea_control.core.fsf import FSFController
+        from sea_control.core.osl_model import params_from
+
+        fsf = FSFController(self._fsf_values())
+        obs = DisturbanceObserver(values)
+        require_stable(params_from(values), int(values["latency_samples"]), fsf, obs, 0.0, where="dob")
+
+    def _core_values(self, v: Dict[str, Any]) -> Dict[str, Any]:
+        from sea_control.core.dob import dob_table
+
+        names = set(dob_table().names())
+        return {k: val for k, val in v.items() if k in names}
+
+    def configure(self, v: Dict[str, Any]) -> None:
+        from rcl_interfaces.msg import ParameterEvent
+
+        from sea_control.core.dob import DisturbanceObserver
+
+        self._fsf_changes: Dict[str, Any] = {}
+        self.core = DisturbanceObserver(self._core_values(v), stability_check=lambda vals: self._check(vals))
+        self.setup_io([Input("/osl/measurement"), Input("/osl/voltage_desired")], ["/osl/motor_command"])
+        self.create_subscription(ParameterEvent, "/parameter_events", self._on_param_event, self.qos("/parameter_events"))
+
+    def _on_param_event(self, ev: Any) -> None:
+        if ev.node.lstrip("/") != "fsf_controller":
+            return
+        from rclpy.parameter import parameter_value_to_python
+
+        for p in list(ev.new_parameters) + list(ev.changed_parameters):
+            self._fsf_changes[p.name] = parameter_value_to_python(p.value)
+
+    def apply_params(self, changes: Dict[str, Any], values: Dict[str, Any]) -> None:
+        ch = {k: v for k, v in changes.items() if k in self._core_values(values)}
+        if ch:
+            self.core.set_params(ch)  # runs the stability check; ParamError changes nothing
+
+    def compute(self, stamp_ns: int, x: Dict[str, float]) -> Dict[str, float]:
+        V_des = x["V_des"]
+        V_hat = self.core.update(x["phi_a"], x["phi_j"], V_des)
+        return {"V_a": V_des - V_hat, "V_d_hat": V_hat}
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    return run_node(DOBNode, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

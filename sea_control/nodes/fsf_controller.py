@@ -1,0 +1,74 @@
+"""``fsf_controller``: the OSL full-state-feedback compliance law (22)-(23) as a node.
+
+Thin adapter around :class:`sea_control.core.fsf.FSFController` (parameters:
+its table, section ``fsf_controller``). Per sample k, exactly as
+:class:`sea_control.experiments.osl_loop.OSLLoop` does:
+
+- if the d-step predictor is on, the previous total command V_a[k-1] (from
+  ``/osl/motor_command``) replaces the last buffered one (``replace_last``);
+- ``V_c = fsf.update(y_k, phi_a_des, phi_j_des, phi_a_dot_des, phi_j_dot_des, V_ff)``;
+- publishes ``V_des = V_ff + V_c`` on ``/osl/voltage_desired``.
+
+Runtime changes (K_k, B_k, p2_hz, ...) are validated by the table (design
+exists, sampled loop stable) and by ``FSFController.set_params``, and apply at
+the next sample.
+"""
+from __future__ import annotations
+
+import sys
+from typing import Any, Dict, List, Optional
+
+from sea_control.contract import sample_index
+from sea_control.nodes.base import run_node
+from sea_control.nodes.sampling import Input, SampleNode
+from sea_control.params import ParamTable
+
+
+class FSFNode(SampleNode):
+    NODE_NAME = "fsf_controller"
+
+    def make_table(self) -> ParamTable:
+        from sea_control.core.fsf import fsf_table
+
+        return fsf_table()
+
+    def configure(self, v: Dict[str, Any]) -> None:
+        from sea_control.core.fsf import FSFController
+
+        self.core = FSFController(self._core_values(v))
+        self.T_s = float(v["nominal.T_s"])
+        self.setup_io([Input("/osl/measurement"), Input("/osl/reference"),
+                       Input("/osl/motor_command", lag=1, initial={"V_a": 0.0, "V_d_hat": 0.0})],
+                      ["/osl/voltage_desired"])
+        self._first = True
+
+    def _core_values(self, v: Dict[str, Any]) -> Dict[str, Any]:
+        from sea_control.core.fsf import fsf_table
+
+        names = set(fsf_table().names())
+        return {k: val for k, val in v.items() if k in names}
+
+    def apply_params(self, changes: Dict[str, Any], values: Dict[str, Any]) -> None:
+        ch = {k: v for k, v in changes.items() if k in self._core_values(values)}
+        if ch:
+            self.core.set_params(ch)
+
+    def compute(self, stamp_ns: int, x: Dict[str, float]) -> Dict[str, float]:
+        from sea_sim.osl_testbed import OSLMeasurement
+
+        k = sample_index(stamp_ns, self.T_s)
+        if self.core.predictor is not None and not self._first:
+            self.core.predictor.replace_last(x["V_a"])
+        self._first = False
+        m = OSLMeasurement(k * self.T_s, x["phi_a"], x["phi_j"], x["phi_a_dot"], x["phi_j_dot"])
+        V_ff = x["V_ff"]
+        V_c = self.core.update(m, x["phi_a_des"], x["phi_j_des"], x["phi_a_dot_des"], x["phi_j_dot_des"], V_ff)
+        return {"V_des": V_ff + V_c}
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    return run_node(FSFNode, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

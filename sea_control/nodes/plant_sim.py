@@ -1,0 +1,265 @@
+"""``plant_sim``: the simulated plant (driver seam) for both models; publishes ``/clock``.
+
+``model`` (read-only) is ``osl_testbed`` or ``rfsea_linkage``; the node then
+declares that plant's parameter table (section ``plant_sim``) plus the node's
+own parameters (:func:`sea_control.nodes.plants.node_specs`).
+
+Lockstep mode (default): publish ``/clock`` = t_k and y_k (stamp t_k); wait
+until every command topic has a message stamped t_k; ``step`` the plant with
+exactly those floats; k += 1. Before sample 0 it waits until the nodes of
+``lockstep.expect_nodes`` exist and its topics have their subscribers. While
+command k is missing, y_k is re-sent every ``lockstep.resend_s`` (consumers
+republish their cached outputs for a repeated stamp, see
+:mod:`sea_control.nodes.sampling`); after ``lockstep.timeout_s`` the run stops
+(exit 3) with an error diagnostic naming the silent node: the publisher of the
+first topic of the chain that has not reached stamp t_k although its own inputs
+have. The run ends after ``n_steps`` samples (exit 0).
+
+Real-time mode: a wall-clock timer at 1/T_s; each tick steps the plant with
+the latest command and publishes t_{k+1}, y_{k+1}. A command stamped t_k at
+tick k+1 is *fresh*; the fraction of fresh steps and the loop latency (y_k
+published -> command k received) are in ``/diagnostics``. If the latest command
+is older than ``watchdog.timeout_s`` the watchdog takes over
+(``watchdog.action``: ``zero_voltage``, the motor terminals at 0 V so that only
+back-EMF brakes, or ``damping``: V_a = -gain * phi_a_dot).
+"""
+from __future__ import annotations
+
+import sys
+from typing import Any, Dict, List, Optional
+
+from sea_control.contract import msg_class, sample_stamp_ns
+from sea_control.nodes.base import SeaNode, request_stop, run_node, wall
+from sea_control.nodes.plants import ADAPTERS, finite, node_specs
+from sea_control.params import ParamError, ParamSpec, ParamTable
+
+MODEL_SPEC = ParamSpec("model", "osl_testbed", "plant model", "", choices=tuple(ADAPTERS), read_only=True)
+
+
+class PlantSim(SeaNode):
+    NODE_NAME = "plant_sim"
+
+    def make_table(self) -> ParamTable:
+        self.model = str(self.declare_early(MODEL_SPEC))
+        self.adapter_cls = ADAPTERS[self.model]
+        t = self.adapter_cls.table()
+        return ParamTable("plant_sim", [MODEL_SPEC] + list(t.specs) + node_specs(), t.checks)
+
+    def configure(self, v: Dict[str, Any]) -> None:
+        from rosgraph_msgs.msg import Clock
+
+        self.plant = self.adapter_cls(v)
+        self.T_s = self.plant.T_s
+        self.k = 0
+        self.n_steps = int(v["n_steps"])
+        c = self.contract
+        self.meas_topic = c.topic(self.plant.measurement)
+        self.cmd_topics = [c.topic(n) for n in self.plant.commands]
+        self.clock_pub = self.create_publisher(Clock, "/clock", self.qos("/clock"))
+        self.meas_pub = self.create_publisher(msg_class(self.meas_topic.type), self.meas_topic.name, self.qos(self.meas_topic.name))
+        self.cmd: List[Dict[int, Dict[str, float]]] = [dict() for _ in self.cmd_topics]
+        self.latest: List[Optional[tuple]] = [None for _ in self.cmd_topics]
+        for i, t in enumerate(self.cmd_topics):
+            self.create_subscription(msg_class(t.type), t.name, lambda m, i=i: self._on_cmd(i, m), self.qos(t.name))
+        self.started = False
+        self.done = False
+        self.t_pub = 0.0
+        self.t_progress = wall()
+        self.fresh = 0
+        self.watchdog_steps = 0
+        self.y: Dict[str, float] = {}
+        self._y_k = -1
+        self.last_u: Dict[str, float] = {}
+        # lockstep: watch every per-sample topic of the graph to name a silent node
+        self.seen: Dict[str, int] = {}
+        if self.mode == "lockstep":
+            for t in c.for_model(self.model):
+                if t.per_sample and t.publisher != self.NODE_NAME and t not in self.cmd_topics:
+                    self.create_subscription(msg_class(t.type), t.name, lambda m, n=t.name: self._watch(n, m), self.qos(t.name))
+            self.create_timer(0.01, self._lockstep_tick, clock=self._steady())
+            self.stats.deadline_s = 0.0
+        else:
+            self.stats.deadline_s = self.T_s
+            self.create_timer(self.T_s, self._realtime_tick, clock=self._steady())
+
+    def _steady(self) -> Any:
+        from rclpy.clock import Clock, ClockType
+
+        return Clock(clock_type=ClockType.STEADY_TIME)
+
+    def apply_params(self, changes: Dict[str, Any], values: Dict[str, Any]) -> None:
+        plant_names = set(self.adapter_cls.table().names())
+        ch = {k: v for k, v in changes.items() if k in plant_names}
+        if ch:
+            self.plant.set_params(ch)  # raises ParamError (read-only, range, cross-check), changing nothing
+
+    # ---- publishing ----------------------------------------------------------------
+    def _publish_sample(self) -> None:
+        from rosgraph_msgs.msg import Clock
+
+        stamp = sample_stamp_ns(self.k, self.T_s)
+        c = Clock()
+        c.clock.sec, c.clock.nanosec = int(stamp // 1_000_000_000), int(stamp % 1_000_000_000)
+        self.clock_pub.publish(c)
+        if self.mode == "lockstep" or not self.y or self.k != self._y_k:
+            self.y = self.plant.measure()
+            self._y_k = self.k
+        self.meas_pub.publish(self.meas_topic.pack(self.y, stamp))
+        self.t_pub = wall()
+
+    def _on_cmd(self, i: int, msg: Any) -> None:
+        t_arr = wall()
+        try:
+            stamp, vals = self.cmd_topics[i].unpack(msg)
+        except ValueError as e:
+            self.fault("non_finite_input", str(e))
+            return
+        bad = finite(vals)
+        if bad:
+            self.fault("non_finite_input", f"{self.cmd_topics[i].name} stamp {stamp}: {', '.join(bad)} not finite")
+            return
+        self.latest[i] = (stamp, vals, t_arr)
+        if self.mode == "lockstep" and self.started and not self.done:
+            self.cmd[i][stamp] = vals
+            self._try_step()
+
+    def _watch(self, name: str, msg: Any) -> None:
+        s = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+        self.seen[name] = max(s, self.seen.get(name, -1))
+
+    # ---- lockstep ------------------------------------------------------------------
+    def _ready(self) -> bool:
+        expect = [n for n in self.values["lockstep.expect_nodes"] if n]
+        names = set(self.get_node_names())
+        if any(n not in names for n in expect):
+            return False
+        for t in [self.meas_topic]:
+            want = sum(1 for s in t.subscribers if s in expect)
+            if self.count_subscribers(t.name) < want:
+                return False
+        for t in self.cmd_topics:
+            if expect and self.count_publishers(t.name) < 1:
+                return False
+        return True
+
+    def _lockstep_tick(self) -> None:
+        if self.done:
+            return
+        now = wall()
+        if not self.started:
+            if self._ready():
+                self.started = True
+                self.get_logger().info(f"lockstep start: model {self.model}, T_s {self.T_s} s, n_steps {self.n_steps}")
+                self._publish_sample()
+                self.t_progress = now
+            return
+        idle = now - self.t_progress
+        if idle > float(self.values["lockstep.timeout_s"]):
+            self._stop_silent()
+        elif now - self.t_pub > float(self.values["lockstep.resend_s"]):
+            self.meas_pub.publish(self.meas_topic.pack(self.y, sample_stamp_ns(self.k, self.T_s)))
+            self.t_pub = now
+
+    def _try_step(self) -> None:
+        stamp = sample_stamp_ns(self.k, self.T_s)
+        if any(stamp not in c for c in self.cmd):
+            return
+        u: Dict[str, float] = {}
+        for c in self.cmd:
+            u.update(c.pop(stamp))
+            for s in [s for s in c if s < stamp]:
+                del c[s]
+        t_cmd = wall()
+        self.plant.step(u)
+        self.last_u = u
+        self.stats.record(t_cmd - self.t_progress, t_cmd - self.t_pub)
+        self.k += 1
+        self.t_progress = wall()
+        if self.n_steps and self.k >= self.n_steps:
+            self.done = True
+            self.get_logger().info(f"lockstep run complete: {self.k} samples")
+            self.publish_diagnostics()
+            request_stop(self, 0)
+            return
+        self._publish_sample()
+
+    def silent_node(self) -> str:
+        """The node that got its inputs for sample k but did not publish (see module docstring)."""
+        stamp = sample_stamp_ns(self.k, self.T_s)
+        c = self.contract
+        have = {t.name for t in c.for_model(self.model) if self.seen.get(t.name, -1) >= stamp}
+        have.add(self.meas_topic.name)
+        have |= {t.name for i, t in enumerate(self.cmd_topics) if stamp in self.cmd[i]}
+        for t in c.for_model(self.model):
+            if not t.per_sample or t.name in have or t.publisher == self.NODE_NAME:
+                continue
+            inputs = [u.name for u in c.subscribed_by(t.publisher, self.model) if u.per_sample]
+            if all(n in have for n in inputs):
+                return f"{t.publisher} (no {t.name} for sample {self.k})"
+        missing = [t.name for t in self.cmd_topics if stamp not in self.cmd[self.cmd_topics.index(t)]]
+        return f"{', '.join(c.topic(m).publisher for m in missing)} (no {', '.join(missing)} for sample {self.k})"
+
+    def _stop_silent(self) -> None:
+        who = self.silent_node()
+        msg = f"lockstep timeout after {self.values['lockstep.timeout_s']} s: silent node {who}"
+        self.faults.raise_("stale_input", msg)
+        self.get_logger().error(msg)
+        self.done = True
+        self.publish_diagnostics()
+        request_stop(self, 3)
+
+    # ---- real time -----------------------------------------------------------------
+    def _realtime_tick(self) -> None:
+        if self.done:
+            return
+        now = wall()
+        if not self.started:
+            self.started = True
+            self._publish_sample()
+            self._t_tick = now
+            return
+        prev = sample_stamp_ns(self.k, self.T_s)
+        fresh = all(lt is not None and lt[0] == prev for lt in self.latest)
+        if fresh:
+            self.fresh += 1
+            self.stats.record(now - self._t_tick, max(lt[2] for lt in self.latest) - self.t_pub)
+        else:
+            self.stats.record(now - self._t_tick, None)
+        self._t_tick = now
+        age_ok = all(lt is not None and now - lt[2] <= float(self.values["watchdog.timeout_s"]) for lt in self.latest)
+        if age_ok:
+            u: Dict[str, float] = {}
+            for lt in self.latest:
+                u.update(lt[1])
+        else:
+            self.watchdog_steps += 1
+            u = self.plant.safe_command(str(self.values["watchdog.action"]), self.y, float(self.values["watchdog.damping_v_s_per_rad"]), self.last_u)
+            if self.k > 0:
+                self.fault("stale_input", f"command older than {self.values['watchdog.timeout_s']} s: watchdog {self.values['watchdog.action']}")
+        self.plant.step(u)
+        if age_ok:
+            self.last_u = u
+        self.k += 1
+        if self.n_steps and self.k >= self.n_steps:
+            self.done = True
+            self.publish_diagnostics()
+            request_stop(self, 0)
+            return
+        self._publish_sample()
+
+    def extra_status(self) -> list:
+        from diagnostic_msgs.msg import KeyValue
+
+        steps = max(self.k, 1)
+        return [KeyValue(key="model", value=self.model), KeyValue(key="mode", value=self.mode),
+                KeyValue(key="k", value=str(self.k)), KeyValue(key="fresh_command_steps", value=str(self.fresh)),
+                KeyValue(key="fresh_fraction", value=repr(self.fresh / steps)),
+                KeyValue(key="watchdog_steps", value=str(self.watchdog_steps))]
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    return run_node(PlantSim, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

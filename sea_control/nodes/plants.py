@@ -1,0 +1,111 @@
+"""Plant adapters for ``plant_sim``: the driver seam of each model, in contract symbols.
+
+Each adapter owns one true plant of :mod:`sea_sim` and maps it to the
+contract: :meth:`measure` returns the measurement topic's symbols,
+:meth:`step` takes the symbols of the command topics, exactly the floats the
+offline loop passes. No rclpy import.
+"""
+from __future__ import annotations
+
+import math
+from typing import Any, Dict, List, Mapping
+
+from sea_control.params import ParamSpec, ParamTable
+
+
+class OSLAdapter:
+    """``osl_testbed``: :class:`sea_sim.osl_testbed.OSLTestbed`."""
+
+    model = "osl_testbed"
+    measurement = "/osl/measurement"
+    commands = ["/osl/motor_command", "/osl/environment_command"]
+
+    @staticmethod
+    def table() -> ParamTable:
+        from sea_sim.osl_testbed import plant_table
+
+        return plant_table()
+
+    def __init__(self, values: Mapping[str, Any]) -> None:
+        from sea_sim.osl_testbed import OSLTestbed
+
+        self.plant = OSLTestbed({k: v for k, v in values.items() if k in self.table()})
+        self.T_s = float(self.plant.T_s)
+
+    def measure(self) -> Dict[str, float]:
+        m = self.plant.measure()
+        return {"phi_a": m.phi_a, "phi_j": m.phi_j, "phi_a_dot": m.phi_a_dot, "phi_j_dot": m.phi_j_dot}
+
+    def step(self, u: Mapping[str, float]) -> None:
+        self.plant.step(u["V_a"], u["theta_j_cmd"])
+
+    def safe_command(self, action: str, y: Mapping[str, float], gain: float, last: Mapping[str, float]) -> Dict[str, float]:
+        """Watchdog command: ``zero_voltage`` (terminals at 0 V: back-EMF braking only) or
+        ``damping`` (V_a = -gain * phi_a_dot [V s/rad], added electrical damping).
+        The environment motor keeps its last command (it is the test rig, not the prosthesis)."""
+        V = 0.0 if action == "zero_voltage" else -gain * y["phi_a_dot"]
+        return {"V_a": V, "theta_j_cmd": last.get("theta_j_cmd", 0.0)}
+
+    def set_params(self, changes: Mapping[str, Any]) -> None:
+        self.plant.set_params({k: v for k, v in changes.items() if k in self.table()})
+
+    def truth(self) -> Dict[str, float]:
+        return dict(self.plant.truth())
+
+
+class RFSEAAdapter:
+    """``rfsea_linkage``: :class:`sea_sim.rfsea_linkage.RFSEALinkage`."""
+
+    model = "rfsea_linkage"
+    measurement = "/rfsea/measurement"
+    commands = ["/rfsea/motor_command"]
+
+    @staticmethod
+    def table() -> ParamTable:
+        from sea_sim.rfsea_linkage import plant_table
+
+        return plant_table()
+
+    def __init__(self, values: Mapping[str, Any]) -> None:
+        from sea_sim.rfsea_linkage import RFSEALinkage
+
+        self.plant = RFSEALinkage({k: v for k, v in values.items() if k in self.table()})
+        self.T_s = float(self.plant.T_s)
+
+    def measure(self) -> Dict[str, float]:
+        m = self.plant.measure()
+        return {"theta_m": m.theta_m, "x_s": m.x_s}
+
+    def step(self, u: Mapping[str, float]) -> None:
+        self.plant.step(u["u_m"])
+
+    def safe_command(self, action: str, y: Mapping[str, float], gain: float, last: Mapping[str, float]) -> Dict[str, float]:
+        return {"u_m": 0.0}
+
+    def set_params(self, changes: Mapping[str, Any]) -> None:
+        self.plant.set_params({k: v for k, v in changes.items() if k in self.table()})
+
+    def truth(self) -> Dict[str, float]:
+        return dict(self.plant.truth())
+
+
+ADAPTERS = {"osl_testbed": OSLAdapter, "rfsea_linkage": RFSEAAdapter}
+
+
+def node_specs() -> List[ParamSpec]:
+    """plant_sim's own parameters (besides the model's plant table)."""
+    S = ParamSpec
+    return [
+        S("n_steps", 0, "run length in samples (0: until stopped)", "samples", 0, 2**62, read_only=True),
+        S("lockstep.timeout_s", 5.0, "lockstep: stop the run if command k is missing this long (wall clock)", "s", 0.01, 3600.0),
+        S("lockstep.resend_s", 0.25, "lockstep: re-send y_k (same stamp) after this long without command k", "s", 0.01, 60.0),
+        S("lockstep.expect_nodes", [""], "lockstep: node names that must be up before sample 0 ('' entries ignored)", "", read_only=True),
+        S("watchdog.timeout_s", 0.02, "realtime: command older than this (wall clock) -> watchdog action", "s", 1e-4, 10.0),
+        S("watchdog.action", "zero_voltage", "realtime watchdog action: zero_voltage or damping", "", choices=("zero_voltage", "damping")),
+        S("watchdog.damping_v_s_per_rad", 0.01, "damping mode: V_a = -gain * phi_a_dot (motor frame)", "V s/rad", 0.0, 10.0),
+        S("publish_truth", False, "also log the true state in /diagnostics (debug)", ""),
+    ]
+
+
+def finite(d: Mapping[str, float]) -> List[str]:
+    return [k for k, v in d.items() if not math.isfinite(v)]

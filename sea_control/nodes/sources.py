@@ -1,0 +1,87 @@
+"""Reference sources of ``gait_trajectory``: what the node publishes for sample k.
+
+A source maps the sample time t_k = k T_s to the symbols of the model's
+reference topics, computing exactly the floats the offline loop computes
+(same functions, same arguments, same order). No rclpy import.
+
+OSL (``/osl/reference`` + ``/osl/environment_command``), as
+:meth:`sea_control.experiments.osl_loop.OSLLoop.run` evaluates them:
+``reference(t + d T)`` for the desired state (d = the FSF predictor's latency,
+0 without predictor), ``reference(t)[4]`` for V_ff, ``theta_j_fn(t + T)`` for
+the environment motor.
+"""
+from __future__ import annotations
+
+from typing import Any, Callable, Dict, Mapping, Optional, Tuple
+
+from sea_control.params import ParamSpec
+
+Reference = Callable[[float], Tuple[float, float, float, float, float]]
+
+
+def zero_theta(t: float) -> float:
+    return 0.0
+
+
+class OSLSource:
+    """OSL references from ``theta_j_fn(t)`` and an optional ``reference(t)``."""
+
+    model = "osl_testbed"
+    topics = ("/osl/reference", "/osl/environment_command")
+    trigger = "/osl/measurement"
+
+    def __init__(self, T_s: float, N: float, d: int, theta_j_fn: Callable[[float], float],
+                 reference: Optional[Reference] = None, t_end: float = 0.0) -> None:
+        self.T_s, self.N, self.d = T_s, N, d
+        self.theta_j_fn, self.reference, self.t_end = theta_j_fn, reference, t_end
+
+    def at(self, k: int) -> Dict[str, float]:
+        T = self.T_s
+        t = k * T
+        if self.reference is None:
+            V_ff, pa, pad, pj, pjd = 0.0, 0.0, 0.0, 0.0, 0.0
+        else:
+            th, thd, pa, pad, V_ff = self.reference(t + self.d * T)
+            pj, pjd = self.N * th, self.N * thd
+            V_ff = self.reference(t)[4]
+        return {"phi_a_des": pa, "phi_j_des": pj, "phi_a_dot_des": pad, "phi_j_dot_des": pjd, "V_ff": V_ff,
+                "theta_j_cmd": self.theta_j_fn(t + T)}
+
+    def n_steps(self) -> int:
+        return int(round(self.t_end / self.T_s))
+
+
+# ---- registry -------------------------------------------------------------------
+def _osl_lead(fsf_section: Mapping[str, Any]) -> int:
+    from sea_control.core.fsf import fsf_table
+
+    t = fsf_table()
+    v = t.resolve(base={k: val for k, val in fsf_section.items() if k in t})
+    return int(v["latency_samples"]) if v["predictor.enable"] else 0
+
+
+def _osl_zero_table():
+    from sea_control.core.osl_model import nominal_specs
+    from sea_control.params import ParamTable
+
+    return ParamTable("gait_trajectory", list(nominal_specs()))
+
+
+def _osl_zero(values: Mapping[str, Any], section: Callable[[str], Dict[str, Any]]) -> OSLSource:
+    from sea_control.core.osl_model import params_from
+
+    p = params_from(dict(values))
+    return OSLSource(p.T_s, p.N, _osl_lead(section("fsf_controller")), zero_theta)
+
+
+TRAJECTORIES: Dict[str, Tuple[Callable[[], Any], Callable[..., Any]]] = {
+    "osl_zero": (_osl_zero_table, _osl_zero),
+}
+
+
+def table(name: str) -> Any:
+    return TRAJECTORIES[name][0]()
+
+
+def build(name: str, values: Mapping[str, Any], section: Callable[[str], Dict[str, Any]]) -> Any:
+    return TRAJECTORIES[name][1](values, section)
