@@ -1,0 +1,81 @@
+"""Per-sample cost of the RFSEA load-mass estimators and the impedance update (paper 000).
+
+Prints JSON: microseconds per ``update`` call of RLS (24)-(30), LMS, NLMS and
+of the impedance model (13) with the compensation (32)-(33), measured on the
+same synthetic sinusoidal signals in one run, plus each as a ratio to RLS.
+
+    .venv/bin/python bench/bench_rfsea_estimation.py [--n N]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import platform
+import time
+
+import numpy as np
+
+from sea_control.core.impedance import ImpedanceModel
+from sea_control.core.mass_estimation import EstimatorConfig, LMSMassEstimator, RLSMassEstimator
+
+
+def _signals(n: int, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) * 1e-3
+    th = 0.35 * np.cos(2 * math.pi * 0.7 * t)
+    thdd = -0.35 * (2 * math.pi * 0.7) ** 2 * np.cos(2 * math.pi * 0.7 * t)
+    tau = 0.1 * thdd - 5.0 * 9.81 * 0.25 * np.cos(th) + 0.05 * rng.standard_normal(n)
+    return [float(x) for x in th], [float(x) for x in thdd], [float(x) for x in tau]
+
+
+def _time_us(fn, n: int, repeats: int = 5) -> float:
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return 1e6 * best / n
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--n", type=int, default=20000, help="samples per timing")
+    n = ap.parse_args().n
+    th, thdd, tau = _signals(n)
+    cfg = EstimatorConfig(r=0.25, r_I=0.25, J_a0=0.02)
+
+    def run_est(est):
+        def f():
+            u = est.update
+            for a, b, c in zip(th, thdd, tau):
+                u(a, b, c, True)
+        return f
+
+    imp = ImpedanceModel(r=0.25, J_a=0.02)
+
+    def run_imp():
+        comp, upd = imp.compensate, imp.update
+        for a, b, c in zip(th, thdd, tau):
+            upd(comp(c, 5.0, a, b, b))
+
+    res = {
+        "rls_update_us": _time_us(run_est(RLSMassEstimator(cfg)), n),
+        "lms_update_us": _time_us(run_est(LMSMassEstimator(cfg, mu=1e-4)), n),
+        "nlms_update_us": _time_us(run_est(LMSMassEstimator(cfg, mu=0.05, normalized=True)), n),
+        "impedance_compensate_plus_update_us": _time_us(run_imp, n),
+    }
+    out = {
+        "benchmark": "rfsea_estimation",
+        "samples": n,
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        **{k: round(v, 3) for k, v in res.items()},
+        "ratio_to_rls": {k: round(v / res["rls_update_us"], 3) for k, v in res.items()},
+        "sample_period_us": 1000.0,
+    }
+    print(json.dumps(out, indent=2))
+
+
+if __name__ == "__main__":
+    main()
