@@ -29,7 +29,7 @@ plant_sim:
     encoder_resolution_deg: 0.022
     noise.phi_std_rad: 1.0e-4
     noise.phi_dot_std_rad_s: 0.05
-    v_supply: 36.0           # V, assumed (ActPack-class supply; not stated in the paper)
+    v_supply: 48.0           # V, assumed (not stated in the paper; the 80 kg / 1.2 s gait needs 42 V of back-EMF)
     substeps: 10
     env.mode: ideal
     env.max_speed_rad_s: 5.0

@@ -20,8 +20,9 @@ Unmodelled effects, each switchable (``enable.*``), all ON by default:
 - loop latency of ``latency_samples = d >= 1``: a FIFO of d commands
   (initially 0 V); ``step(V_k)`` applies V_{k-d} over [t_k, t_{k+1})
   (docs/ARCHITECTURE.md);
-- voltage saturation at +-``v_supply`` (36 V assumed, an ActPack-class
-  supply; the paper does not state it);
+- voltage saturation at +-``v_supply`` (48 V assumed; the paper does not
+  state it, but the back-EMF K_t N theta_j' of its 80 kg, 1.2 s gait peaks at
+  42 V, so it must have been above that);
 - seeded Gaussian measurement noise on positions and velocities;
 - K_t, R, J, b mismatch.
 
@@ -85,7 +86,7 @@ def plant_table() -> ParamTable:
         S("encoder_resolution_deg", 0.022, "encoder quantisation step of phi_a, phi_j (motor frame)", "deg", 1e-6, 10.0),
         S("noise.phi_std_rad", 1.0e-4, "std of Gaussian noise on measured phi_a, phi_j (motor frame)", "rad", 0.0, 1.0),
         S("noise.phi_dot_std_rad_s", 0.05, "std of Gaussian noise on measured phi_a', phi_j' (motor frame)", "rad/s", 0.0, 100.0),
-        S("v_supply", 36.0, "driver supply: applied |V_a| <= v_supply (assumed ActPack-class 36 V)", "V", 1.0, 1000.0),
+        S("v_supply", 48.0, "driver supply: applied |V_a| <= v_supply (assumed 48 V: the gait's swing needs 42 V of back-EMF)", "V", 1.0, 1000.0),
         S("substeps", 10, "internal integration substeps per controller sample", "", 1, 1000, read_only=True),
         S("env.mode", "ideal", "environment motor: ideal (kinematic) or motor (servo with limits)", "", choices=("ideal", "motor")),
         S("env.max_speed_rad_s", 5.0, "environment motor speed limit, joint frame (36 V / K_t / N ~ 5.1)", "rad/s", 1e-3, 1e4),
@@ -214,6 +215,25 @@ class OSLTestbed:
         self._tau_f_mean = 0.0
         self._rng = np.random.default_rng(self._seed)
         self._draw_noise()
+
+    def set_state(self, phi_a: float, phi_a_dot: float, theta_j: float, theta_j_dot: float = 0.0,
+                  commands_in_flight: Optional[list] = None) -> None:
+        """Place the plant on a trajectory at t_0 (after :meth:`reset`), e.g. a gait reference.
+
+        ``commands_in_flight`` fills the latency FIFO (oldest first, d values, V),
+        so that a feedforward sequence starts without the initial 0 V gap.
+        """
+        vals = [phi_a, phi_a_dot, theta_j, theta_j_dot] + list(commands_in_flight or [])
+        if not all(math.isfinite(v) for v in vals):
+            raise ValueError(f"OSLTestbed.set_state: non-finite value in {vals}")
+        if commands_in_flight is not None and len(commands_in_flight) != self._d:
+            raise ValueError(f"OSLTestbed.set_state: commands_in_flight has {len(commands_in_flight)} values: "
+                             f"expected latency_samples = {self._d}")
+        self._phi_a, self._phi_a_dot = float(phi_a), float(phi_a_dot)
+        self._env.theta = self._env._ref = float(theta_j)
+        self._env.theta_dot = self._env._ref_dot = float(theta_j_dot)
+        if commands_in_flight is not None:
+            self._fifo = deque([float(v) for v in commands_in_flight], maxlen=self._d)
 
     def _draw_noise(self) -> None:
         if self._on["noise"]:

@@ -1,0 +1,70 @@
+"""Two-step model-inversion feedforward (paper 001, (13)-(16)) tracking a gait trajectory."""
+import math
+
+import numpy as np
+import pytest
+
+from sea_control.core.feedforward import ModelInversionFF
+from sea_control.core.gait import GaitTrajectory, gait_table
+from sea_control.core.osl_model import OSLParams
+from sea_sim.osl_testbed import EFFECTS, OSLTestbed, plant_table
+
+OFF = {f"enable.{e}": False for e in EFFECTS}
+# Targets (measured: nominal model 7.8e-4 N m / 6.7e-5 deg; testbed 7.6e-4 N m), with margin
+TAU_RMSE_NM = 2e-3
+ANGLE_RMSE_DEG = 2e-4
+
+
+@pytest.fixture(scope="module")
+def gait_ref():
+    p = OSLParams()
+    g = GaitTrajectory(gait_table().resolve({"pulse.enable": False}))
+    n = int(round(2 * 1.2 / p.T_s)) + 1
+    return p, g.sample(np.arange(n) * p.T_s)
+
+
+def test_two_step_inversion_reaches_y_k2_exactly() -> None:
+    ff = ModelInversionFF(OSLParams())
+    rng = np.random.default_rng(0)
+    y0, y2 = rng.normal(size=4), rng.normal(size=4)
+    u0, u1 = ff.voltages(y0, y2)
+    x = ff.state(y0)
+    x = ff.A_k @ x + ff.B_k @ u0
+    x = ff.A_k @ x + ff.B_k @ u1
+    assert np.allclose(ff.C @ x, y2, atol=1e-9)
+
+
+def test_feedforward_alone_tracks_gait_on_nominal_model(gait_ref) -> None:
+    p, r = gait_ref
+    ff = ModelInversionFF(p)
+    Va, Vj = ff.trajectory(r["tau_k"], r["tau_k_dot"], r["theta_j"], r["theta_j_dot"])
+    y0 = [r["tau_k"][0], r["tau_k_dot"][0], r["theta_j"][0], r["theta_j_dot"][0]]
+    Y = ff.simulate(ff.state(y0), Va, Vj)
+    tau_rmse = math.sqrt(np.mean((Y[:, 0] - r["tau_k"]) ** 2))
+    ang_rmse = math.degrees(math.sqrt(np.mean((Y[:, 2] - r["theta_j"]) ** 2)))
+    assert tau_rmse < TAU_RMSE_NM and ang_rmse < ANGLE_RMSE_DEG, (tau_rmse, ang_rmse)
+    assert np.max(np.abs(Y[::2, 0] - r["tau_k"][::2])) < 1e-8      # exact at every second sample
+    assert np.max(np.abs(Va)) < 48.0                              # within the assumed supply
+
+
+@pytest.mark.parametrize("latency", [1, 3])
+def test_feedforward_alone_tracks_gait_torque_on_testbed(gait_ref, latency: int) -> None:
+    p, r = gait_ref
+    ff = ModelInversionFF(p)
+    Va, _ = ff.trajectory(r["tau_k"], r["tau_k_dot"], r["theta_j"], r["theta_j_dot"])
+    n = len(Va)
+    x0 = ff.state([r["tau_k"][0], r["tau_k_dot"][0], r["theta_j"][0], r["theta_j_dot"][0]])
+    plant = OSLTestbed(plant_table().resolve({**OFF, "latency_samples": latency}))
+    plant.set_state(x0[0], x0[1], r["theta_j"][0], r["theta_j_dot"][0], commands_in_flight=list(Va[:latency]))
+    err = []
+    for k in range(n - latency):
+        err.append(plant.truth()["tau_s"] - r["tau_k"][k])
+        plant.step(Va[k + latency], r["theta_j"][k + 1], r["theta_j_dot"][k + 1])   # issued d samples early
+    tau_rmse = math.sqrt(np.mean(np.square(err)))
+    assert tau_rmse < TAU_RMSE_NM, tau_rmse
+
+
+def test_feedforward_rejects_bad_reference() -> None:
+    ff = ModelInversionFF(OSLParams())
+    with pytest.raises(ValueError, match=">= 3 finite samples"):
+        ff.trajectory([0.0, float("nan"), 0.0], [0.0] * 3, [0.0] * 3, [0.0] * 3)
