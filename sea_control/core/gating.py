@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import bisect
 import math
-from typing import List, Sequence
+from typing import List, Sequence, Tuple
 
 from sea_control.params import ParamError, ParamSpec
 
@@ -45,7 +45,8 @@ class WindowGate:
     True
     """
 
-    def __init__(self, centres_s: Sequence[float], half_width_s: float = 0.3) -> None:
+    def __init__(self, centres_s: Sequence[float], half_width_s: float = 0.3,
+                 intervals_s: Sequence[Tuple[float, float]] = ()) -> None:
         c = [float(x) for x in centres_s]
         if any(not math.isfinite(x) for x in c):
             raise ParamError(f"gating: window centres {c} must be finite times in s")
@@ -53,11 +54,18 @@ class WindowGate:
             raise ParamError("gating: window centres must be sorted in time")
         if not (half_width_s > 0.0 and math.isfinite(half_width_s)):
             raise ParamError(f"gating: half_width_s = {half_width_s!r}: expected a positive finite time in s")
+        for a, b in intervals_s:
+            if not (math.isfinite(a) and math.isfinite(b) and a <= b):
+                raise ParamError(f"gating: interval ({a}, {b}) s: expected finite start <= end")
         self.centres: List[float] = c
         self.half_width_s = float(half_width_s)
+        self.intervals: List[Tuple[float, float]] = [(float(a), float(b)) for a, b in intervals_s]
 
     def update(self, t: float) -> bool:
-        """True if ``t`` [s] lies in a window."""
+        """True if ``t`` [s] lies in a window (or in one of the extra ``intervals_s``, e.g. the initial phase)."""
+        for a, b in self.intervals:
+            if a <= t <= b:
+                return True
         i = bisect.bisect_left(self.centres, t)
         for j in (i - 1, i):
             if 0 <= j < len(self.centres) and abs(t - self.centres[j]) <= self.half_width_s:
