@@ -115,3 +115,37 @@ def test_predictor_brings_latency_4_closer_to_26() -> None:
         with_p = abs(closed_loop_compliance(4, True, f) - 1)
         without = abs(closed_loop_compliance(4, False, f) - 1)
         assert with_p < 0.5 * without, (f, with_p, without)
+
+
+def test_predictor_is_exact_on_the_nominal_plant() -> None:
+    """With offset 0 and a cubic environment motion, x^_{k+d} equals the plant's state d samples later."""
+    from sea_control.core.predictor import StatePredictor
+    d = 3
+    plant = OSLTestbed(plant_table().resolve({**OFF, "latency_samples": d}))
+    pr = StatePredictor(plant.nominal, d, offset_samples=0.0, env_order=3)
+    T = plant.T_s
+    rng = np.random.default_rng(1)
+    theta = lambda t: 0.01 + 0.2 * t - 0.5 * t**2 + 0.8 * t**3          # noqa: E731
+    theta_dot = lambda t: 0.2 - 1.0 * t + 2.4 * t**2                    # noqa: E731
+    plant.set_state(0.0, 0.0, theta(0.0), theta_dot(0.0))
+    preds, states = {}, {}
+    for k in range(60):
+        m = plant.measure()
+        preds[k + d] = pr.predict([m.phi_a, m.phi_a_dot, m.phi_j, m.phi_j_dot])
+        tr = plant.truth()
+        states[k] = np.array([tr["phi_a"], tr["phi_a_dot"], tr["phi_j"], tr["phi_j_dot"]])
+        V = float(rng.normal(0.0, 2.0))
+        pr.push(V)
+        plant.step(V, theta((k + 1) * T), theta_dot((k + 1) * T))
+    for k in range(5, 60):
+        assert np.allclose(preds[k], states[k], rtol=1e-5, atol=1e-8), k   # plant: theta_j linear per substep
+
+
+def test_predictor_rejects_bad_settings() -> None:
+    from sea_control.core.predictor import StatePredictor
+    with pytest.raises(ValueError, match="offset_samples = 1.0"):
+        StatePredictor(OSLParams(), 2, offset_samples=1.0)
+    with pytest.raises(ValueError, match="latency_samples = 0"):
+        StatePredictor(OSLParams(), 0)
+    with pytest.raises(ParamError, match="predictor.env_order = 4"):
+        fsf_table().resolve({"predictor.env_order": 4})

@@ -82,3 +82,36 @@ def test_bad_parameters_and_inputs_rejected() -> None:
     assert pl.params["friction.coulomb_nm"] == 0.02
     with pytest.raises(ValueError, match="V_a = nan is not finite"):
         pl.step(float("nan"), 0.0)
+
+
+# --- stiction: no hunting after a growing perturbation burst (FSF only; the DOB variant is B's) ----
+from sea_control.core.fsf import FSFController, fsf_table  # noqa: E402
+
+PRED = {"predictor.enable": True}
+
+
+@pytest.mark.parametrize("latency, fsf_set, plant_set", [
+    (1, {}, {}),                                                   # the paper's law
+    (1, PRED, {}),
+    (4, {**PRED, "predictor.env_order": 2}, {}),
+    (4, PRED, {"enable.noise": False}),                            # order 3 amplifies noise at d = 4 (docs)
+])
+def test_stiction_no_hunting_after_growing_burst(latency, fsf_set, plant_set) -> None:
+    plant = OSLTestbed(plant_table().resolve({"latency_samples": latency, **plant_set}))
+    fsf = FSFController(fsf_table().resolve({"latency_samples": latency, **fsf_set}))
+    T, w, t_burst = plant.T_s, 2 * math.pi * 3.0, 1.5            # 3 Hz burst growing to 0.05 rad, then hold
+    tau, slip, tail = [], 0, []
+    for k in range(int(3.5 / T)):
+        tn = (k + 1) * T
+        on = tn < t_burst
+        A = 0.05 * tn / t_burst if on else 0.0
+        V = fsf.update(plant.measure(), 0.0, 0.0)
+        plant.step(V, A * math.sin(w * tn), A * w * math.cos(w * tn) if on else 0.0)
+        tr = plant.truth()
+        slip += tr["phi_a_dot"] != 0.0
+        if tr["t"] > 2.5:
+            tail.append(tr["tau_s"])
+    amplitude = float(np.ptp(tail))
+    print(f"hunting amplitude (tau_s peak-to-peak, last 1 s), latency {latency}, {fsf_set}: {amplitude:.2e} N m")
+    assert slip > 100                      # the burst really broke stiction
+    assert amplitude < 0.05, amplitude     # < 5 % of the joint-frame Coulomb band N F_c = 1 N m

@@ -69,6 +69,10 @@ class StatePredictor:
         Horizon beyond d, 0 <= offset < 1 [samples]; 0.5 = centre of the hold interval.
     env_order : {1, 2, 3}
         Polynomial order of the phi_j extrapolation.
+    env_filter_hz : float
+        Cutoff of a first-order low-pass on the acceleration/jerk coefficients
+        of the extrapolation [Hz]; 0 = unfiltered. Trades high-frequency
+        accuracy for less noise amplification at long horizons.
 
     Attributes
     ----------
@@ -78,7 +82,8 @@ class StatePredictor:
         Sensitivity of the prediction to the command being computed, x^ = x0 + w V_k.
     """
 
-    def __init__(self, p: OSLParams, latency_samples: int, offset_samples: float = 0.5, env_order: int = 3) -> None:
+    def __init__(self, p: OSLParams, latency_samples: int, offset_samples: float = 0.5, env_order: int = 3,
+                 env_filter_hz: float = 0.0) -> None:
         d = int(latency_samples)
         if d < 1 or d != latency_samples:
             raise ValueError(f"StatePredictor: latency_samples = {latency_samples}: expected an integer >= 1")
@@ -86,7 +91,10 @@ class StatePredictor:
             raise ValueError(f"StatePredictor: offset_samples = {offset_samples}: expected 0 <= offset < 1")
         if env_order not in (1, 2, 3):
             raise ValueError(f"StatePredictor: env_order = {env_order}: expected 1, 2 or 3")
+        if not (math.isfinite(env_filter_hz) and env_filter_hz >= 0.0):
+            raise ValueError(f"StatePredictor: env_filter_hz = {env_filter_hz}: expected a number >= 0")
         self.d, self.order, self.T = d, int(env_order), p.T_s
+        self._a_f = math.exp(-2.0 * math.pi * env_filter_hz * p.T_s) if env_filter_hz > 0 else 0.0
         self.h = d + float(offset_samples)
         T, hT = p.T_s, self.h * p.T_s
         Ac, Bc, Ec = _knee_matrices(p)
@@ -112,6 +120,7 @@ class StatePredictor:
         """Empty pipeline (d commands of 0 V, as the plant's FIFO starts) and no phi_j history."""
         self.buffer: deque = deque([0.0] * self.d, maxlen=self.d)
         self._prev = None
+        self._c23 = (0.0, 0.0)
 
     def env_coefficients(self, phi_j: float, phi_j_dot: float) -> np.ndarray:
         """[c0..c3] of the phi_j extrapolation from this and the previous sample (updates the history)."""
@@ -126,6 +135,11 @@ class StatePredictor:
                 r2 = pv - phi_j_dot                       # = -2 c2 T + 3 c3 T^2
                 c[3] = (2.0 * r1 + r2 * T) / T**3
                 c[2] = (r1 + c[3] * T**3) / T**2
+            if self._a_f > 0.0:                           # first-order low-pass on c2, c3
+                a = self._a_f
+                c[2] = a * self._c23[0] + (1.0 - a) * c[2]
+                c[3] = a * self._c23[1] + (1.0 - a) * c[3]
+            self._c23 = (float(c[2]), float(c[3]))
         self._prev = (float(phi_j), float(phi_j_dot))
         return c
 
