@@ -115,3 +115,27 @@ def test_stiction_no_hunting_after_growing_burst(latency, fsf_set, plant_set) ->
     print(f"hunting amplitude (tau_s peak-to-peak, last 1 s), latency {latency}, {fsf_set}: {amplitude:.2e} N m")
     assert slip > 100                      # the burst really broke stiction
     assert amplitude < 0.05, amplitude     # < 5 % of the joint-frame Coulomb band N F_c = 1 N m
+
+
+def test_realistic_env_motor_cannot_impose_01_rad_at_50hz() -> None:
+    ideal = OSLTestbed(plant_table().resolve())
+    real = OSLTestbed(plant_table().resolve({"env.mode": "motor"}))
+    w, amp = 2 * math.pi * 50.0, 0.1
+    th_i, th_r, v_r = [], [], []
+    for k in range(450):
+        tn = (k + 1) * ideal.T_s
+        for pl in (ideal, real):
+            pl.step(0.0, amp * math.sin(w * tn), amp * w * math.cos(w * tn))
+        th_i.append(ideal.truth()["theta_j"]); th_r.append(real.truth()["theta_j"]); v_r.append(real.truth()["theta_j_dot"])
+    assert np.ptp(th_i[225:]) == pytest.approx(0.2, rel=1e-3)
+    assert np.max(np.abs(v_r)) <= 5.0 + 1e-9
+    assert np.ptp(th_r[225:]) < 0.1 * 0.2          # reaches less than a tenth of the commanded swing
+    # a slow 0.5 Hz, 0.1 rad command is followed closely by the realistic motor
+    real.reset()
+    err = 0.0
+    for k in range(900):
+        tn = (k + 1) * real.T_s
+        cmd = 0.1 * math.sin(math.pi * tn)
+        real.step(0.0, cmd, 0.1 * math.pi * math.cos(math.pi * tn))
+        err = max(err, abs(real.truth()["theta_j"] - cmd))
+    assert err < 1e-3
