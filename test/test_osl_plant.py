@@ -127,7 +127,7 @@ def test_realistic_env_motor_cannot_impose_01_rad_at_50hz() -> None:
         for pl in (ideal, real):
             pl.step(0.0, amp * math.sin(w * tn), amp * w * math.cos(w * tn))
         th_i.append(ideal.truth()["theta_j"]); th_r.append(real.truth()["theta_j"]); v_r.append(real.truth()["theta_j_dot"])
-    assert np.ptp(th_i[225:]) == pytest.approx(0.2, rel=1e-3)
+    assert np.ptp(th_i[225:]) == pytest.approx(0.2, rel=2e-2)   # 9 samples per cycle
     assert np.max(np.abs(v_r)) <= 5.0 + 1e-9
     assert np.ptp(th_r[225:]) < 0.1 * 0.2          # reaches less than a tenth of the commanded swing
     # a slow 0.5 Hz, 0.1 rad command is followed closely by the realistic motor
