@@ -309,3 +309,29 @@ def all_symbols(model: str, contract: Optional[Contract] = None) -> Sequence[str
     """Every per-sample symbol of ``model``'s graph, in contract order."""
     c = contract or load_contract()
     return [s for t in c.for_model(model) if t.per_sample for s in t.symbols()]
+
+
+def read_signals(bag: Union[str, Path], topic_names: Sequence[str], contract: Optional[Contract] = None) -> Dict[str, Dict[str, Any]]:
+    """Per-sample signals of a recorded bag: ``{topic: {"stamp_ns": [...], symbol: [...]}}``.
+
+    Messages are taken in file order and deserialised with rclpy; duplicate
+    stamps (a lockstep re-send) are kept once. Needs rclpy and sea_control.bagio.
+    """
+    from rclpy.serialization import deserialize_message
+
+    from sea_control.bagio import BagReader
+
+    c = contract or load_contract()
+    topics = {n: c.topic(n) for n in topic_names}
+    cls = {n: msg_class(t.type) for n, t in topics.items()}
+    out: Dict[str, Dict[str, Any]] = {n: {"stamp_ns": [], **{s: [] for s in t.symbols()}} for n, t in topics.items()}
+    seen: Dict[str, set] = {n: set() for n in topics}
+    for m in BagReader(bag).messages(list(topics)):
+        stamp, vals = topics[m.topic].unpack(deserialize_message(m.data, cls[m.topic]))
+        if stamp in seen[m.topic]:
+            continue
+        seen[m.topic].add(stamp)
+        out[m.topic]["stamp_ns"].append(stamp)
+        for s, v in vals.items():
+            out[m.topic][s].append(v)
+    return out

@@ -258,9 +258,12 @@ def _make_executor(kind: str) -> Any:
     return SingleThreadedExecutor()
 
 
-def run_nodes(node_classes: Sequence[Type[SeaNode]], argv: Optional[Sequence[str]] = None, executor: Optional[str] = None) -> int:
+def run_nodes(node_classes: Sequence[Type[SeaNode]], argv: Optional[Sequence[str]] = None, executor: Optional[str] = None,
+              extra: Optional[Sequence[Any]] = None) -> int:
     """Create ``node_classes`` in one process on one executor and spin until stopped.
 
+    ``extra``: factories ``f() -> (node, close)`` of further rclpy nodes (the
+    recorder) spun on the same executor; ``close()`` runs after the others stop.
     Returns the process exit status: 0 after SIGINT/SIGTERM or a node's
     :meth:`request_stop`, 2 when a node cannot start (reason on stderr).
     """
@@ -269,12 +272,15 @@ def run_nodes(node_classes: Sequence[Type[SeaNode]], argv: Optional[Sequence[str
 
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     nodes: List[SeaNode] = []
+    others: List[Any] = []
     status = 0
     try:
         try:
             for cls in node_classes:
                 nodes.append(cls(argv=argv))
-        except (StartupError, ParamError) as e:
+            for f in extra or ():
+                others.append(f())
+        except (StartupError, ParamError, ValueError) as e:
             print(f"{getattr(cls, 'NODE_NAME', cls.__name__)}: error: {e}", file=sys.stderr)
             return 2
         kind = executor or str(nodes[0].values["executor"])
@@ -282,6 +288,8 @@ def run_nodes(node_classes: Sequence[Type[SeaNode]], argv: Optional[Sequence[str
         stop = rclpy.task.Future()
         for n in nodes:
             n._stop_future = stop
+            ex.add_node(n)
+        for n, _ in others:
             ex.add_node(n)
 
         def _handler(signum: int, _frame: Any) -> None:
@@ -295,6 +303,10 @@ def run_nodes(node_classes: Sequence[Type[SeaNode]], argv: Optional[Sequence[str
         finally:
             for s, h in old.items():
                 signal.signal(s, h)
+        if others:  # let the recorder drain what is still queued
+            drain_until = time.monotonic() + 0.3
+            while time.monotonic() < drain_until:
+                ex.spin_once(timeout_sec=0.05)
         res = stop.result() if stop.done() else None
         if isinstance(res, int):
             status = res
@@ -308,6 +320,11 @@ def run_nodes(node_classes: Sequence[Type[SeaNode]], argv: Optional[Sequence[str
                 print(f"{n.NODE_NAME}: shutdown failed: {e}", file=sys.stderr)
                 status = status or 1
             n.destroy_node()
+        for n, close in others:
+            try:
+                close()
+            finally:
+                n.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
     return status

@@ -74,8 +74,32 @@ def _osl_zero(values: Mapping[str, Any], section: Callable[[str], Dict[str, Any]
     return OSLSource(p.T_s, p.N, _osl_lead(section("fsf_controller")), zero_theta)
 
 
+def _osl_fr_table():
+    from sea_control.core.osl_model import nominal_specs
+    from sea_control.experiments.osl_frequency_response import experiment_table
+    from sea_control.params import ParamTable
+
+    e = experiment_table()
+    return ParamTable("gait_trajectory", list(nominal_specs()) + list(e.specs), e.checks)
+
+
+def _osl_fr(values: Mapping[str, Any], section: Callable[[str], Dict[str, Any]]) -> OSLSource:
+    """The wavelet schedule of :func:`sea_control.experiments.osl_frequency_response.frequency_response`."""
+    from sea_control.core.freq_id import log_frequencies, wavelet_schedule, wavelet_signal
+    from sea_control.core.osl_model import params_from
+
+    ex = values
+    p = params_from(dict(values))
+    f = log_frequencies(ex["f_lo_hz"], ex["f_hi_hz"], ex["per_decade"])
+    sched = wavelet_schedule(f, ex["repetitions"], ex["cycles"], ex["min_wavelet_s"], ex["pause_s"])
+    amp = ex["amplitude_rad"]
+    return OSLSource(p.T_s, p.N, _osl_lead(section("fsf_controller")), lambda t: wavelet_signal(t, sched, amp),
+                     None, sched[-1].t1 + 0.1)
+
+
 TRAJECTORIES: Dict[str, Tuple[Callable[[], Any], Callable[..., Any]]] = {
     "osl_zero": (_osl_zero_table, _osl_zero),
+    "osl_frequency_response": (_osl_fr_table, _osl_fr),
 }
 
 

@@ -1,0 +1,246 @@
+"""``sea_run SCENARIO.yaml [--processes|--single-process] [--set node.param=value ...] [--out DIR]``.
+
+Starts a scenario's nodes, runs it to its end (or Ctrl-C), records it with the
+``recorder`` node and exits 0 printing the bag path.
+
+A scenario (``config/run_*.yaml``) is a ROS 2 params file whose ``sea_run``
+section names:
+
+- ``experiment``: the offline experiment whose parameter tables define the node
+  sections (``sea_control.experiments.<experiment>``), ``params_file``: its
+  params file (default ``config/<experiment>.yaml``), and ``configuration``:
+  which of the experiment's ``configurations()`` to run (if it has several);
+- ``trajectory``: the ``gait_trajectory`` schedule; ``nodes``: the nodes to start;
+- ``mode`` (lockstep | realtime), ``executor`` (events | single_threaded),
+  ``duration_s`` (0: the trajectory's own length).
+
+Other sections of the scenario file are node sections merged over the
+experiment's. Parameters come only from these params files and ``--set``:
+``--set section.param=value`` where the section is an experiment section
+(``plant_sim``, ``dob``, ``experiment`` ...; resolved and checked by the
+experiment's own tables, exactly as ``sea_experiment --set``) or a node name.
+The fully resolved parameters of every node are written to
+``DIR/params.yaml`` and given to every node as ``--params-file``: the graph
+runs exactly the configuration the offline experiment would.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any, Dict, List, Mapping, Optional, Tuple
+
+import yaml
+
+from sea_control.params import ParamError, ParamSpec, ParamTable, load_params_file, parse_set_args
+from sea_control.share import config_path
+
+NODE_MODULES = ("plant_sim", "gait_trajectory", "fsf_controller", "dob", "state_estimator", "impedance_controller", "recorder")
+
+RUN_TABLE = ParamTable("sea_run", [
+    ParamSpec("experiment", "osl_frequency_response", "offline experiment whose tables define the node sections"),
+    ParamSpec("params_file", "", "experiment params file (default config/<experiment>.yaml)"),
+    ParamSpec("configuration", "", "experiment configuration to run ('' = the experiment's only one)"),
+    ParamSpec("model", "osl_testbed", "plant model", choices=("osl_testbed", "rfsea_linkage")),
+    ParamSpec("trajectory", "osl_frequency_response", "gait_trajectory schedule"),
+    ParamSpec("nodes", ["plant_sim", "gait_trajectory", "fsf_controller", "dob", "recorder"], "nodes to start"),
+    ParamSpec("mode", "lockstep", "lockstep or realtime", choices=("lockstep", "realtime")),
+    ParamSpec("executor", "events", "rclpy executor of every node", choices=("events", "single_threaded")),
+    ParamSpec("duration_s", 0.0, "run length (0: the trajectory's length)", "s", 0.0, 1e6),
+    ParamSpec("timeout_s", 0.0, "wall-clock limit of the whole run (0: none)", "s", 0.0, 1e6),
+])
+
+#: experiment section -> node section (the others map to themselves)
+SECTION_NODE = {"experiment": "gait_trajectory"}
+
+
+def _experiment_sections(run: Mapping[str, Any], scenario: Mapping[str, Mapping[str, Any]],
+                         exp_sets: Mapping[str, Mapping[str, Any]]) -> Dict[str, Dict[str, Any]]:
+    from sea_control.experiments.cli import load_experiment, resolve_params
+
+    mod = load_experiment(str(run["experiment"]))
+    tables = mod.tables()
+    doc = load_params_file(config_path(run["params_file"] or run["experiment"]))
+    for sect, vals in scenario.items():
+        if sect in tables or sect == "**":
+            doc.setdefault(sect, {}).update(vals)
+    params = resolve_params(tables, {k: v for k, v in doc.items() if k in tables or k == "**"}, exp_sets)
+    cfgs = mod.configurations(params) if hasattr(mod, "configurations") else {"": params}
+    name = str(run["configuration"]) or next(iter(cfgs))
+    if name not in cfgs:
+        raise ParamError(f"sea_run.configuration = {name!r}: expected one of {', '.join(cfgs)}")
+    return {k: dict(v) for k, v in cfgs[name].items()}
+
+
+def resolve_run(scenario_file: str, sets: List[str], out: Path) -> Tuple[Dict[str, Any], Dict[str, Dict[str, Any]]]:
+    """``(run, node_sections)``: the resolved scenario and every node's parameters."""
+    doc = load_params_file(config_path(scenario_file))
+    if "sea_run" not in doc:
+        raise ParamError(f"{scenario_file}: no 'sea_run' section: expected a sea_run scenario (config/run_*.yaml)")
+    all_sets = parse_set_args(sets)
+    run = RUN_TABLE.resolve(all_sets.pop("sea_run", {}), base=doc["sea_run"])
+    from sea_control.experiments.cli import load_experiment
+
+    tables = load_experiment(str(run["experiment"])).tables()
+    exp_sets = {s: v for s, v in all_sets.items() if s in tables}
+    node_sets = {s: v for s, v in all_sets.items() if s not in tables}
+    for s in node_sets:
+        if s not in NODE_MODULES:
+            raise ParamError(f"--set {s}.*: unknown section {s!r}: expected one of {', '.join(list(tables) + list(NODE_MODULES))}")
+    secs = _experiment_sections(run, {k: v for k, v in doc.items() if k != "sea_run"}, exp_sets)
+    nodes: Dict[str, Dict[str, Any]] = {}
+    for sect, vals in secs.items():
+        nodes.setdefault(SECTION_NODE.get(sect, sect), {}).update(vals)
+    for sect, vals in doc.items():  # node-only sections of the scenario file
+        if sect not in tables and sect not in ("sea_run", "**"):
+            nodes.setdefault(sect, {}).update(vals)
+    g = nodes.setdefault("gait_trajectory", {})
+    g["trajectory"] = run["trajectory"]
+    nominal = {k: v for k, v in nodes.get("fsf_controller", nodes.get("plant_sim", {})).items() if k.startswith("nominal.")}
+    g.update({k: v for k, v in nominal.items() if k not in g})
+    p = nodes.setdefault("plant_sim", {})
+    p["model"] = run["model"]
+    p["lockstep.expect_nodes"] = [n for n in run["nodes"] if n != "plant_sim"] or [""]
+    nodes["recorder"] = {"output": str(out / "bag"), "model": run["model"], **nodes.get("recorder", {})}
+    for n in run["nodes"]:
+        nodes.setdefault(n, {})
+        nodes[n]["mode"] = run["mode"]
+        # the recorder's raw subscriptions fail under rclpy 7.1's EventsExecutor
+        # ("SystemError: null argument to internal routine"): it runs single-threaded
+        nodes[n]["executor"] = "single_threaded" if n == "recorder" else run["executor"]
+        if n != "plant_sim":
+            nodes[n]["use_sim_time"] = True
+    for n, vals in node_sets.items():  # --set node.param=value wins
+        nodes.setdefault(n, {}).update(vals)
+    if not p.get("n_steps"):
+        p["n_steps"] = _n_steps(run, nodes)
+    return run, {n: v for n, v in nodes.items() if n in run["nodes"] or n == "plant_sim"}
+
+
+def _n_steps(run: Mapping[str, Any], nodes: Mapping[str, Mapping[str, Any]]) -> int:
+    from sea_control.nodes import sources
+
+    g = dict(nodes["gait_trajectory"])
+    g.pop("trajectory", None)
+    for k in ("mode", "executor", "use_sim_time"):
+        g.pop(k, None)
+    vals = sources.table(str(run["trajectory"])).resolve({k: v for k, v in g.items() if k in sources.table(str(run["trajectory"]))})
+    src = sources.build(str(run["trajectory"]), vals, lambda s: dict(nodes.get(s, {})))
+    if run["duration_s"] > 0:
+        return int(round(run["duration_s"] / src.T_s))
+    return src.n_steps()
+
+
+def write_params(nodes: Mapping[str, Mapping[str, Any]], path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    doc = {n: {"ros__parameters": dict(v)} for n, v in nodes.items()}
+    path.write_text("# written by sea_run: every node's resolved parameters\n" + yaml.safe_dump(doc, sort_keys=True))
+    return path
+
+
+def _node_cmd(name: str, params: Path) -> List[str]:
+    return [sys.executable, "-m", f"sea_control.nodes.{name}", "--ros-args", "--params-file", str(params)]
+
+
+def run_processes(run: Mapping[str, Any], names: List[str], params: Path, out: Path) -> int:
+    """Each node in its own process; returns the plant's exit status."""
+    logs = out / "logs"
+    logs.mkdir(parents=True, exist_ok=True)
+    procs: Dict[str, subprocess.Popen] = {}
+    order = [n for n in names if n != "plant_sim"] + ["plant_sim"]
+    for n in order:
+        f = open(logs / f"{n}.log", "w")
+        procs[n] = subprocess.Popen(_node_cmd(n, params), stdout=f, stderr=subprocess.STDOUT)
+    plant = procs["plant_sim"]
+    deadline = time.monotonic() + run["timeout_s"] if run["timeout_s"] else None
+    status: Optional[int] = None
+    try:
+        while status is None:
+            status = plant.poll()
+            for n, pr in procs.items():
+                if n != "plant_sim" and pr.poll() not in (None, 0):
+                    print(f"sea_run: {n} exited with status {pr.returncode} (log: {logs / (n + '.log')})", file=sys.stderr)
+                    status = 4
+            if deadline and time.monotonic() > deadline:
+                print(f"sea_run: timeout after {run['timeout_s']} s", file=sys.stderr)
+                status = 5
+            time.sleep(0.02)
+    except KeyboardInterrupt:
+        status = 130
+    finally:
+        time.sleep(0.3)  # the recorder drains what is in flight
+        for n in order:
+            if procs[n].poll() is None:
+                procs[n].send_signal(signal.SIGINT)
+        for n in order:
+            try:
+                procs[n].wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                procs[n].kill()
+                print(f"sea_run: {n} did not stop on SIGINT: killed", file=sys.stderr)
+    return int(status)
+
+
+def run_single(run: Mapping[str, Any], names: List[str], params: Path, nodes: Mapping[str, Mapping[str, Any]]) -> int:
+    """Every node in this process on one executor."""
+    import importlib
+
+    classes = []
+    for n in names:
+        if n == "recorder":
+            continue
+        mod = importlib.import_module(f"sea_control.nodes.{n}")
+        classes.append(next(v for v in vars(mod).values() if isinstance(v, type) and getattr(v, "NODE_NAME", None) == n))
+    extra = []
+    if "recorder" in names:
+        from sea_control.nodes import recorder
+
+        def make() -> Any:
+            node, writer = recorder.make_node({k: v for k, v in nodes["recorder"].items() if k in recorder.TABLE})
+            return node, writer.close
+
+        extra.append(make)
+    from sea_control.nodes.base import run_nodes
+
+    # the recorder's callbacks fail under rclpy 7.1's EventsExecutor (see resolve_run): with it
+    # in the process, the one executor is the SingleThreadedExecutor
+    ex = "single_threaded" if extra else str(run["executor"])
+    return run_nodes(classes, ["sea_run", "--ros-args", "--params-file", str(params)], executor=ex, extra=extra)
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    ap = argparse.ArgumentParser(prog="sea_run", description=__doc__.split("\n\n")[0])
+    ap.add_argument("scenario", help="sea_run scenario (config/run_*.yaml or a path)")
+    g = ap.add_mutually_exclusive_group()
+    g.add_argument("--processes", dest="single", action="store_false", default=False, help="each node in its own process (default)")
+    g.add_argument("--single-process", dest="single", action="store_true", help="all nodes in this process, one executor")
+    ap.add_argument("--set", dest="sets", action="append", default=[], metavar="section.param=value")
+    ap.add_argument("--out", default=None, help="output directory (default runs/<scenario>_<time>)")
+    args = ap.parse_args(argv)
+    out = Path(args.out or Path("runs") / f"{Path(args.scenario).stem}_{time.strftime('%Y%m%dT%H%M%S')}")
+    try:
+        run, nodes = resolve_run(args.scenario, args.sets, out)
+    except (ParamError, FileNotFoundError) as e:
+        print(f"sea_run: error: {e}", file=sys.stderr)
+        return 2
+    names = list(run["nodes"])
+    params = write_params(nodes, out / "params.yaml")
+    print(f"sea_run: {len(names)} nodes, {nodes['plant_sim']['n_steps']} samples, {run['mode']}, "
+          f"{'single process' if args.single else 'processes'}; params {params}", file=sys.stderr)
+    t0 = time.monotonic()
+    status = run_single(run, names, params, nodes) if args.single else run_processes(run, names, params, out)
+    wall_s = time.monotonic() - t0
+    if status != 0:
+        print(f"sea_run: run failed (status {status}); see {out}", file=sys.stderr)
+        return int(status)
+    print(f"sea_run: done in {wall_s:.2f} s wall", file=sys.stderr)
+    print(out / "bag" if "recorder" in names else out)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

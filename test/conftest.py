@@ -1,0 +1,33 @@
+"""Shared fixtures for the ROS tests: one ROS_DOMAIN_ID per test, localhost discovery.
+
+Domain ids 100-140 belong to the node-suite tests (the recorder/analysis tests
+use 150-199). Each test that asks for ``ros_domain`` gets the next id of the
+range, offset by the pytest process id so that two concurrent runs rarely
+collide, and the environment of the test (and of every subprocess it starts)
+has ``ROS_DOMAIN_ID`` and ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``.
+"""
+from __future__ import annotations
+
+import itertools
+import os
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+PY = sys.executable
+_ids = itertools.count()
+LO, HI = 100, 140
+
+
+def next_domain_id() -> int:
+    return LO + (os.getpid() + next(_ids)) % (HI - LO + 1)
+
+
+@pytest.fixture
+def ros_domain(monkeypatch: pytest.MonkeyPatch) -> int:
+    did = next_domain_id()
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(did))
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    return did
