@@ -78,7 +78,7 @@ class OSLLoop:
         self.dob.reset()
 
     def run(self, t_end: float, theta_j_fn: Callable[[float], float], reference: Optional[Reference] = None,
-            diverge_rad: float = 50.0) -> Dict[str, Array]:
+            diverge_rad: float = 500.0) -> Dict[str, Array]:
         """Simulate [0, t_end) and return the sampled signals.
 
         Parameters

@@ -1,0 +1,142 @@
+"""Calibrate the simulated OSL testbed against paper 001 (friction and loop latency).
+
+Fits the gearbox Coulomb friction F_c, stiction F_s, viscous friction b_g
+(motor frame) and the loop latency d (samples) so that
+
+1. the DOB-off wavelet test reproduces the paper's whole DOB-off column of
+   Table III (magnitude RMSPE, phase RMSE, combined RMSPE in the three bands);
+2. the computed stability limit of the paper's own DOB discretisation (21)
+   matches what the paper found on hardware (Sec. IV): about 10 Hz at
+   zeta = 0.7 and 5 Hz at zeta = 1.5.
+
+Cost: sum over the 9 Table III cells of ((ours - paper) / paper)^2, plus
+``w_limits`` x the squared log-ratio of the computed limit at zeta 0.7 to
+10 Hz and half that weight for zeta 1.5 against 5 Hz (found in the walking
+test, not the wavelet test), plus a large penalty if the paper's DOB at
+10 Hz / 0.7 is predicted unstable (it ran on the hardware).
+For each latency d in the range, (F_c, F_s - F_c, b_g) is fitted by
+Nelder-Mead in log coordinates; the best d wins.
+
+Usage::
+
+    python -m sea_control.experiments.osl_calibrate [--d 2 3 4 5] [--out runs/calibration.json]
+
+The result (JSON) holds the fitted values, the per-cell fit and the limits;
+the fitted values are written into ``config/osl_testbed.yaml`` by hand (the
+file is the default scenario; see docs/readme/osl_dob_experiments.md).
+"""
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import math
+from pathlib import Path
+from typing import Any, Dict, List, Mapping, Optional, Sequence
+
+import numpy as np
+from scipy.optimize import minimize
+
+from sea_control.experiments import osl_frequency_response as fr
+from sea_control.experiments.cli import resolve_params
+
+#: Reduced test for the fit: all bands covered, 1 repetition (the simulation is seeded).
+FIT_EXPERIMENT = {"per_decade": 5, "repetitions": 1, "pause_s": 1.0, "cycles": 6.0, "run_paper_configs": True}
+
+
+def base_params(d: int, friction: Mapping[str, float], experiment: Optional[Mapping[str, Any]] = None) -> Dict[str, Dict[str, Any]]:
+    """Resolved parameters: testbed defaults with latency ``d`` and the given friction."""
+    plant = {"latency_samples": d, **friction}
+    return resolve_params(fr.tables(), None, {"plant_sim": plant, "experiment": dict(FIT_EXPERIMENT, **(experiment or {}))})
+
+
+def evaluate(d: int, F_c: float, F_s: float, b_g: float, seed: int = 0, limits: bool = True) -> Dict[str, Any]:
+    """DOB-off Table III metrics and (optionally) the paper-DOB stability limits for one candidate."""
+    params = base_params(d, {"friction.coulomb_nm": F_c, "friction.stiction_nm": F_s, "friction.viscous_nms": b_g})
+    cfgs = fr.configurations(params)
+    off = fr.frequency_response(cfgs["dob_off"], seed=seed, check=False)
+    out: Dict[str, Any] = {"d": d, "F_c": F_c, "F_s": F_s, "b_g": b_g, "dob_off": off}
+    if limits:
+        out["limits"] = fr.stability_limits(cfgs)["paper"]
+    return out
+
+
+def cost(ev: Mapping[str, Any], w_limits: float = 1.0) -> float:
+    """Fit cost of one evaluation (see module docstring); inf if the loop diverged."""
+    off = ev["dob_off"]
+    if off.get("diverged"):
+        return math.inf
+    c = 0.0
+    for b in fr.BANDS:
+        for m in fr.METRICS:
+            target = fr.PAPER["dob_off"][b][m]
+            c += ((off[b][m] - target) / target) ** 2
+    if "limits" in ev:
+        for z, target, w in (("0.7", 10.0, w_limits), ("1.5", 5.0, 0.5 * w_limits)):
+            lim = max(ev["limits"][z], 0.1)
+            c += w * math.log(lim / target) ** 2
+        if ev["limits"]["0.7"] < 10.0:          # the paper ran its DOB at 10 Hz, zeta 0.7: it was stable
+            c += 10.0 * (1.0 + 10.0 - ev["limits"]["0.7"])
+    return c
+
+
+def fit_latency(d: int, x0: Sequence[float] = (3.5, 0.5, 2e-3), maxiter: int = 40, w_limits: float = 1.0) -> Dict[str, Any]:
+    """Nelder-Mead over log(F_c), log(F_s - F_c), log(b_g) at fixed latency d."""
+    lim = fr.stability_limits(fr.configurations(base_params(d, {})))  # limits do not depend on Coulomb/stiction
+    cache: Dict[tuple, float] = {}
+
+    def f(z: np.ndarray) -> float:
+        F_c, dF, b_g = (float(np.exp(v)) for v in z)
+        key = tuple(np.round(z, 6))
+        if key not in cache and (F_c + dF > 5.0 or b_g > 0.1):
+            cache[key] = 1e3                      # outside the plant's declared ranges
+        if key not in cache:
+            ev = evaluate(d, F_c, F_c + dF, b_g, limits=False)
+            ev["limits"] = fr.stability_limits(fr.configurations(base_params(d, {"friction.viscous_nms": b_g})))["paper"]
+            cache[key] = cost(ev, w_limits)
+        return cache[key]
+
+    res = minimize(f, np.log(np.asarray(x0, float)), method="Nelder-Mead",
+                   options={"maxiter": maxiter, "xatol": 0.02, "fatol": 1e-3})
+    F_c, dF, b_g = (float(np.exp(v)) for v in res.x)
+    best = evaluate(d, F_c, F_c + dF, b_g)
+    best["cost"] = cost(best, w_limits)
+    best["n_evaluations"] = len(cache)
+    best["limits_at_x0"] = lim["paper"]
+    return best
+
+
+def fit_report(best: Mapping[str, Any]) -> List[str]:
+    """Per-cell comparison lines (ours vs paper) of a fitted evaluation."""
+    lines = [f"d = {best['d']} samples, F_c = {best['F_c']:.3f} N m, F_s = {best['F_s']:.3f} N m, "
+             f"b_g = {best['b_g']:.2e} N m s/rad (motor frame), cost = {best.get('cost', float('nan')):.3f}"]
+    for m in fr.METRICS:
+        cells = [f"{b}: {best['dob_off'][b][m]:.1f} ({fr.PAPER['dob_off'][b][m]:.1f})" for b in fr.BANDS]
+        lines.append(f"  {m:20s} " + ", ".join(cells))
+    if "limits" in best:
+        lines.append(f"  paper-DOB max stable f_q: zeta 0.7 -> {best['limits']['0.7']:.1f} Hz (10), "
+                     f"zeta 1.5 -> {best['limits']['1.5']:.1f} Hz (5)")
+    return lines
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--d", type=int, nargs="+", default=[2, 3, 4, 5])
+    ap.add_argument("--maxiter", type=int, default=40)
+    ap.add_argument("--w-limits", type=float, default=1.0)
+    ap.add_argument("--out", default="runs/calibration.json")
+    args = ap.parse_args(argv)
+    results = []
+    for d in args.d:
+        best = fit_latency(d, maxiter=args.maxiter, w_limits=args.w_limits)
+        results.append(best)
+        print("\n".join(fit_report(best)), flush=True)
+    winner = min(results, key=lambda r: r["cost"])
+    print("\nbest:\n" + "\n".join(fit_report(winner)))
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps({"best": winner, "per_latency": results}, indent=2, default=float))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

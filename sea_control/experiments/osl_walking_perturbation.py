@@ -1,0 +1,168 @@
+"""Experiment ``osl_walking_perturbation``: the time-domain test of paper 001, offline.
+
+Harris et al. (RA-L 2024), Sec. III-B/D, Fig. 4: the knee tracks level-walking
+joint angle and torque (80 kg, 1.2 s stride) through the 2-step model-inversion
+feedforward (13)-(16) plus the FSF (22); the environment motor imposes the
+angle and, on alternate strides, a 5 deg pulse at the start of stance. The
+impedance accuracy (34)-(37) compares a perturbed with an unperturbed stride
+(paper: RMSE 4.17 Nm with the DOB at f_q = 5 Hz, zeta = 1.5).
+
+Configurations (same testbed): ``dob_off`` and ``dob_paper`` (the paper's
+FSF on the measured state; the paper's DOB (21) at 5 Hz / 1.5), and
+``dob_on`` (our default design as configured). The top-level metrics are
+those of ``dob_on``; every configuration is under ``per_config``.
+
+References (joint frame): theta_j,des = nominal gait angle, tau_s,des = knee
+moment, so theta_a,des = theta_j,des - tau_s,des / K_s (3); the FSF acts on
+measured minus desired (23, errata). The run starts at rest: the reference is
+faded in over ``fade_in_s``, and strides before ``first_compared_stride`` are
+not evaluated.
+"""
+from __future__ import annotations
+
+import copy
+import math
+from typing import Any, Dict, Mapping, Tuple
+
+import numpy as np
+
+from sea_control.core.feedforward import ModelInversionFF
+from sea_control.core.gait import GaitTrajectory, gait_table
+from sea_control.core.walking_metrics import impedance_rmse, tracking_rmse
+from sea_control.experiments.osl_loop import OSLLoop, osl_tables
+from sea_control.params import ParamSpec, ParamTable
+
+PAPER: Dict[str, Any] = {
+    "impedance_rmse_nm": 4.17,
+    "dob_paper": {"impedance_rmse_nm": 4.17},
+    "note": "Sec. III-D: impedance-accuracy RMSE (37) 4.17 Nm, DOB f_q = 5 Hz, zeta = 1.5; angle/torque tracking shown in Fig. 4 only",
+}
+
+
+def experiment_table() -> ParamTable:
+    """Section ``experiment`` of the walking test."""
+    S = ParamSpec
+    return ParamTable("experiment", [
+        S("strides", 4, "strides simulated (compared: the last unperturbed/perturbed pair)", "", 2, 1000),
+        S("fade_in_s", 0.6, "reference fade-in from rest at the start", "s", 0.0, 10.0),
+        S("paper_f_q_hz", 5.0, "the paper's DOB cutoff in the walking test", "Hz", 0.1, 200.0),
+        S("paper_zeta", 1.5, "the paper's DOB damping in the walking test", "", 0.05, 10.0),
+        S("rmse_window", "stride", "samples of (37) in the RMSE: the whole stride or the pulse (+0.2 s)", "",
+          choices=("stride", "pulse")),
+        S("design_for_plant_latency", True, "set dob/fsf_controller latency_samples to the plant's", ""),
+        S("run_paper_configs", True, "also run dob_off and dob_paper", ""),
+    ])
+
+
+def tables() -> Dict[str, ParamTable]:
+    """Sections: plant_sim, fsf_controller, dob (defaults: config/osl_testbed.yaml), gait_trajectory, experiment."""
+    return osl_tables({"gait_trajectory": gait_table(), "experiment": experiment_table()})
+
+
+def configurations(params: Mapping[str, Mapping[str, Any]]) -> Dict[str, Dict[str, Dict[str, Any]]]:
+    base = copy.deepcopy({k: dict(v) for k, v in params.items()})
+    ex = base["experiment"]
+    d = base["plant_sim"]["latency_samples"]
+    if ex["design_for_plant_latency"]:
+        base["dob"]["latency_samples"] = d
+        base["fsf_controller"]["latency_samples"] = d
+    if not ex["run_paper_configs"]:
+        return {"dob_on": base}
+    off = copy.deepcopy(base)
+    off["fsf_controller"]["predictor.enable"] = False
+    off["dob"]["enabled"] = False
+    pap = copy.deepcopy(off)
+    pap["dob"].update({"enabled": True, "variant": "paper", "f_q_hz": ex["paper_f_q_hz"], "zeta": ex["paper_zeta"]})
+    return {"dob_off": off, "dob_paper": pap, "dob_on": base}
+
+
+def _fade(t: float, T: float) -> Tuple[float, float]:
+    if T <= 0.0 or t >= T:
+        return 1.0, 0.0
+    x = max(t, 0.0) / T
+    return 0.5 * (1.0 - math.cos(math.pi * x)), 0.5 * math.pi / T * math.sin(math.pi * x)
+
+
+def walking_run(cfg: Mapping[str, Mapping[str, Any]], seed: int = 0, check: bool = True) -> Dict[str, Any]:
+    """Simulate the strides of one configuration; metrics of the last unperturbed/perturbed pair."""
+    ex, gp = cfg["experiment"], dict(cfg["gait_trajectory"])
+    gp["pulse.every_n_strides"] = 2
+    gp["pulse.first_stride"] = 1
+    gait = GaitTrajectory(gp)
+    loop = OSLLoop.build(cfg, seed=seed, check=check)
+    p = loop.plant.nominal
+    T, N, K_s = p.T_s, p.N, p.K_s
+    Tst = float(gp["stride_period_s"])
+    n_str = int(ex["strides"])
+    n = int(round(n_str * Tst / T))
+    d = int(cfg["plant_sim"]["latency_samples"])
+    tk = np.arange(n + d + 3) * T
+    ref = gait.sample(tk)
+    w = np.array([_fade(t, ex["fade_in_s"]) for t in tk])
+    th = w[:, 0] * ref["theta_j"]
+    thd = w[:, 0] * ref["theta_j_dot"] + w[:, 1] * ref["theta_j"]
+    tau = w[:, 0] * ref["tau_k"]
+    taud = w[:, 0] * ref["tau_k_dot"] + w[:, 1] * ref["tau_k"]
+    ff = ModelInversionFF(p)
+    V_ff, _ = ff.trajectory(tau, taud, th, thd)                    # (16): V[k] held over [t_k, t_k+1)
+    th_a = th - tau / K_s                                          # (3): theta_a,des
+    th_a_dot = thd - taud / K_s
+    env = th + ref["pulse"]
+    dT = 1.0 / T
+
+    def reference(t: float) -> Tuple[float, float, float, float, float]:
+        k = min(int(round(t * dT)), len(tk) - 1)
+        kv = min(k + d, len(tk) - 1)                               # issue V[k + d] at k (latency d)
+        return th[k], thd[k], N * th_a[k], N * th_a_dot[k], V_ff[kv]
+
+    r = loop.run(n * T, lambda t: env[min(int(round(t * dT)), len(env) - 1)], reference)
+    out: Dict[str, Any] = {"spectral_radius": loop.spectral_radius(), "diverged": bool(r["diverged"])}
+    if r["diverged"]:
+        return out
+    spn = int(round(Tst / T))
+    ku, kp = (n_str - 2) * spn, (n_str - 1) * spn          # strides n-2 (unperturbed, even) and n-1 (perturbed, odd)
+    if (n_str - 1) % 2 != 1:
+        ku, kp = (n_str - 3) * spn, (n_str - 2) * spn
+    su, sp = slice(ku, ku + spn), slice(kp, kp + spn)
+    t = r["t"][su] - r["t"][ku]
+    th_s = r["theta_j"] - r["theta_a"]                     # spring deflection from the encoders
+    window = None
+    if ex["rmse_window"] == "pulse":
+        pd = (gp["pulse.rise_s"] + gp["pulse.hold_s"] + gp["pulse.fall_s"] + 0.2)
+        t0 = gp["pulse.onset_pct"] / 100.0 * Tst
+        window = (t >= t0) & (t < t0 + pd)
+    imp = impedance_rmse(t, th_s[sp], th_s[su], r["theta_j"][sp], r["theta_j"][su],
+                         K_s, cfg["fsf_controller"]["K_k"], cfg["fsf_controller"]["B_k"], window)
+    trk = tracking_rmse(r["theta_j"][su], th[su], r["tau_s"][su], tau[su])
+    out.update(imp)
+    out.update(trk)
+    out["peak_V_cmd"] = float(np.max(np.abs(r["V_cmd"])))
+    out["peak_tau_ref_nm"] = float(np.max(np.abs(tau[su])))
+    return out
+
+
+def run(params: Mapping[str, Mapping[str, Any]], seed: int = 0) -> Dict[str, Any]:
+    """Metrics (see module docstring); ParamError for a predicted-unstable DOB, before simulating."""
+    cfgs = configurations(params)
+    for cfg in cfgs.values():
+        OSLLoop.build(cfg, seed=seed, check=True)
+    per = {name: walking_run(cfg, seed=seed, check=False) for name, cfg in cfgs.items()}
+    on = per["dob_on"]
+    metrics: Dict[str, Any] = {k: on.get(k, float("nan")) for k in ("impedance_rmse_nm", "angle_tracking_rmse_deg", "torque_tracking_rmse_nm")}
+    metrics["latency_samples"] = int(params["plant_sim"]["latency_samples"])
+    metrics["dob_on_setting"] = {k: cfgs["dob_on"]["dob"][k] for k in ("variant", "f_q_hz", "zeta", "latency_samples")}
+    metrics["per_config"] = per
+    return metrics
+
+
+def format_table(summary: Mapping[str, Any]) -> str:
+    m = summary["metrics"]
+    lines = [f"osl_walking_perturbation (latency {m['latency_samples']} samples; dob_on = {m['dob_on_setting']})",
+             f"{'configuration':14s} {'impedance RMSE (37) Nm':>24s} {'angle RMSE deg':>15s} {'torque RMSE Nm':>15s}"]
+    for name, r in m["per_config"].items():
+        if r.get("diverged"):
+            lines.append(f"{name:14s} diverged")
+            continue
+        lines.append(f"{name:14s} {r['impedance_rmse_nm']:24.2f} {r['angle_tracking_rmse_deg']:15.3f} {r['torque_tracking_rmse_nm']:15.2f}")
+    lines.append(f"paper (DOB 5 Hz, zeta 1.5): impedance RMSE {summary['paper']['impedance_rmse_nm']} Nm")
+    return "\n".join(lines)

@@ -1,0 +1,115 @@
+"""DOB (17)-(21) of paper 001: realisations, friction rejection, no hunting, parameter rejection."""
+import numpy as np
+import pytest
+
+from sea_control.core.dob import VARIANTS, DisturbanceObserver, DOBFilter, dob_table
+from sea_control.core.dob_stability import knee_zoh
+from sea_control.core.osl_model import OSLParams
+from sea_control.experiments import osl_frequency_response as fr
+from sea_control.experiments.cli import resolve_params
+from sea_control.experiments.osl_loop import OSLLoop
+from sea_control.params import ParamError
+
+P = OSLParams()
+
+
+def _open_loop(variant, d, V_delta, n=4000, f_q=20.0, zeta=0.7):
+    """Nominal knee plant (phi_j = 0) with latency d and a constant input disturbance; DOB in the loop, no FSF."""
+    A, B = knee_zoh(P)
+    dob = DOBFilter(P, f_q, zeta, variant, d)
+    x = np.zeros(2)
+    fifo = [0.0] * d
+    out = np.zeros(n)
+    for k in range(n):
+        V_hat = dob.update(float(x[0]), 0.0, 0.0)     # V_des = 0
+        fifo.append(0.0 - V_hat)
+        x = A @ x + B[:, 0] * (fifo.pop(0) + V_delta)
+        out[k] = V_hat
+    return out
+
+
+@pytest.mark.parametrize("variant", ["exact_inverse", "zpet", "tustin", "proper_zoh"])
+def test_latency_aware_dob_estimates_constant_disturbance(variant):
+    d = 4
+    V_hat = _open_loop(variant, d, V_delta=0.5)
+    assert V_hat[-1] == pytest.approx(0.5, rel=1e-3)
+
+
+@pytest.mark.parametrize("variant", ["exact_inverse", "zpet"])
+def test_exact_variants_are_silent_on_the_nominal_plant(variant):
+    """No disturbance, nominal plant incl. its latency: V^_d stays 0 to rounding under an arbitrary V_des."""
+    d = 3
+    A, B = knee_zoh(P)
+    dob = DOBFilter(P, 40.0, 0.7, variant, d)
+    rng = np.random.default_rng(1)
+    x, fifo, worst = np.zeros(2), [0.0] * d, 0.0
+    for k in range(2000):
+        V_des = float(rng.standard_normal())
+        V_hat = dob.update(float(x[0]), 0.0, V_des)
+        fifo.append(V_des - V_hat)
+        x = A @ x + B[:, 0] * fifo.pop(0)
+        worst = max(worst, abs(V_hat))
+    assert worst < 1e-8
+
+
+def test_paper_variant_matches_eq21_transfer_functions():
+    """paper: V^ = E(z)/G(z) phi_a - E(z)(V_des + Psi phi_j); check at one frequency against E, G by ZOH."""
+    from scipy import signal
+    from sea_control.core.dob import e_tf
+    from sea_control.core.osl_model import actuator_tf
+    f = DOBFilter(P, 10.0, 0.7, "paper")
+    z = np.exp(1j * 2 * np.pi * 3.0 * P.T_s)
+    H = f.C @ np.linalg.solve(z * np.eye(f.order) - f.A, f.B) + f.D
+    gn, gd, _ = signal.cont2discrete(actuator_tf(P), P.T_s, "zoh")
+    en, ed, _ = signal.cont2discrete(e_tf(10.0, 0.7), P.T_s, "zoh")
+    G = np.polyval(np.ravel(gn), z) / np.polyval(gd, z)
+    E = np.polyval(np.ravel(en), z) / np.polyval(ed, z)
+    np.testing.assert_allclose(H[0], [E / G, -E * P.Psi, -E], rtol=1e-6)
+
+
+def test_bad_parameters_rejected_with_reasons():
+    t = dob_table()
+    assert "expected one of" in t.validate_one("variant", "magic")
+    assert "out of range" in t.validate_one("f_q_hz", 0.0)
+    assert "wrong type" in t.validate_one("zeta", "high")
+    obs = DisturbanceObserver(t.resolve())
+    with pytest.raises(ParamError, match="zeta"):
+        obs.set_params({"zeta": -1.0})
+    assert obs.params["zeta"] == 0.7           # nothing changed
+
+
+def _params(plant=None, dob=None, fsf=None, exp=None):
+    return resolve_params(fr.tables(), None, {
+        "plant_sim": dict(plant or {}), "dob": dict(dob or {}), "fsf_controller": dict(fsf or {}),
+        "experiment": dict({"per_decade": 1, "repetitions": 2, "pause_s": 0.5, "f_hi_hz": 5.01}, **(exp or {}))})
+
+
+def test_dob_reduces_friction_induced_error():
+    """0.5-5 Hz wavelets on the calibrated testbed: the default DOB cuts the low-frequency error >= 3x."""
+    cfgs = fr.configurations(_params())
+    off = fr.frequency_response(cfgs["dob_off"], check=False)
+    on = fr.frequency_response(cfgs["dob_on"])
+    e_off, e_on = off["0.5"]["combined_rmspe_pct"], on["0.5"]["combined_rmspe_pct"]
+    print(f"0.5 Hz combined RMSPE: DOB off {e_off:.1f} %, on {e_on:.1f} %")
+    assert e_off > 5.0                          # friction matters on this testbed
+    assert e_on < e_off / 3.0
+
+
+def test_no_hunting_after_growing_burst_with_stiction():
+    """A perturbation burst of growing amplitude, then rest: with stiction and the DOB on, no limit cycle."""
+    params = _params()
+    cfg = fr.configurations(params)["dob_on"]
+    loop = OSLLoop.build(cfg)
+    T_burst, T_rest = 2.0, 2.0
+
+    def theta_j(t):
+        if t >= T_burst:
+            return 0.0
+        a = 0.1 * t / T_burst                      # growing amplitude, 0 -> 0.1 rad
+        return a * np.sin(2 * np.pi * 3.0 * t) * np.sin(np.pi * t / T_burst) ** 2
+    r = loop.run(T_burst + T_rest, theta_j)
+    tail = r["tau_s_true"][r["t"] > T_burst + 1.0]
+    amp = 0.5 * (tail.max() - tail.min())
+    print(f"residual oscillation amplitude after the burst: {amp:.4f} N m (spring torque)")
+    assert not r["diverged"]
+    assert amp < 0.05

@@ -1,0 +1,76 @@
+"""Computed stability of the discrete OSL loop (plant, latency, DOB, FSF) against simulation."""
+import numpy as np
+import pytest
+
+from sea_control.core.dob import DOBFilter
+from sea_control.core.dob_stability import dob_spectral_radius, max_stable_cutoff, spectral_radius
+from sea_control.core.fsf import FSFController, fsf_table
+from sea_control.core.osl_model import OSLParams
+from sea_control.experiments import osl_frequency_response as fr
+from sea_control.experiments.cli import resolve_params, run_experiment
+from sea_control.experiments.osl_loop import OSLLoop
+from sea_control.params import ParamError
+
+NOM = OSLParams()
+TRUE = NOM.scaled(K_t=-0.03, R=0.04, J=0.05, b=0.05)
+LINEAR = {f"enable.{e}": False for e in ("coulomb", "stiction", "viscous", "quantisation", "saturation")}
+
+
+def _fsf(d, predictor):
+    return FSFController(fsf_table().resolve({"latency_samples": d, "predictor.enable": predictor}))
+
+
+def test_paper_dob_limit_one_sample_latency():
+    """With one sample of latency the paper's DOB (21) is predicted stable far above 10 Hz (~52 Hz)."""
+    lim = max_stable_cutoff(TRUE, NOM, 1, _fsf(1, False), 0.7, "paper")
+    assert 45.0 < lim < 60.0
+
+
+def test_limit_is_a_stability_boundary():
+    d = 4
+    fsf = _fsf(d, False)
+    lim = max_stable_cutoff(TRUE, NOM, d, fsf, 0.7, "paper", tol_hz=0.02)
+    assert dob_spectral_radius(TRUE, NOM, d, fsf, lim - 0.1, 0.7, "paper") < 1.0
+    assert dob_spectral_radius(TRUE, NOM, d, fsf, lim + 0.1, 0.7, "paper") >= 1.0
+
+
+def _sim(d, f_q, variant, predictor, t_end=3.0):
+    params = resolve_params(fr.tables(), None, {
+        "plant_sim": dict(LINEAR, latency_samples=d),
+        "fsf_controller": {"latency_samples": d, "predictor.enable": predictor},
+        "dob": {"variant": variant, "f_q_hz": f_q, "zeta": 0.7, "latency_samples": d, "output_limit_v": 1000.0}})
+    loop = OSLLoop.build({k: params[k] for k in ("plant_sim", "fsf_controller", "dob")}, check=False)
+    rho = loop.spectral_radius()
+    # a short theta_j bump excites the loop; noise keeps exciting it
+    r = loop.run(t_end, lambda t: 0.02 * np.exp(-((t - 0.1) / 0.02) ** 2), diverge_rad=1e3)
+    V = np.abs(r["V_cmd"])
+    decay = V[-100:].max() / max(V[:300].max(), 1e-12)
+    return rho, bool(r["diverged"]) or V.max() > 100.0, decay, V.max()
+
+
+@pytest.mark.parametrize("d,f_q,variant,predictor", [
+    (4, 6.0, "paper", False), (4, 14.0, "paper", False),
+    (4, 40.0, "zpet", True), (2, 40.0, "paper", False),
+])
+def test_prediction_matches_simulation(d, f_q, variant, predictor):
+    rho, diverged, decay, peak = _sim(d, f_q, variant, predictor)
+    print(f"d={d} f_q={f_q} {variant}: predicted rho={rho:.4f}, peak |V_cmd| {peak:.3g} V, decay {decay:.3g}")
+    if rho < 1.0:
+        assert not diverged and decay < 0.5
+    else:
+        assert diverged                        # > 100 V commanded (the driver has 36 V): the loop blew up
+
+
+def test_unstable_setting_rejected_before_simulation(tmp_path):
+    with pytest.raises(ParamError, match=r"predicted unstable.*largest closed-loop pole magnitude \d\.\d+ >= 1"):
+        run_experiment("osl_frequency_response", {"dob": {"variant": "paper", "f_q_hz": 150.0},
+                                                  "fsf_controller": {"predictor.enable": False}})
+
+
+def test_analysis_leaves_running_components_untouched():
+    fsf = _fsf(3, True)
+    fsf.predictor.push(1.25)
+    dob = DOBFilter(NOM, 20.0, 0.7, "zpet", 3)
+    dob.x[:] = 0.5
+    spectral_radius(TRUE, 3, fsf, dob)
+    assert list(fsf.predictor.buffer)[-1] == 1.25 and np.all(dob.x == 0.5)
