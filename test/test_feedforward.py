@@ -68,3 +68,37 @@ def test_feedforward_rejects_bad_reference() -> None:
     ff = ModelInversionFF(OSLParams())
     with pytest.raises(ValueError, match=">= 3 finite samples"):
         ff.trajectory([0.0, float("nan"), 0.0], [0.0] * 3, [0.0] * 3, [0.0] * 3)
+
+
+def _ff_plus_fsf(gait_ref, lead: float, latency: int = 3) -> float:
+    """Torque RMSE of feedforward + predictor FSF on the effect-free testbed, references ``lead`` samples ahead."""
+    from sea_control.core.fsf import FSFController, fsf_table
+    p, r = gait_ref
+    g = GaitTrajectory(gait_table().resolve({"pulse.enable": False}))
+    ff = ModelInversionFF(p)
+    Va, _ = ff.trajectory(r["tau_k"], r["tau_k_dot"], r["theta_j"], r["theta_j_dot"])
+    x0 = ff.state([r["tau_k"][0], r["tau_k_dot"][0], r["theta_j"][0], r["theta_j_dot"][0]])
+    plant = OSLTestbed(plant_table().resolve({**OFF, "latency_samples": latency}))
+    plant.set_state(x0[0], x0[1], r["theta_j"][0], r["theta_j_dot"][0], commands_in_flight=list(Va[:latency]))
+    fsf = FSFController(fsf_table().resolve({"latency_samples": latency, "predictor.enable": True}))
+    for v in Va[:latency]:
+        fsf.predictor.push(v)
+    N, K_s, T = p.N, p.K_s, p.T_s
+    err = []
+    for k in range(len(Va) - latency - 1):
+        s = g.at((k + lead) * T)
+        V_ff = Va[k + latency]
+        V_c = fsf.update(plant.measure(), N * (s.theta_j - s.tau_k / K_s), N * s.theta_j,
+                         N * (s.theta_j_dot - s.tau_k_dot / K_s), N * s.theta_j_dot, V_other=V_ff)
+        err.append(plant.truth()["tau_s"] - r["tau_k"][k])
+        plant.step(V_ff + V_c, r["theta_j"][k + 1], r["theta_j_dot"][k + 1])
+    return math.sqrt(np.mean(np.square(err)))
+
+
+def test_predictor_fsf_needs_references_at_its_lead(gait_ref) -> None:
+    """With the predictor on, references must be taken fsf.reference_lead_samples ahead (d + 0.5)."""
+    from sea_control.core.fsf import FSFController, fsf_table
+    lead = FSFController(fsf_table().resolve({"latency_samples": 3, "predictor.enable": True})).reference_lead_samples
+    assert lead == 3.5
+    good, bad = _ff_plus_fsf(gait_ref, lead), _ff_plus_fsf(gait_ref, 3.0)
+    assert good < 0.02 and bad > 10 * good, (good, bad)     # measured 0.0067 vs 0.29 N m

@@ -257,6 +257,12 @@ class FSFController:
     def params(self) -> Dict[str, Any]:
         return dict(self._p)
 
+    @property
+    def reference_lead_samples(self) -> float:
+        """How far ahead the references passed to :meth:`update` must be [samples]:
+        latency_samples + offset_samples with the predictor on, 0 without."""
+        return self.predictor.h if self.predictor is not None else 0.0
+
     def set_params(self, changes: Mapping[str, Any]) -> None:
         """Validate (all or nothing, ParamError with the reason) and apply from the next update."""
         for name in changes:
