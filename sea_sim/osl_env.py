@@ -51,7 +51,7 @@ class EnvMotor:
     T_s: float
     substeps: int
     mode: str = "ideal"
-    max_speed_rad_s: float = 5.0
+    max_speed_rad_s: float = 6.5
     max_accel_rad_s2: float = 400.0
     bandwidth_hz: float = 30.0
     damping_ratio: float = 1.0

@@ -89,7 +89,7 @@ def plant_table() -> ParamTable:
         S("v_supply", 48.0, "driver supply: applied |V_a| <= v_supply (assumed 48 V: the gait's swing needs 42 V of back-EMF)", "V", 1.0, 1000.0),
         S("substeps", 10, "internal integration substeps per controller sample", "", 1, 1000, read_only=True),
         S("env.mode", "ideal", "environment motor: ideal (kinematic) or motor (servo with limits)", "", choices=("ideal", "motor")),
-        S("env.max_speed_rad_s", 5.0, "environment motor speed limit, joint frame (36 V / K_t / N ~ 5.1)", "rad/s", 1e-3, 1e4),
+        S("env.max_speed_rad_s", 6.5, "environment motor speed limit, joint frame (no-load speed 48 V / K_t / N = 6.9)", "rad/s", 1e-3, 1e4),
         S("env.max_accel_rad_s2", 400.0, "environment motor acceleration limit, joint frame (~210 N m / J N^2)", "rad/s^2", 1e-3, 1e7),
         S("env.bandwidth_hz", 30.0, "environment position-servo natural frequency", "Hz", 0.1, 1000.0),
         S("env.damping_ratio", 1.0, "environment position-servo damping ratio", "", 0.05, 10.0),

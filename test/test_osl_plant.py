@@ -128,8 +128,8 @@ def test_realistic_env_motor_cannot_impose_01_rad_at_50hz() -> None:
             pl.step(0.0, amp * math.sin(w * tn), amp * w * math.cos(w * tn))
         th_i.append(ideal.truth()["theta_j"]); th_r.append(real.truth()["theta_j"]); v_r.append(real.truth()["theta_j_dot"])
     assert np.ptp(th_i[225:]) == pytest.approx(0.2, rel=2e-2)   # 9 samples per cycle
-    assert np.max(np.abs(v_r)) <= 5.0 + 1e-9
-    assert np.ptp(th_r[225:]) < 0.15 * 0.2         # speed-limited: about an eighth of the commanded swing
+    assert np.max(np.abs(v_r)) <= real.params["env.max_speed_rad_s"] + 1e-9
+    assert np.ptp(th_r[225:]) < 0.2 * 0.2          # speed-limited: about a sixth of the commanded swing
     # a slow 0.5 Hz, 0.1 rad command is followed closely by the realistic motor
     real.reset()
     err = 0.0
