@@ -95,11 +95,9 @@ topics:
     subscribers: [fsf_controller, recorder]
     models: [osl_testbed]
     per_sample: true
-    joints: [knee_motor, environment_motor]
+    joints: [phi_a_des, phi_j_des, phi_a_dot_des, phi_j_dot_des, V_ff]
     fields:
-      position: {symbols: [phi_a_des, phi_j_des], quantity: "desired motor-frame angles of the FSF law (22) for sample k", unit: rad}
-      velocity: {symbols: [phi_a_dot_des, phi_j_dot_des], quantity: "their desired rates", unit: rad/s}
-      effort: {symbols: [V_ff], quantity: "model-inversion feedforward voltage (13)-(16) on the knee motor (one element: knee_motor)", unit: V}
+      position: {symbols: [phi_a_des, phi_j_des, phi_a_dot_des, phi_j_dot_des, V_ff], quantity: "desired motor-frame state of the FSF law (22) for sample k (evaluated d samples ahead when the FSF predicts d samples); V_ff: model-inversion feedforward voltage (13)-(16) at t_k", unit: "rad, rad, rad/s, rad/s, V"}
 
   - name: /osl/environment_command
     type: sensor_msgs/msg/JointState
@@ -138,44 +136,48 @@ topics:
       effort: {symbols: [V_a, V_d_hat], quantity: "V_a = V_des - V^_d: the knee motor voltage command u_k computed from y_k, before the driver's saturation [V]; V^_d: the DOB disturbance estimate (17)-(21) [V]", unit: "V, V"}
 
   # ------------------------------------------------------------------ RFSEA linkage
+  # sample k, as sea_control.experiments.rfsea_loop.RFSEALoop.step: plant_sim -> y_k;
+  # gait_trajectory -> theta_r and the gates; state_estimator -> Kalman (20)-(22) +
+  # mass estimate (24)-(30); impedance_controller -> F_d = arm PID + gravity FF (31)
+  # on theta_d = theta_r + Delta theta (11)-(13), (32)-(33); dob -> tau_m (8)-(10).
+  # Topics whose `joints` are signal names (not joints) carry all values in
+  # `position`, each in the unit listed (the "named vector" case of the header).
   - name: /rfsea/measurement
     type: sensor_msgs/msg/JointState
     qos: control
     qos_realtime: control_rt
     publisher: plant_sim
-    subscribers: [state_estimator, dob, impedance_controller, gait_trajectory, recorder]
+    subscribers: [state_estimator, dob, gait_trajectory, recorder]
     models: [rfsea_linkage]
     per_sample: true
     joints: [motor, spring]
     fields:
-      position: {symbols: [theta_m, x_s], quantity: "theta_m: motor encoder angle [rad]; x_s: spring deflection from the spring encoder [m]", unit: "rad, m"}
-
-  - name: /rfsea/state_estimate
-    type: sensor_msgs/msg/JointState
-    qos: control
-    qos_realtime: control_rt
-    publisher: state_estimator
-    subscribers: [dob, impedance_controller, recorder]
-    models: [rfsea_linkage]
-    per_sample: true
-    joints: [motor, spring, arm, load]
-    fields:
-      position: {symbols: [theta_m_hat, x_s_hat, phi_hat, m_hat], quantity: "Kalman estimates (20)-(22) of theta_m [rad] and x_s [m]; arm angle phi(x_l) [rad]; estimated load mass m_hat (24)-(30) [kg]", unit: "rad, m, rad, kg"}
-      velocity: {symbols: [theta_m_dot_hat, x_s_dot_hat, phi_dot_hat, J_a_hat], quantity: "rates [rad/s, m/s, rad/s]; J_a_hat: estimated arm inertia from RLS [kg m^2]", unit: "rad/s, m/s, rad/s, kg m^2"}
-      effort: {symbols: [theta_m_ddot_hat, x_s_ddot_hat, phi_ddot_hat, gate], quantity: "accelerations [rad/s^2, m/s^2, rad/s^2]; gate: 1 if the mass estimator updated at sample k else 0", unit: "rad/s^2, m/s^2, rad/s^2, -"}
+      position: {symbols: [theta_m, x_s], quantity: "theta_m: motor encoder angle, homed at theta = 0 [rad]; x_s: spring deflection from the spring encoder [m]", unit: "rad, m"}
+      effort: {symbols: [tau_m, F_s], quantity: "tau_m: motor torque in effect over [t_k, t_{k+1}) after the limits [N m]; F_s: spring force on the load, -K_s x_s (driver calibration) [N]", unit: "N m, N"}
 
   - name: /rfsea/reference
     type: sensor_msgs/msg/JointState
     qos: control
     qos_realtime: control_rt
     publisher: gait_trajectory
+    subscribers: [state_estimator, impedance_controller, recorder]
+    models: [rfsea_linkage]
+    per_sample: true
+    joints: [theta_r, theta_r_dot, theta_r_ddot, estimation_window, impedance_window]
+    fields:
+      position: {symbols: [theta_r, theta_r_dot, theta_r_ddot, estimation_window, impedance_window], quantity: "reference arm angle theta_r of (11)-(13), its rate and acceleration; estimation_window: 1 inside +-0.3 s of a lowest point or the initial move, else 0; impedance_window: 1 inside +-0.3 s of a lowest point, else 0", unit: "rad, rad/s, rad/s^2, -, -"}
+
+  - name: /rfsea/state_estimate
+    type: sensor_msgs/msg/JointState
+    qos: control
+    qos_realtime: control_rt
+    publisher: state_estimator
     subscribers: [impedance_controller, recorder]
     models: [rfsea_linkage]
     per_sample: true
-    joints: [arm]
+    joints: [theta, theta_dot, theta_ddot, tau_L, m_hat, estimation_active, theta_m_ddot, x_s_ddot]
     fields:
-      position: {symbols: [theta_r], quantity: "reference arm angle theta_r of the impedance model (11)-(13)", unit: rad}
-      velocity: {symbols: [theta_r_dot], quantity: "its rate", unit: rad/s}
+      position: {symbols: [theta_hat, theta_dot_hat, theta_ddot_hat, tau_L_hat, m_hat, estimation_active, theta_m_ddot_hat, x_s_ddot_hat], quantity: "arm angle, rate, acceleration from the Kalman estimates (20)-(22) through the linkage (14)-(19); arm torque tau_L (2), (14); load mass m_hat (24)-(30); estimation_active: 1 if the mass estimator used sample k (window and excitation check); motor and spring accelerations", unit: "rad, rad/s, rad/s^2, N m, kg, -, rad/s^2, m/s^2"}
 
   - name: /rfsea/force_command
     type: sensor_msgs/msg/JointState
@@ -185,9 +187,9 @@ topics:
     subscribers: [dob, recorder]
     models: [rfsea_linkage]
     per_sample: true
-    joints: [spring]
+    joints: [F_d, F_pid, F_ff, theta_d, delta_theta, tau_imp]
     fields:
-      effort: {symbols: [F_des], quantity: "desired spring force from the impedance loop + gravity feedforward (31)-(33)", unit: N}
+      position: {symbols: [F_d, F_pid, F_ff, theta_d, delta_theta, tau_imp], quantity: "F_d = F_pid + F_ff: desired load-side force; arm PID force; gravity feedforward (31); theta_d = theta_r + Delta theta (13); Delta theta (11)-(12); tau fed to the impedance model after (32)-(33)", unit: "N, N, N, rad, rad, N m"}
 
   - name: /rfsea/motor_command
     type: sensor_msgs/msg/JointState
@@ -197,6 +199,6 @@ topics:
     subscribers: [plant_sim, recorder]
     models: [rfsea_linkage]
     per_sample: true
-    joints: [motor]
+    joints: [motor, force_dob]
     fields:
-      effort: {symbols: [u_m], quantity: "motor command of the force loop (PID + force DOB (9)-(10)), before the driver's limits", unit: N}
+      effort: {symbols: [tau_m_cmd, d_hat], quantity: "tau_m_cmd: motor torque command u_k of the force loop (P + FF + DOB (8)-(10)), before the driver's limits [N m]; d_hat: the force DOB's disturbance estimate [N]", unit: "N m, N"}

@@ -69,11 +69,66 @@ def _experiment_sections(run: Mapping[str, Any], scenario: Mapping[str, Mapping[
         if sect in tables or sect == "**":
             doc.setdefault(sect, {}).update(vals)
     params = resolve_params(tables, {k: v for k, v in doc.items() if k in tables or k == "**"}, exp_sets)
-    cfgs = mod.configurations(params) if hasattr(mod, "configurations") else {"": params}
+    if not hasattr(mod, "configurations"):  # one configuration; the mapper reads sea_run.configuration
+        return {k: dict(v) for k, v in params.items()}
+    cfgs = mod.configurations(params)
     name = str(run["configuration"]) or next(iter(cfgs))
     if name not in cfgs:
         raise ParamError(f"sea_run.configuration = {name!r}: expected one of {', '.join(cfgs)}")
     return {k: dict(v) for k, v in cfgs[name].items()}
+
+
+def _map_osl(secs: Mapping[str, Mapping[str, Any]], run: Mapping[str, Any]) -> Dict[str, Dict[str, Any]]:
+    """OSL experiments: sections are node names, ``experiment`` goes to ``gait_trajectory``."""
+    nodes: Dict[str, Dict[str, Any]] = {}
+    for sect, vals in secs.items():
+        nodes.setdefault(SECTION_NODE.get(sect, sect), {}).update(vals)
+    nodes.setdefault("dob", {})["model"] = "osl_testbed"
+    return nodes
+
+
+#: rfsea_mass_estimation runs: (true-mass run of sources.rfsea_scenario, mass estimation on, seed offset of ``simulate``)
+RFSEA_CONFIGS = {"increasing": ("increasing", True, 0), "decreasing": ("decreasing", True, 1),
+                 "increasing_without": ("increasing", False, 0), "decreasing_without": ("decreasing", False, 1),
+                 "unloaded": ("unloaded", True, 2), "calibration": ("calibration", True, 1000)}
+
+
+def _map_rfsea(secs: Mapping[str, Mapping[str, Any]], run: Mapping[str, Any]) -> Dict[str, Dict[str, Any]]:
+    """``rfsea_mass_estimation`` sections -> nodes, as its ``simulate`` composes the loop.
+
+    The mass-estimator and gating specs of the experiment's ``impedance_controller``
+    section go to ``state_estimator`` (the node that owns the estimators); the arm PID
+    (``arm_controller``) and the impedance specs go to ``impedance_controller``; the
+    plant gets the run's load schedule and initial angle. The torque-chain calibration
+    is not run by the graph: ``tau_scale`` is a parameter (default 1, --set it from a
+    calibration run's summary).
+    """
+    from sea_control.nodes import sources
+
+    conf = str(run["configuration"]) or "increasing"
+    if conf not in RFSEA_CONFIGS:
+        raise ParamError(f"sea_run.configuration = {conf!r}: expected one of {', '.join(RFSEA_CONFIGS)}")
+    which, estimate, seed_off = RFSEA_CONFIGS[conf]
+    ic, se, ex = secs["impedance_controller"], secs["state_estimator"], secs["experiment"]
+    est = dict(se)
+    est.update({k: v for k, v in ic.items() if k.startswith(("mass_estimator.", "gating."))})
+    est["impedance.m_ref"] = ic["impedance.m_ref"]
+    est["estimator"] = "rls" if estimate else "none"
+    imp = dict(secs["arm_controller"])
+    imp.update({k: v for k, v in ic.items() if k.startswith("impedance.")})
+    g = dict(ex)
+    g.update({k: v for k, v in se.items() if k.startswith("nominal.")})
+    g["gating.half_width_s"] = ic["gating.half_width_s"]
+    g["run"] = which
+    sc = sources.rfsea_scenario(g)
+    plant = dict(secs["plant_sim"])
+    plant.update({"load.times": list(sc.load_times), "load.masses": [sc.true_mass(t) for t in sc.load_times],
+                  "theta_0": sc.theta_init, "seed": int(plant.get("seed", 0)) + seed_off})
+    return {"plant_sim": plant, "state_estimator": est, "impedance_controller": imp,
+            "dob": {**secs["dob"], "model": "rfsea_linkage"}, "gait_trajectory": g}
+
+
+MAPPERS = {"rfsea_mass_estimation": _map_rfsea}
 
 
 def resolve_run(scenario_file: str, sets: List[str], out: Path) -> Tuple[Dict[str, Any], Dict[str, Dict[str, Any]]]:
@@ -92,9 +147,7 @@ def resolve_run(scenario_file: str, sets: List[str], out: Path) -> Tuple[Dict[st
         if s not in NODE_MODULES:
             raise ParamError(f"--set {s}.*: unknown section {s!r}: expected one of {', '.join(list(tables) + list(NODE_MODULES))}")
     secs = _experiment_sections(run, {k: v for k, v in doc.items() if k != "sea_run"}, exp_sets)
-    nodes: Dict[str, Dict[str, Any]] = {}
-    for sect, vals in secs.items():
-        nodes.setdefault(SECTION_NODE.get(sect, sect), {}).update(vals)
+    nodes = MAPPERS.get(str(run["experiment"]), _map_osl)(secs, run)
     for sect, vals in doc.items():  # node-only sections of the scenario file
         if sect not in tables and sect not in ("sea_run", "**"):
             nodes.setdefault(sect, {}).update(vals)

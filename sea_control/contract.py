@@ -232,9 +232,8 @@ def load_contract(path: Optional[Union[str, Path]] = None) -> Contract:
             if per_sample:
                 if fname not in _JS_FIELDS:
                     raise ContractError(f"{tw}: per-sample field {fname!r}: expected one of {', '.join(_JS_FIELDS)}")
-                if len(syms) != len(joints) and len(syms) > 0:
-                    if len(syms) > len(joints):
-                        raise ContractError(f"{tw}.{fname}: {len(syms)} symbols for {len(joints)} joints")
+                if len(syms) != len(joints):
+                    raise ContractError(f"{tw}.{fname}: {len(syms)} symbols for {len(joints)} joints (JointState arrays match name)")
                 if len(fl.units()) != len(syms):
                     raise ContractError(f"{tw}.{fname}: {len(fl.units())} units for {len(syms)} symbols")
             fields[fname] = fl

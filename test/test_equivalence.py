@@ -95,3 +95,40 @@ def test_osl_frequency_response_equivalence(tmp_path: Path, ros_domain: int, sin
     for band in ("0.5", "0.5-5", "0.5-50"):
         for q, v in metrics[band].items():
             assert m3[band][q] == pytest.approx(v, rel=RTOL, abs=1e-12), (band, q)
+
+
+SHORT_RF = ["experiment.loads_increasing=[2.5]", "experiment.initial_move_s=1.0", "experiment.period_s=1.0",
+            "experiment.cycles_per_load=1", "experiment.calibration=false"]
+
+
+def _offline_rf(sets):
+    from sea_control.experiments import rfsea_mass_estimation as me
+    from sea_control.experiments.cli import resolve_params
+    from sea_control.params import load_params_file, parse_set_args
+    from sea_control.share import config_path
+
+    params = resolve_params(me.tables(), load_params_file(config_path("rfsea_mass_estimation")), parse_set_args(sets))
+    cfg, imp, ex = me._setup(params)
+    sc = me._scenario(ex, list(ex["loads_increasing"]))
+    return me.simulate(params, sc, 0, cfg, imp, estimate=True)
+
+
+def test_rfsea_mass_estimation_equivalence(tmp_path: Path, ros_domain: int):
+    from sea_control.contract import read_signals
+
+    r = _offline_rf(SHORT_RF)
+    bag = _sea_run("config/run_rfsea_mass_estimation.yaml", SHORT_RF, tmp_path / "run", single=False)
+    s = read_signals(bag, ["/rfsea/state_estimate", "/rfsea/force_command"])
+    e, f = s["/rfsea/state_estimate"], s["/rfsea/force_command"]
+    n = len(r["t"])
+    assert len(f["delta_theta"]) == n and len(e["m_hat"]) == n
+    for key, got in (("theta_hat", e["theta_hat"]), ("theta_ddot_hat", e["theta_ddot_hat"]), ("tau_L_hat", e["tau_L_hat"]),
+                     ("m_hat", e["m_hat"]), ("delta_theta", f["delta_theta"])):
+        np.testing.assert_allclose(np.array(got), r[key], rtol=RTOL, atol=1e-12, err_msg=key)
+    assert np.array_equal(np.array(e["estimation_active"]) != 0.0, r["active"])
+    # the summary number of this run: the window-end RLS error
+    from sea_control.experiments.rfsea_scenario import window_end_errors
+    sc_min = 1.0 + 0.01
+    a = window_end_errors(r["t"], r["m_hat"], r["m_true"], r["active"], sc_min)["mean_pct"]
+    b = window_end_errors(r["t"], np.array(e["m_hat"]), r["m_true"], np.array(e["estimation_active"]) != 0.0, sc_min)["mean_pct"]
+    assert b == pytest.approx(a, rel=RTOL)

@@ -1,4 +1,10 @@
-"""``dob``: the OSL discrete disturbance observer (17)-(21) as a node.
+"""``dob``: the disturbance observer of either plant as a node.
+
+``model`` (read-only) ``rfsea_linkage``: the RFSEA force loop
+:class:`sea_control.core.force_control.ForceController` (P + FF + force DOB
+(8)-(10)): ``tau_m = force.update(F_d, F_s)`` on ``/rfsea/motor_command``.
+
+``model`` ``osl_testbed`` (default): the OSL discrete DOB (17)-(21).
 
 Thin adapter around :class:`sea_control.core.dob.DisturbanceObserver`
 (parameters: its table, section ``dob``). Per sample k, as
@@ -23,16 +29,27 @@ from typing import Any, Dict, List, Optional
 
 from sea_control.nodes.base import _ros_args_overrides, run_node
 from sea_control.nodes.sampling import Input, SampleNode
-from sea_control.params import ParamError, ParamTable
+from sea_control.params import ParamError, ParamSpec, ParamTable
+
+
+MODEL = ParamSpec("model", "osl_testbed", "plant model: osl_testbed (voltage DOB (17)-(21)) or rfsea_linkage (force DOB (8)-(10))",
+                  choices=("osl_testbed", "rfsea_linkage"), read_only=True)
 
 
 class DOBNode(SampleNode):
     NODE_NAME = "dob"
 
     def make_table(self) -> ParamTable:
-        from sea_control.core.dob import dob_table
+        self.model = str(self.declare_early(MODEL))
+        if self.model == "rfsea_linkage":
+            from sea_control.core.force_control import force_table
 
-        return dob_table()
+            t = force_table()
+        else:
+            from sea_control.core.dob import dob_table
+
+            t = dob_table()
+        return ParamTable(self.NODE_NAME, [MODEL] + list(t.specs), t.checks)
 
     def _fsf_values(self) -> Dict[str, Any]:
         import sys as _s
@@ -57,15 +74,24 @@ class DOBNode(SampleNode):
         require_stable(params_from(values), int(values["latency_samples"]), fsf, obs, 0.0, where="dob")
 
     def _core_values(self, v: Dict[str, Any]) -> Dict[str, Any]:
-        from sea_control.core.dob import dob_table
-
-        names = set(dob_table().names())
+        if self.model == "rfsea_linkage":
+            from sea_control.core.force_control import force_table as table
+        else:
+            from sea_control.core.dob import dob_table as table
+        names = set(table().names())
         return {k: val for k, val in v.items() if k in names}
 
     def configure(self, v: Dict[str, Any]) -> None:
         from rcl_interfaces.msg import ParameterEvent
 
         from sea_control.core.dob import DisturbanceObserver
+
+        if self.model == "rfsea_linkage":
+            from sea_control.core.force_control import ForceController
+
+            self.core = ForceController(self._core_values(v))
+            self.setup_io([Input("/rfsea/measurement"), Input("/rfsea/force_command")], ["/rfsea/motor_command"])
+            return
 
         self._fsf_changes: Dict[str, Any] = {}
         self.core = DisturbanceObserver(self._core_values(v), stability_check=lambda vals: self._check(vals))
@@ -86,6 +112,9 @@ class DOBNode(SampleNode):
             self.core.set_params(ch)  # runs the stability check; ParamError changes nothing
 
     def compute(self, stamp_ns: int, x: Dict[str, float]) -> Dict[str, float]:
+        if self.model == "rfsea_linkage":
+            tau_cmd = self.core.update(x["F_d"], x["F_s"])
+            return {"tau_m_cmd": tau_cmd, "d_hat": self.core.d_hat}
         V_des = x["V_des"]
         V_hat = self.core.update(x["phi_a"], x["phi_j"], V_des)
         return {"V_a": V_des - V_hat, "V_d_hat": V_hat}

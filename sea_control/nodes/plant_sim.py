@@ -171,6 +171,8 @@ class PlantSim(SeaNode):
                 del c[s]
         t_cmd = wall()
         self.plant.step(u)
+        if self.plant.saturated:
+            self.faults.raise_("saturation", f"command at sample {self.k} beyond the driver limit")
         self.last_u = u
         self.stats.record(t_cmd - self.t_progress, t_cmd - self.t_pub)
         self.k += 1

@@ -31,12 +31,15 @@ class OSLAdapter:
 
         self.plant = OSLTestbed({k: v for k, v in values.items() if k in self.table()})
         self.T_s = float(self.plant.T_s)
+        self.saturated = False
+        self._vmax = float(values["v_supply"]) if values.get("enable.saturation", True) else float("inf")
 
     def measure(self) -> Dict[str, float]:
         m = self.plant.measure()
         return {"phi_a": m.phi_a, "phi_j": m.phi_j, "phi_a_dot": m.phi_a_dot, "phi_j_dot": m.phi_j_dot}
 
     def step(self, u: Mapping[str, float]) -> None:
+        self.saturated = abs(u["V_a"]) > self._vmax
         self.plant.step(u["V_a"], u["theta_j_cmd"])
 
     def safe_command(self, action: str, y: Mapping[str, float], gain: float, last: Mapping[str, float]) -> Dict[str, float]:
@@ -54,7 +57,7 @@ class OSLAdapter:
 
 
 class RFSEAAdapter:
-    """``rfsea_linkage``: :class:`sea_sim.rfsea_linkage.RFSEALinkage`."""
+    """``rfsea_linkage``: :class:`sea_sim.rfsea_linkage.RFSEAPlant`."""
 
     model = "rfsea_linkage"
     measurement = "/rfsea/measurement"
@@ -64,23 +67,32 @@ class RFSEAAdapter:
     def table() -> ParamTable:
         from sea_sim.rfsea_linkage import plant_table
 
-        return plant_table()
+        t = plant_table()
+        if "seed" in t:
+            return t
+        seed = ParamSpec("seed", 0, "noise seed of the plant (RFSEAPlant(seed=...))", "", 0, 2**31 - 1, read_only=True)
+        return ParamTable(t.section, list(t.specs) + [seed], t.checks)
 
     def __init__(self, values: Mapping[str, Any]) -> None:
-        from sea_sim.rfsea_linkage import RFSEALinkage
+        from sea_sim.rfsea_linkage import RFSEAPlant, plant_table
 
-        self.plant = RFSEALinkage({k: v for k, v in values.items() if k in self.table()})
+        own = plant_table()
+        self.plant = RFSEAPlant({k: v for k, v in values.items() if k in own}, seed=int(values.get("seed", 0)))
         self.T_s = float(self.plant.T_s)
+        self.saturated = False
 
     def measure(self) -> Dict[str, float]:
         m = self.plant.measure()
-        return {"theta_m": m.theta_m, "x_s": m.x_s}
+        self.saturated = bool(m.saturated)
+        return {"theta_m": m.theta_m, "x_s": m.x_s, "tau_m": m.tau_m, "F_s": m.F_s}
 
     def step(self, u: Mapping[str, float]) -> None:
-        self.plant.step(u["u_m"])
+        self.plant.step(u["tau_m_cmd"])
 
     def safe_command(self, action: str, y: Mapping[str, float], gain: float, last: Mapping[str, float]) -> Dict[str, float]:
-        return {"u_m": 0.0}
+        """Watchdog: zero motor torque (``zero_voltage``) or motor damping tau = -gain * theta_m_dot is
+        not available from one sample, so ``damping`` also commands zero torque here (documented)."""
+        return {"tau_m_cmd": 0.0}
 
     def set_params(self, changes: Mapping[str, Any]) -> None:
         self.plant.set_params({k: v for k, v in changes.items() if k in self.table()})

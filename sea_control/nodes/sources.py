@@ -97,7 +97,71 @@ def _osl_fr(values: Mapping[str, Any], section: Callable[[str], Dict[str, Any]])
                      None, sched[-1].t1 + 0.1)
 
 
+RFSEA_RUNS = ("increasing", "decreasing", "unloaded", "calibration")
+
+
+class RFSEASource:
+    """RFSEA reference of one ``rfsea_mass_estimation`` run (its :class:`Scenario`), as
+    ``simulate`` builds it: ``sc.reference(t)``, the estimation windows (lowest points
+    and the initial move) and the impedance windows (lowest points)."""
+
+    model = "rfsea_linkage"
+    topics = ("/rfsea/reference",)
+    trigger = "/rfsea/measurement"
+
+    def __init__(self, T_s: float, sc: Any, half_width_s: float) -> None:
+        from sea_control.core.gating import WindowGate
+
+        self.T_s, self.sc = T_s, sc
+        self.est_win = WindowGate(sc.centres, half_width_s, [(0.0, sc.T0)])
+        self.imp_win = WindowGate(sc.centres, half_width_s)
+        self.t_end = sc.t_end
+
+    def at(self, k: int) -> Dict[str, float]:
+        t = k * self.T_s
+        th, thd, thdd = self.sc.reference(t)
+        return {"theta_r": th, "theta_r_dot": thd, "theta_r_ddot": thdd,
+                "estimation_window": 1.0 if self.est_win.update(t) else 0.0,
+                "impedance_window": 1.0 if self.imp_win.update(t) else 0.0}
+
+    def n_steps(self) -> int:
+        return int(round(self.t_end / self.T_s))
+
+
+def _rfsea_table():
+    from sea_control.core.gating import gating_specs
+    from sea_control.core.rfsea_model import rfsea_nominal_specs
+    from sea_control.experiments.rfsea_mass_estimation import experiment_table
+    from sea_control.params import ParamTable
+
+    e = experiment_table()
+    run = ParamSpec("run", "increasing", "which run of rfsea_mass_estimation: loads increasing, decreasing, "
+                    "unloaded (0 kg, as many sections) or calibration (the reference mass)", choices=RFSEA_RUNS, read_only=True)
+    return ParamTable("gait_trajectory", list(rfsea_nominal_specs()) + list(e.specs) + gating_specs()[:1] + [run], e.checks)
+
+
+def rfsea_scenario(values: Mapping[str, Any]) -> Any:
+    """The :class:`~sea_control.experiments.rfsea_scenario.Scenario` of ``values['run']``."""
+    from sea_control.experiments.rfsea_mass_estimation import _scenario
+
+    run = values["run"]
+    if run == "calibration":
+        masses = [values["calibration_mass_kg"]]
+    elif run == "unloaded":
+        masses = [0.0] * max(len(values["loads_increasing"]), len(values["loads_decreasing"]))
+    else:
+        masses = list(values[f"loads_{run}"])
+    return _scenario(values, masses)
+
+
+def _rfsea(values: Mapping[str, Any], section: Callable[[str], Dict[str, Any]]) -> RFSEASource:
+    from sea_control.core.rfsea_model import params_from
+
+    return RFSEASource(params_from(dict(values)).T_s, rfsea_scenario(values), float(values["gating.half_width_s"]))
+
+
 TRAJECTORIES: Dict[str, Tuple[Callable[[], Any], Callable[..., Any]]] = {
+    "rfsea_mass_estimation": (_rfsea_table, _rfsea),
     "osl_zero": (_osl_zero_table, _osl_zero),
     "osl_frequency_response": (_osl_fr_table, _osl_fr),
 }
