@@ -83,7 +83,7 @@ class ImpedanceConfig:
     """
 
     K_d: float = 150.0
-    B_d: float = 5.0
+    B_d: float = 10.0
     T_s: float = 1e-3
     r: float = 0.2
     J_a: float = 0.05

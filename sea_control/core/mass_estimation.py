@@ -135,7 +135,7 @@ class EstimatorConfig:
     m0: float = 0.0
     r_I: float = 0.0
     lam: float = 1.0
-    P0_J: float = 1e-4
+    P0_J: float = 1e-6
     P0_m: float = 1e3
     P_max: float = 1e4
     reset_on_window: bool = True

@@ -1,0 +1,76 @@
+"""Experiment rfsea_mass_estimation (paper 000, Section IV) on the true RFSEA plant, shortened.
+
+One shortened run (the paper's 2.5 kg steps up to 5 kg and back, one
+initial-estimate mass) checks the
+issue's targets with the unmodelled effects and the default mismatch on; the
+full run (all loads, three initial masses) is in docs/readme/rfsea_mass_impedance.md.
+"""
+import json
+import math
+
+import pytest
+
+from sea_control.experiments import cli
+from sea_control.experiments.cli import run_experiment
+
+SHORT = {"experiment": {"loads_increasing": [0.0, 2.5, 5.0], "loads_decreasing": [5.0, 2.5, 0.0], "initial_masses": [5.0]}}
+
+
+@pytest.fixture(scope="module")
+def summary():
+    return run_experiment("rfsea_mass_estimation", SHORT, seed=0)
+
+
+def test_summary_layout(summary):
+    m = summary["metrics"]
+    for est in ("rls", "lms"):
+        for key in ("err_pct_1p5s", "err_pct_2p0s"):
+            assert isinstance(m["initial"][est][key], float)
+    for run in ("increasing", "decreasing"):
+        r = m[run]
+        for key in ("rls_err_pct", "lms_err_pct"):
+            assert isinstance(r[key], float)
+        assert len(r["lowest_point_dev_deg_with"]) == 3 and len(r["lowest_point_dev_deg_without"]) == 3
+    json.dumps(summary, allow_nan=False)          # strict JSON
+
+
+def test_rls_targets(summary):
+    m = summary["metrics"]
+    assert m["initial"]["rls"]["err_pct_1p5s"] < 5.0
+    for run in ("increasing", "decreasing"):
+        assert m[run]["rls_err_pct"] < 1.0, m[run]["rls"]
+        assert m[run]["lms_err_pct"] >= 10 * m[run]["rls_err_pct"]          # paper-like LMS step
+        assert m[run]["lms_best_err_pct"] > m[run]["rls_err_pct"]           # best-tuned LMS still worse
+    assert 0.9 < m["calibration"]["tau_scale"] < 1.1
+
+
+def test_lowest_point_invariant_with_estimation_not_without(summary):
+    for run in ("increasing", "decreasing"):
+        r = summary["metrics"][run]
+        by_mass = dict(zip(r["loads_kg"], zip(r["lowest_point_dev_deg_with"], r["lowest_point_dev_deg_without"])))
+        assert max(abs(d) for d in r["lowest_point_dev_deg_with"]) < 0.5, r      # second dip of each load
+        w0, w25, w5 = (by_mass[m][1] for m in (0.0, 2.5, 5.0))
+        assert w0 < w25 - 0.2 < w5 - 0.4, r                                      # without: grows with mass
+        assert w5 > abs(by_mass[5.0][0]) + 0.4, r
+        imp = dict(zip(r["loads_kg"], zip(r["delta_theta_deg_at_lowest_with"], r["delta_theta_deg_at_lowest_without"])))
+        assert max(abs(v[0]) for v in imp.values()) < 0.3, r                   # impedance output: mass-independent
+        assert imp[5.0][1] > 2.5 and imp[2.5][1] > 1.2, r                        # ... and not without (g r m cos / K_d)
+
+
+def test_cli_writes_summary_and_rejects_bad_set(tmp_path, capsys):
+    quick = ["--set", "experiment.loads_increasing=[2.5]", "--set", "experiment.loads_decreasing=[2.5]",
+             "--set", "experiment.initial_masses=[2.5]", "--set", "experiment.calibration=false",
+             "--set", "experiment.initial_move_s=2.0", "--set", "experiment.period_s=1.0",
+             "--set", "experiment.cycles_per_load=1"]
+    assert cli.main(["rfsea_mass_estimation", *quick, "--out", str(tmp_path)]) == 0
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["experiment"] == "rfsea_mass_estimation" and "paper" in s
+    assert s["metrics"]["initial"]["rls"]["err_pct_2p0s"] is not None
+    out = capsys.readouterr().out
+    assert "25.570" in out                        # the paper column is printed beside ours
+    for bad, why in (("impedance_controller.mass_estimator.lam=1.5", "0 < mass_estimator.lam <= 1"),
+                     ("impedance_controller.mass_estimator.m0=-1", "out of range"),
+                     ("experiment.loads_increasing=[2.5,-1]", "out of range")):
+        assert cli.main(["rfsea_mass_estimation", "--set", bad, "--out", str(tmp_path / "bad")]) == 2
+        assert why in capsys.readouterr().err
+    assert not (tmp_path / "bad" / "summary.json").exists()
