@@ -16,7 +16,7 @@ Chunks are small (``chunk_size``, default 64 KiB) and :meth:`BagWriter.maybe_flu
 closes the open chunk and flushes the file every ``flush_period_s`` (default
 0.05 s). A SIGKILL therefore loses at most the last flush period plus one
 callback: measured in ``test/test_recorder.py``. ``metadata.yaml`` is written at
-open and rewritten at every flush with the counts so far, so a killed bag is
+open and rewritten every ``metadata_period_s`` (2 s) with the counts so far, so a killed bag is
 still a recognisable rosbag2 directory; :class:`BagReader` ignores its stale
 counts and recovers every complete chunk of the MCAP file.
 
@@ -63,6 +63,7 @@ from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, Writer as McapWriter
 
 PARAMS_METADATA = "sea_control.parameters"
+_Dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
 _INF = {"sec": 9223372036, "nsec": 854775807}
 
 
@@ -146,6 +147,9 @@ class BagWriter:
         self._t_first: Optional[int] = None
         self._t_last = 0
         self._last_flush = time.monotonic()
+        self._last_meta = self._last_flush
+        #: metadata.yaml is rewritten with the counts so far at most this often [s] (it costs ~10 ms)
+        self.metadata_period_s = 2.0
         self.custom_data: Dict[str, str] = {}
 
     # -- life cycle -------------------------------------------------------
@@ -234,7 +238,8 @@ class BagWriter:
             if self._mcap is None:
                 return
             self._mcap.flush()
-            self._write_metadata_yaml()
+            if self._last_flush - self._last_meta >= self.metadata_period_s:
+                self._write_metadata_yaml()
 
     # -- helpers ----------------------------------------------------------
     def _require_open(self) -> None:
@@ -267,8 +272,10 @@ class BagWriter:
         }
 
     def _write_metadata_yaml(self, meta: Optional[Dict[str, Any]] = None) -> None:
+        self._last_meta = time.monotonic()
         tmp = self.path / "metadata.yaml.tmp"
-        tmp.write_text(yaml.safe_dump({"rosbag2_bagfile_information": meta or self._metadata()}, sort_keys=False))
+        tmp.write_text(yaml.dump({"rosbag2_bagfile_information": meta or self._metadata()}, Dumper=_Dumper,
+                                 sort_keys=False))
         os.replace(tmp, self.path / "metadata.yaml")
 
 

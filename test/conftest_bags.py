@@ -64,3 +64,58 @@ def write_signal_bag(path: Path, topics: Dict[str, Dict[str, List[List[float]]]]
     finally:
         w.close()
     return path
+
+
+def _publish_main(argv: List[str]) -> int:
+    """``python test/conftest_bags.py publish TOPIC[,TOPIC..] N RATE_HZ``: paced JointState publisher.
+
+    Waits until every topic has a subscriber, publishes N messages per topic at
+    RATE_HZ (header.stamp = wall time of publication, position = [k]), waits
+    for acknowledgements, prints ``published N`` and exits.
+    """
+    import time
+
+    import rclpy
+    from rclpy.node import Node
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+
+    topics, n, rate = argv[0].split(","), int(argv[1]), float(argv[2])
+    rclpy.init()
+    node = Node("test_publisher")
+    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    pubs = [node.create_publisher(JointState, t, qos) for t in topics]
+    t0 = time.monotonic()
+    while any(p.get_subscription_count() == 0 for p in pubs):
+        rclpy.spin_once(node, timeout_sec=0.01)
+        if time.monotonic() - t0 > 20:
+            print("no subscriber", flush=True)
+            return 1
+    time.sleep(0.3)
+    print("start", flush=True)
+    period = 1.0 / rate
+    t_next = time.monotonic()
+    for k in range(n):
+        for p in pubs:
+            m = JointState()
+            m.header.stamp.sec, m.header.stamp.nanosec = divmod(time.time_ns(), 10**9)
+            m.name = ["knee_motor"]
+            m.position = [float(k)]
+            p.publish(m)
+        t_next += period
+        dt = t_next - time.monotonic()
+        if dt > 0:
+            time.sleep(dt)
+    for p in pubs:
+        p.wait_for_all_acked(rclpy.duration.Duration(seconds=5))
+    print(f"published {n}", flush=True)
+    node.destroy_node()
+    rclpy.shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    import sys
+
+    if sys.argv[1:2] == ["publish"]:
+        sys.exit(_publish_main(sys.argv[2:]))

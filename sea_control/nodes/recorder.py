@@ -1,0 +1,217 @@
+"""``recorder``: record every contract topic, byte for byte, to a rosbag2 MCAP bag.
+
+Subscribes raw (``raw=True``) to every topic of ``msg_configs/topics.yaml``
+for the chosen ``model`` (or all of them), with the contract's QoS for the
+chosen ``mode`` but a deep queue (``queue_depth``, default 1000: a depth of 1
+drops messages under load even when RELIABLE), and writes the CDR bytes as
+received through :class:`sea_control.bagio.BagWriter` (no re-serialisation).
+With ``executor:=single_threaded`` message records carry receive time
+(``log_time``), source time (``publish_time``) and the DDS publication
+sequence number (``sequence``). rclpy 7.1's EventsExecutor cannot deliver
+MessageInfo (it raises SystemError), so with ``executor:=events`` ``log_time``
+is the callback's wall time and ``sequence`` the recorder's own receive count;
+per-sample topics still carry their sample index in ``header.stamp``.
+
+Parameters in effect: every node that appears in the graph is asked for all
+its parameters (``list_parameters`` + ``get_parameters``) and the answer is
+written as an MCAP metadata record ``sea_control.parameters``; every runtime
+change arrives on ``/parameter_events`` and is recorded as that topic.
+
+Crash behaviour: the bag is closed in ``finally`` on SIGINT, SIGTERM or any
+exception; the writer flushes every ``flush_period_s`` (default 0.05 s), so a
+SIGKILL loses at most about that much (measured in test/test_recorder.py).
+
+Run::
+
+    recorder --ros-args -p output:=runs/my_bag -p model:=osl_testbed
+"""
+from __future__ import annotations
+
+import json
+import signal
+import sys
+import time
+from datetime import datetime
+from pathlib import Path
+from typing import Any, Dict, List, Optional, Set
+
+from sea_control.bagio import BagWriter
+from sea_control.contract import Topic, load_contract
+from sea_control.params import ParamSpec, ParamTable
+
+TABLE = ParamTable("recorder", [
+    ParamSpec("output", "", "bag directory to create ('' = runs/bag_<UTC time>)", read_only=True),
+    ParamSpec("model", "all", "which contract topics to record: one plant model or all", read_only=True,
+              choices=("all", "osl_testbed", "rfsea_linkage")),
+    ParamSpec("mode", "lockstep", "QoS set of the contract to match (lockstep: reliable; realtime: best effort)",
+              read_only=True, choices=("lockstep", "realtime")),
+    ParamSpec("queue_depth", 1000, "subscription queue depth (depth 1 drops messages under load)", "messages",
+              1, 100000, read_only=True),
+    ParamSpec("flush_period_s", 0.05, "longest time recorded data stays in memory (SIGKILL loss bound)", "s",
+              0.005, 10.0, read_only=True),
+    ParamSpec("chunk_size_kib", 64, "MCAP chunk size", "KiB", 1, 65536, read_only=True),
+    ParamSpec("compression", "zstd", "per-chunk compression", read_only=True, choices=("zstd", "lz4", "none")),
+    ParamSpec("snapshot_parameters", True, "ask every node in the graph for its parameters and record them",
+              read_only=True),
+    ParamSpec("executor", "single_threaded", "rclpy executor: single_threaded (records DDS sequence numbers and source "
+              "times) or events (EventsExecutor: cannot deliver MessageInfo in rclpy 7.1)", read_only=True,
+              choices=("single_threaded", "events")),
+])
+
+
+def _qos_dict(contract: Any, topic: Topic, mode: str, depth: int) -> Dict[str, Any]:
+    p = dict(contract.qos_profiles[topic.qos_name(mode)])
+    p["depth"] = depth
+    return p
+
+
+def _py(value: Any) -> Any:
+    from rclpy.parameter import parameter_value_to_python
+    v = parameter_value_to_python(value)
+    return list(v) if hasattr(v, "__len__") and not isinstance(v, (str, bytes)) else v
+
+
+def make_node(overrides: Optional[Dict[str, Any]] = None, cli_args: Optional[List[str]] = None):
+    """Build the recorder node (rclpy must be initialised); returns ``(node, writer)``."""
+    from rcl_interfaces.srv import GetParameters, ListParameters
+    from rclpy.node import Node
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    node = Node("recorder", cli_args=cli_args, parameter_overrides=[])
+    values: Dict[str, Any] = {}
+    from sea_control.nodes.base import descriptor
+
+    for spec in TABLE.specs:
+        values[spec.name] = node.declare_parameter(spec.name, spec.default, descriptor(spec)).value
+    values.update(overrides or {})
+    p = TABLE.resolve(values)
+    contract = load_contract()
+    topics = [t for t in contract.topics.values() if p["model"] == "all" or p["model"] in t.models]
+    out = Path(p["output"] or Path("runs") / datetime.utcnow().strftime("bag_%Y%m%dT%H%M%S"))
+    writer = BagWriter(out, chunk_size=int(p["chunk_size_kib"]) * 1024, flush_period_s=float(p["flush_period_s"]),
+                       compression=str(p["compression"])).open()
+    writer.custom_data["sea_control.recorder"] = json.dumps({"model": p["model"], "mode": p["mode"]})
+    node.get_logger().info(f"recording {len(topics)} contract topics to {out}")
+    with_info = p["executor"] != "events"
+    node._sea_subs = []
+    node._sea_counts = {}
+    for t in topics:
+        q = _qos_dict(contract, t, str(p["mode"]), int(p["queue_depth"]))
+        cid = writer.add_topic(t.name, t.type, q)
+        qos = QoSProfile(
+            reliability={"reliable": ReliabilityPolicy.RELIABLE, "best_effort": ReliabilityPolicy.BEST_EFFORT}[q["reliability"]],
+            history={"keep_last": HistoryPolicy.KEEP_LAST, "keep_all": HistoryPolicy.KEEP_ALL}[q["history"]],
+            depth=int(q["depth"]),
+            durability={"volatile": DurabilityPolicy.VOLATILE, "transient_local": DurabilityPolicy.TRANSIENT_LOCAL}[q["durability"]],
+        )
+        from sea_control.contract import msg_class
+
+        if with_info:
+            def cb(data: bytes, info: Dict[str, Any], _cid: int = cid, _name: str = t.name) -> None:
+                writer.write(_cid, data, int(info.get("received_timestamp") or time.time_ns()),
+                             int(info.get("source_timestamp") or 0) or None,
+                             int(info.get("publication_sequence_number") or 0))
+                node._sea_counts[_name] = node._sea_counts.get(_name, 0) + 1
+        else:  # EventsExecutor (rclpy 7.1) cannot deliver MessageInfo: receive time and own count
+            def cb(data: bytes, _cid: int = cid, _name: str = t.name) -> None:  # type: ignore[misc]
+                n = node._sea_counts.get(_name, 0) + 1
+                node._sea_counts[_name] = n
+                writer.write(_cid, data, time.time_ns(), None, n)
+
+        node._sea_subs.append(node.create_subscription(msg_class(t.type), t.name, cb, qos, raw=True))
+    node.create_timer(max(0.005, float(p["flush_period_s"]) / 2), writer.maybe_flush)
+
+    if p["snapshot_parameters"]:
+        seen: Set[str] = set()
+        pending: Dict[str, Any] = {}
+
+        def ask(full: str) -> None:
+            lc = node.create_client(ListParameters, f"{full}/list_parameters")
+            gc = node.create_client(GetParameters, f"{full}/get_parameters")
+            pending[full] = (lc, gc)
+
+            def got_values(fut: Any, names: List[str]) -> None:
+                res = fut.result()
+                if res is not None:
+                    writer.record_parameters(full.lstrip("/"), {n: _py(v) for n, v in zip(names, res.values)})
+                    node.get_logger().info(f"recorded {len(names)} parameters of {full}")
+
+            def got_names(fut: Any) -> None:
+                res = fut.result()
+                if res is None:
+                    return
+                names = list(res.result.names)
+                gf = gc.call_async(GetParameters.Request(names=names))
+                gf.add_done_callback(lambda f: got_values(f, names))
+
+            lc.call_async(ListParameters.Request(depth=0)).add_done_callback(got_names)
+
+        def poll_graph() -> None:
+            for name, ns in node.get_node_names_and_namespaces():
+                full = (ns.rstrip("/") + "/" + name)
+                if name == node.get_name() or full in seen or name.startswith("_"):
+                    continue
+                srv = f"{full}/get_parameters"
+                if srv not in {s for s, _ in node.get_service_names_and_types()}:
+                    continue
+                seen.add(full)
+                ask(full)
+
+        node.create_timer(0.25, poll_graph)
+    # the recorder's own parameters are known now
+    writer.record_parameters("recorder", p)
+    return node, writer
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    """Console script / ``ros2 run sea_control recorder``."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    args = sys.argv if argv is None else argv
+    rclpy.init(args=args)
+    stop = {"flag": False}
+
+    def on_term(signum: int, frame: Any) -> None:
+        stop["flag"] = True
+
+    signal.signal(signal.SIGTERM, on_term)
+    node = writer = None
+    try:
+        from sea_control.params import ParamError
+        try:
+            node, writer = make_node()
+        except (ParamError, ValueError) as e:
+            print(f"recorder: error: {e}", file=sys.stderr)
+            return 2
+        ex_name = node.get_parameter("executor").value
+        if ex_name == "events":
+            from rclpy.experimental import EventsExecutor
+            executor = EventsExecutor()
+        else:
+            from rclpy.executors import SingleThreadedExecutor
+            executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        never = rclpy.task.Future()
+        while rclpy.ok() and not stop["flag"]:
+            if ex_name == "events":  # its spin() busy-loops and ignores SIGINT; this does neither
+                executor.spin_until_future_complete(never, timeout_sec=0.1)
+            else:
+                executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if writer is not None:
+            writer.close()
+            if node is not None:
+                n = sum(node._sea_counts.values())
+                print(f"recorder: wrote {n} messages to {writer.path}", file=sys.stderr)
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

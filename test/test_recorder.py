@@ -1,0 +1,137 @@
+"""The ``recorder`` node, as a real process on a real DDS, against a real publisher process.
+
+- count equality: every published message is in the bag (DDS publication sequence numbers 1..N);
+- SIGINT and SIGTERM leave a complete, readable bag;
+- SIGKILL of a real recorder during a 1 kHz stream loses at most ~100 ms (measured and asserted);
+- the parameters in effect of a node in the graph, and a runtime change, are recorded.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+from conftest_bags import ros_env  # noqa: E402
+
+from sea_control.bagio import BagReader  # noqa: E402
+
+PY = sys.executable
+HERE = Path(__file__).parent
+LOSS_BOUND_S = 0.100  # issue 4 sec. 5: "at most about 100 ms"
+
+
+def _recorder(out: Path, env: dict, *extra: str) -> subprocess.Popen:
+    return subprocess.Popen([PY, "-m", "sea_control.nodes.recorder", "--ros-args", "-p", f"output:={out}",
+                             "-p", "model:=osl_testbed", *extra], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+
+
+def _publisher(env: dict, topics: str, n: int, rate: float) -> subprocess.Popen:
+    return subprocess.Popen([PY, str(HERE / "conftest_bags.py"), "publish", topics, str(n), str(rate)], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def _stop(p: subprocess.Popen, sig: int) -> str:
+    p.send_signal(sig)
+    try:
+        out, _ = p.communicate(timeout=15)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        out, _ = p.communicate()
+        pytest.fail(f"recorder did not stop on {signal.Signals(sig).name}: {out}")
+    return out
+
+
+def _k(data: bytes) -> int:
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+    return int(deserialize_message(data, JointState).position[0])
+
+
+@pytest.mark.parametrize("sig,executor", [(signal.SIGINT, "events"), (signal.SIGTERM, "single_threaded")])
+def test_count_equality_and_clean_stop(tmp_path: Path, sig: int, executor: str) -> None:
+    env = ros_env()
+    bag = tmp_path / "bag"
+    rec = _recorder(bag, env, "-p", f"executor:={executor}")
+    n = 3000
+    pub = _publisher(env, "/osl/measurement,/osl/motor_command,/osl/reference", n, 1500.0)
+    pout, _ = pub.communicate(timeout=60)
+    assert f"published {n}" in pout, pout
+    time.sleep(0.3)
+    out = _stop(rec, sig)
+    assert rec.returncode == 0, out
+    r = BagReader(bag)
+    assert r.recovery.complete, r.recovery.describe()
+    for t in ("/osl/measurement", "/osl/motor_command", "/osl/reference"):
+        msgs = list(r.messages([t]))
+        ks = [_k(m.data) for m in msgs]  # the sample index the publisher wrote
+        assert ks == list(range(n)), f"{t}: {len(ks)} recorded of {n} published ({executor})"
+        if executor == "single_threaded":  # DDS publication sequence numbers recorded too
+            assert [m.sequence for m in msgs] == list(range(1, n + 1))
+    import yaml
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["message_count"] == 3 * n
+    assert r.topics["/osl/measurement"].qos[0]["reliability"] == "reliable"
+    assert r.topics["/osl/measurement"].qos[0]["depth"] >= 100  # never depth 1
+    assert r.parameters["recorder"]["queue_depth"] == 1000
+
+
+def test_sigkill_loses_at_most_100_ms_at_1khz(tmp_path: Path) -> None:
+    env = ros_env()
+    bag = tmp_path / "bag"
+    rec = _recorder(bag, env)
+    pub = _publisher(env, "/osl/measurement", 6000, 1000.0)
+    # wait for the stream to start, let it run ~2.5 s, then kill the recorder mid-stream
+    assert pub.stdout.readline().strip() == "start"
+    time.sleep(2.5)
+    t_kill = time.time_ns()
+    rec.send_signal(signal.SIGKILL)
+    rec.wait(timeout=10)
+    pub.kill()
+    pub.wait()
+    r = BagReader(bag)
+    assert not r.recovery.complete  # no summary: the process was killed
+    msgs = list(r.messages(["/osl/measurement"]))
+    assert len(msgs) > 1500, r.recovery.describe()
+    seq = [m.sequence for m in msgs]
+    assert seq == list(range(1, len(seq) + 1))  # a clean prefix of the stream
+    # publish_time is the publisher's source timestamp of the last message that survived
+    lost_s = (t_kill - msgs[-1].publish_time_ns) * 1e-9
+    print(f"SIGKILL at 1 kHz: lost the last {lost_s * 1e3:.1f} ms ({r.recovery.describe()})")
+    assert 0 <= lost_s <= LOSS_BOUND_S, f"lost {lost_s * 1e3:.1f} ms > {LOSS_BOUND_S * 1e3:.0f} ms"
+
+
+def test_parameters_in_effect_and_runtime_changes_recorded(tmp_path: Path) -> None:
+    env = ros_env()
+    bag = tmp_path / "bag"
+    code = (
+        "import rclpy, time\n"
+        "from rclpy.node import Node\n"
+        "from rclpy.parameter import Parameter\n"
+        "rclpy.init(); n = Node('param_holder')\n"
+        "n.declare_parameter('f_q_hz', 10.0)\n"
+        "t0 = time.time()\n"
+        "while time.time() - t0 < 6.0:\n"
+        "    rclpy.spin_once(n, timeout_sec=0.05)\n"
+        "    if 4.0 < time.time() - t0 and n.get_parameter('f_q_hz').value == 10.0:\n"
+        "        n.set_parameters([Parameter('f_q_hz', value=30.0)])\n"
+    )
+    holder = subprocess.Popen([PY, "-c", code], env=env)
+    time.sleep(0.3)
+    rec = _recorder(bag, env)
+    holder.wait(timeout=30)
+    out = _stop(rec, signal.SIGINT)
+    r = BagReader(bag)
+    assert "param_holder" in r.parameters, out
+    assert r.parameters["param_holder"]["f_q_hz"] in (10.0, 30.0)
+    from rclpy.serialization import deserialize_message
+    from rcl_interfaces.msg import ParameterEvent
+    changes = [(p.name, p.value.double_value) for m in r.messages(["/parameter_events"])
+               for p in deserialize_message(m.data, ParameterEvent).changed_parameters]
+    assert ("f_q_hz", 30.0) in changes
