@@ -66,10 +66,11 @@ def force_specs() -> List[ParamSpec]:
     """Section ``dob``: force P controller + feedforward and the DOB."""
     S = ParamSpec
     return [
-        S("force.K_p", 2.0, "P gain of the force loop (F_m per N of force error)", "", 0.0, 100.0),
+        S("force.K_p", 1.0, "P gain of the force loop (F_m per N of force error)", "", 0.0, 100.0),
         S("force.ff_gain", 1.0, "feedforward of the desired force (P_n(0) = 1)", "", 0.0, 2.0),
+        S("force.ref_filter_hz", 0.0, "first-order 'feedforward filter' on F_d (0 = off)", "Hz", 0.0, 200.0),
         S("dob.enabled", True, "use the disturbance observer (Fig. 3)"),
-        S("dob.f_c_hz", 35.0, "cutoff w_c / 2 pi of the Butterworth Q (10) (paper: empirical)", "Hz", 0.05, 200.0),
+        S("dob.f_c_hz", 25.0, "cutoff w_c / 2 pi of the Butterworth Q (10) (paper: empirical)", "Hz", 0.05, 200.0),
         S("dob.delay_samples", 1, "latency d the DOB assumes for the command", "samples", 0, 100),
         S("dob.d_max", 897.2, "bound on the disturbance estimate", "N", 0.0, 1e5, min_exclusive=True),
     ]
@@ -139,7 +140,9 @@ class ForceDOB:
 class ForceController:
     """P + feedforward force controller with an optional DOB; outputs the motor torque.
 
-    tau_m = F_m / N_m,  F_m = ff_gain F_d + K_p (F_d - F_s) - d_hat.
+    tau_m = F_m / N_m,  F_m = ff_gain F_r + K_p (F_r - F_s) - d_hat,
+    with F_r = F_d, or F_d through a first-order low-pass (``force.ref_filter_hz``),
+    the "feedforward filter" of Fig. 4.
 
     Examples
     --------
@@ -158,6 +161,9 @@ class ForceController:
         self.nominal = params_from(v)
         self.dob = ForceDOB(self.nominal, v["dob.f_c_hz"], v["dob.delay_samples"], v["dob.d_max"]) if v["dob.enabled"] else None
         self.K_p, self.ff = v["force.K_p"], v["force.ff_gain"]
+        f_r = v["force.ref_filter_hz"]
+        self.a_ref = 1.0 - math.exp(-2.0 * math.pi * f_r * self.nominal.T_s) if f_r > 0.0 else 1.0
+        self.F_r: Optional[float] = None
         self.F_m_prev = 0.0
         self.d_hat = 0.0
 
@@ -171,7 +177,8 @@ class ForceController:
 
     def update(self, F_d: float, F_s: float) -> float:
         """Motor torque command [N m] for desired force F_d [N] and measured spring force F_s [N]."""
-        F_c = self.ff * F_d + self.K_p * (F_d - F_s)
+        self.F_r = F_d if self.F_r is None else self.F_r + self.a_ref * (F_d - self.F_r)
+        F_c = self.ff * self.F_r + self.K_p * (self.F_r - F_s)
         if self.dob is not None:
             if not self.dob.primed:
                 self.F_m_prev = F_s
@@ -185,9 +192,9 @@ def arm_specs() -> List[ParamSpec]:
     """Section ``arm_controller``: the arm-angle PID (torque gains) and the gravity feedforward."""
     S = ParamSpec
     return [
-        S("pid.K_p", 40.0, "P gain on the arm angle", "N m/rad", 0.0, 1e4),
-        S("pid.K_i", 60.0, "I gain on the arm angle", "N m/(rad s)", 0.0, 1e5),
-        S("pid.K_d", 7.0, "D gain on the arm rate (on the measurement, desired rate fed forward)", "N m s/rad", 0.0, 1e3),
+        S("pid.K_p", 30.0, "P gain on the arm angle", "N m/rad", 0.0, 1e4),
+        S("pid.K_i", 30.0, "I gain on the arm angle", "N m/(rad s)", 0.0, 1e5),
+        S("pid.K_d", 4.0, "D gain on the arm rate (on the measurement, desired rate fed forward)", "N m s/rad", 0.0, 1e3),
         S("pid.i_max", 20.0, "bound on the integral term", "N m", 0.0, 1e3),
         S("gravity_ff", True, "add the gravity feedforward (31) with the estimated mass"),
     ]
@@ -205,8 +212,8 @@ class ArmPID:
     --------
     >>> pid = ArmPID({"pid.K_i": 0.0, "pid.K_d": 0.0, "pid.K_p": 10.0})
     >>> F_pid, F_ff = pid.update(theta_d=0.1, theta=0.0, theta_dot_d=0.0, theta_dot=0.0, m_hat=0.0)
-    >>> round(F_pid, 2), F_ff                         # 1 N m through f(phi) = 0.0485 m
-    (20.62, -0.0)
+    >>> round(F_pid, 2), abs(F_ff)                    # 1 N m through f(phi) = 0.0485 m
+    (20.62, 0.0)
     """
 
     def __init__(self, params: Optional[Mapping[str, Any]] = None) -> None:

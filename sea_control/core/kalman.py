@@ -19,10 +19,15 @@ acceleration disturbance, which absorbs friction and parameter mismatch that
 Omega is linear in the state, so A is constant; the steady-state Kalman gain
 is computed once (discrete Riccati equation) and ``update`` is a predict and a
 correct. The measurement variance is the encoder's quantisation q^2/12 plus its
-noise. The spring filter's model (21) uses F_trans, which nothing measures
-independently: set ``spring.model = false`` to run it as a pure kinematic
-(Omega_2 = 0) filter, which is the default because a spring force taken from
-the same encoder makes Omega_2 feed the measurement back into itself.
+noise. The motor filter takes F_trans = K_s x_s from the spring encoder. The
+spring filter's model (21) needs F_trans too, which nothing measures
+independently of x_s: with ``spring.model = true`` it takes the force the motor
+side transmits by (1c), N_m (J_m theta_m'' + B_m theta_m' - tau_m), from the
+motor filter; measured here that is *worse* (the Euler step of the 51 Hz
+K_s/M_s mode and the model errors of (1c) dominate), so the default is the
+kinematic spring filter (Omega_2 = 0, d alone). Tuned defaults (jerk PSDs)
+and the measured delay/noise against the simulation's truth are in
+docs/readme/rfsea_plant_kalman_force.md.
 
 The arm angle, rate and acceleration follow from x_l = x_s + theta_m / N_m
 (2) through the nominal linkage (:mod:`sea_control.core.linkage`), and the
@@ -135,8 +140,8 @@ def estimator_specs() -> List[ParamSpec]:
     """Parameters of the Kalman filters (section ``state_estimator``)."""
     S = ParamSpec
     return [
-        S("motor.jerk_psd", 1.0e9, "motor filter: PSD of the unknown acceleration's random walk", "rad^2/s^5", 0.0, 1e20, min_exclusive=True),
-        S("spring.jerk_psd", 1.0e-2, "spring filter: PSD of the unknown acceleration's random walk", "m^2/s^5", 0.0, 1e10, min_exclusive=True),
+        S("motor.jerk_psd", 1.0e4, "motor filter: PSD of the unknown acceleration's random walk", "rad^2/s^5", 0.0, 1e20, min_exclusive=True),
+        S("spring.jerk_psd", 1.0e-4, "spring filter: PSD of the unknown acceleration's random walk", "m^2/s^5", 0.0, 1e10, min_exclusive=True),
         S("spring.model", False, "use Omega_2 of (21) with F_trans (else a kinematic filter)"),
         S("motor.resolution", 2.0 * np.pi / 4096, "motor encoder resolution", "rad", 0.0, 1.0, min_exclusive=True),
         S("motor.noise", 0.0, "motor encoder noise std", "rad", 0.0, 1.0),
@@ -213,5 +218,9 @@ class KalmanEstimator:
         """
         p = self.nominal
         m = self.kf_m.update(meas.theta_m, (tau_m + F_trans / p.N_m) / p.J_m)
-        s = self.kf_s.update(meas.x_s, F_trans / p.M_s if self.spring_model else 0.0)
+        if self.spring_model:   # F_trans as the motor side transmits it, (1c): N_m (J_m theta_m'' + B_m theta_m' - tau_m)
+            F_motor = p.N_m * (p.J_m * m[2] + p.B_m * m[1] - tau_m)
+            s = self.kf_s.update(meas.x_s, F_motor / p.M_s)
+        else:
+            s = self.kf_s.update(meas.x_s, 0.0)
         return make_estimate(meas.t, m, s, p, self.geometry)

@@ -186,6 +186,7 @@ class RFSEALoop:
             self.tau_prev = y.tau_m
         e = self.estimator.update(y, self.tau_prev, self.K_s_nom * y.x_s)
         self.tau_prev = y.tau_m
+        self.last_meas, self.last_estimate = y, e
         m_hat = self.mass.update(e.theta, e.theta_ddot, e.tau_L, active)
         tau_imp = self.impedance.compensate(e.tau_L, m_hat, e.theta, e.theta_ddot)
         dth = self.impedance.update(tau_imp)
