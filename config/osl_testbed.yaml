@@ -30,6 +30,8 @@ plant_sim:
     noise.phi_std_rad: 1.0e-4
     noise.phi_dot_std_rad_s: 0.05
     v_supply: 48.0           # V, assumed (not stated in the paper; the 80 kg / 1.2 s gait needs 42 V of back-EMF)
+    i_max_a: 30.0            # A, only with enable.current_limit (off: no published figure)
+    enable.current_limit: false
     substeps: 10
     env.mode: ideal
     env.max_speed_rad_s: 6.5

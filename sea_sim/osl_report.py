@@ -153,11 +153,29 @@ def env_motor_md(amp: float = 0.1, f: float = 50.0) -> str:
             f"{48 / p.K_t / p.N:.1f} rad/s at the joint.")
 
 
+def wavelet_demand_md(amp: float = 0.1, freqs: Sequence[float] = (0.5, 2.0, 5.0, 10.0, 20.0, 30.0, 50.0)) -> str:
+    """Knee-motor voltage/current that rendering (26) exactly needs for an ``amp`` rad sinusoid (nominal model)."""
+    p = OSLParams()
+    d = design_fsf(50.0, 1.59, p)
+    num, den = d.compliance_tf()
+    rows = ["| f | tau_s | theta_a | V_a | I_a |", "|---|---|---|---|---|"]
+    for f in freqs:
+        s = 2j * math.pi * f
+        tau = amp / (np.polyval(num, s) / np.polyval(den, s))   # tau_s = theta_j / C(s)
+        th_a = amp - tau / p.K_s                                # (3)
+        phi_a = p.N * th_a                                      # (4)
+        I = (p.J * s * s * phi_a + p.b * s * phi_a - tau / p.N) / p.K_t   # (1)
+        V = p.R * I + p.K_t * s * phi_a                         # (2)
+        rows.append(f"| {f:g} Hz | {abs(tau):.1f} N m | {abs(th_a):.3f} rad | {abs(V):.1f} V | {abs(I):.1f} A |")
+    return "\n".join(rows)
+
+
 def main() -> None:
     for title, text in (("plant_sim", param_table_md(plant_table())), ("fsf_controller", param_table_md(fsf_table())),
                         ("gait_trajectory", param_table_md(gait_table())), ("Table II", table_ii_md()),
                         ("closed-loop compliance error", compliance_md()), ("predictor noise gain", noise_gain_md()),
-                        ("feedforward", feedforward_md()), ("environment motor", env_motor_md())):
+                        ("feedforward", feedforward_md()), ("environment motor", env_motor_md()),
+                        ("wavelet demand", wavelet_demand_md())):
         print(f"### {title}\n\n{text}\n", flush=True)
 
 

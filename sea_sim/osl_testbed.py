@@ -24,6 +24,10 @@ Unmodelled effects, each switchable (``enable.*``), all ON by default:
   state it, but the back-EMF K_t N theta_j' of its 80 kg, 1.2 s gait peaks at
   42 V, so it must have been above that);
 - seeded Gaussian measurement noise on positions and velocities;
+- optionally (``enable.current_limit``, OFF by default: the paper gives no
+  figure and the calibration is done without it) a driver current limit
+  |I_a| <= ``i_max_a``, applied per substep as
+  V in [K_t phi_a' - R I_max, K_t phi_a' + R I_max];
 - K_t, R, J, b mismatch.
 
 Between samples the voltage is held (ZOH, (11)-(12)); the knee motor is
@@ -87,6 +91,8 @@ def plant_table() -> ParamTable:
         S("noise.phi_std_rad", 1.0e-4, "std of Gaussian noise on measured phi_a, phi_j (motor frame)", "rad", 0.0, 1.0),
         S("noise.phi_dot_std_rad_s", 0.05, "std of Gaussian noise on measured phi_a', phi_j' (motor frame)", "rad/s", 0.0, 100.0),
         S("v_supply", 48.0, "driver supply: applied |V_a| <= v_supply (assumed 48 V: the gait's swing needs 42 V of back-EMF)", "V", 1.0, 1000.0),
+        S("i_max_a", 30.0, "driver current limit |I_a| (used only with enable.current_limit)", "A", 0.1, 1000.0),
+        S("enable.current_limit", False, "switch for the driver current limit (off: no published figure)", ""),
         S("substeps", 10, "internal integration substeps per controller sample", "", 1, 1000, read_only=True),
         S("env.mode", "ideal", "environment motor: ideal (kinematic) or motor (servo with limits)", "", choices=("ideal", "motor")),
         S("env.max_speed_rad_s", 6.5, "environment motor speed limit, joint frame (no-load speed 48 V / K_t / N = 6.9)", "rad/s", 1e-3, 1e4),
@@ -174,6 +180,7 @@ class OSLTestbed:
         )
         self._q = math.radians(p["encoder_resolution_deg"])
         self._vmax = p["v_supply"] if on["saturation"] else math.inf
+        self._ilim = (tp.R * p["i_max_a"], tp.K_t) if p["enable.current_limit"] else None
         self._d = int(p["latency_samples"])
         env = getattr(self, "_env", None)
         self._env = EnvMotor(self.T_s, self._n, p["env.mode"], p["env.max_speed_rad_s"], p["env.max_accel_rad_s2"],
@@ -291,7 +298,12 @@ class OSLTestbed:
         th0 = self._env.theta
         tf_sum = 0.0
         tau_f = 0.0
+        V_hold, V_sum, ilim = V, 0.0, self._ilim
         for th1, _ in self._env.advance(theta_j_cmd, theta_j_dot_cmd):
+            if ilim is not None:                       # |V - K_t phi_a'| <= R I_max
+                emf = ilim[1] * v
+                V = min(max(V_hold, emf - ilim[0]), emf + ilim[0])
+            V_sum += V
             r = (th1 - th0) / h
             phi_free = a00 * phi + a01 * v + a02 * th0 + b00 * V + b02 * r
             v_free = a10 * phi + a11 * v + a12 * th0 + b10 * V + b12 * r
@@ -301,6 +313,7 @@ class OSLTestbed:
             tf_sum += tau_f
             th0 = th1
         self._phi_a, self._phi_a_dot = phi, v
+        self._V_applied = V_sum / self._n
         self._tau_f, self._tau_f_mean = tau_f, tf_sum / self._n
         self._k += 1
         self._draw_noise()
@@ -310,7 +323,7 @@ class OSLTestbed:
 
         Keys: t, phi_a, phi_a_dot, phi_j, phi_j_dot [rad, rad/s motor frame], theta_a,
         theta_j, theta_j_dot [rad, rad/s joint frame], tau_s [N m], V_applied [V, after
-        saturation, held over the last interval], tau_friction [N m motor frame, last
+        saturation and current limit, mean over the last interval], tau_friction [N m motor frame, last
         substep], tau_friction_mean [N m, mean over the last interval], latency_samples.
         """
         N = self.true.N

@@ -139,3 +139,14 @@ def test_realistic_env_motor_cannot_impose_01_rad_at_50hz() -> None:
         real.step(0.0, cmd, 0.1 * math.pi * math.cos(math.pi * tn))
         err = max(err, abs(real.truth()["theta_j"] - cmd))
     assert err < 1e-3
+
+
+def test_optional_current_limit() -> None:
+    p = plant_table().resolve({**OFF, "enable.current_limit": True, "i_max_a": 10.0})
+    pl = OSLTestbed(p)
+    pl.step(20.0, 0.0)                     # applies the FIFO's initial 0 V
+    pl.step(20.0, 0.0)                     # 20 V would drive 71 A; limited to 10 A
+    dv = pl.truth()["phi_a_dot"]
+    assert dv == pytest.approx(pl.true.K_t * 10.0 * pl.T_s / pl.true.J, rel=0.05)   # K_t I_max T_s / J
+    assert pl.truth()["V_applied"] < 20.0
+    assert not plant_table().defaults()["enable.current_limit"]
