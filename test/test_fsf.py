@@ -149,3 +149,18 @@ def test_predictor_rejects_bad_settings() -> None:
         StatePredictor(OSLParams(), 0)
     with pytest.raises(ParamError, match="predictor.env_order = 4"):
         fsf_table().resolve({"predictor.env_order": 4})
+
+
+def test_set_params_toggles_predictor_and_keeps_commands_in_flight() -> None:
+    fsf = FSFController(fsf_table().resolve({"latency_samples": 3, "predictor.enable": True}))
+    m = OSLTestbed(plant_table().resolve(OFF)).measure()
+    for v in (1.0, 2.0, 3.0):
+        fsf.update(m, 0.0, 0.0, V_other=v)
+    before = list(fsf.predictor.buffer)
+    fsf.set_params({"predictor.env_order": 2})
+    assert list(fsf.predictor.buffer) == before and fsf.predictor.order == 2
+    fsf.set_params({"predictor.enable": False})
+    assert fsf.predictor is None and fsf.reference_lead_samples == 0.0
+    with pytest.raises(ParamError, match="latency_samples = 6"):
+        fsf.set_params({"latency_samples": 6})            # paper law unstable there: rejected, unchanged
+    assert fsf.params["latency_samples"] == 3

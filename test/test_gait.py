@@ -65,3 +65,13 @@ def test_bad_gait_parameters_rejected() -> None:
         gait_table().resolve({"pulse.hold_s": 1.5})
     with pytest.raises(ParamError, match="body_mass_kg = -3"):
         gait_table().resolve({"body_mass_kg": -3})
+
+
+def test_set_params_validates_before_changing() -> None:
+    g = GaitTrajectory(gait_table().resolve())
+    before = g.at(0.3)
+    with pytest.raises(ParamError, match="stride_period_s"):
+        g.set_params({"body_mass_kg": 60.0, "stride_period_s": 0.1})
+    assert g.at(0.3) == before
+    g.set_params({"body_mass_kg": 60.0})
+    assert g.at(0.3).tau_k == pytest.approx(0.75 * before.tau_k)
