@@ -1,0 +1,89 @@
+"""Force DOB (8)-(10), P + feedforward, arm PID + gravity FF (31), cascade stability (computed poles)."""
+import math
+
+import numpy as np
+import pytest
+
+from sea_control.core.force_control import ArmPID, ForceController, ForceDOB
+from sea_control.core.rfsea_model import RFSEAParams
+from sea_control.experiments.cli import resolve_params
+from sea_control.experiments import rfsea_force_step as fs
+from sea_control.experiments.rfsea_cascade import cascade_poles
+from sea_control.experiments.rfsea_loop import RFSEALoop
+from sea_control.params import ParamError, load_params_file
+from sea_control.share import config_path
+
+
+@pytest.fixture(scope="module")
+def force_step_metrics():
+    tabs = fs.tables()
+    params = resolve_params(tabs, load_params_file(config_path("rfsea_force_step")),
+                            {"force_step": {"duration": 2.5, "settle_window": 1.0}})
+    return fs.run(params, seed=0)
+
+
+def test_p_only_is_biased_like_fig4(force_step_metrics):
+    m = force_step_metrics
+    assert 0.4 < abs(m["p_only_bias_n"]) < 1.2          # paper: about 0.8 N at 5 N
+
+
+def test_dob_removes_the_bias(force_step_metrics):
+    m = force_step_metrics
+    assert abs(m["p_dob_bias_n"]) < 0.02                # target: < 0.02 N at 5 N
+    assert abs(m["p_dob_bias_n"]) < 0.05 * abs(m["p_only_bias_n"])
+
+
+def test_dob_estimates_a_constant_disturbance():
+    dob = ForceDOB(RFSEAParams(), 25.0, delay_samples=1)
+    for _ in range(3000):
+        d = dob.update(F_s=3.0, F_m=1.0)        # the plant gives 3 N for a 1 N command
+    assert d == pytest.approx(2.0, abs=1e-6)
+
+
+def test_dob_q_filter_is_the_butterworth_of_eq10():
+    """|Q(j w_c)| = 1/sqrt(2) at the cutoff (prewarped bilinear keeps it exact)."""
+    p = RFSEAParams()
+    dob = ForceDOB(p, 10.0)
+    b = np.array([dob.Q.b0, dob.Q.b1, dob.Q.b2])
+    a = np.array([1.0, dob.Q.a1, dob.Q.a2])
+    z = np.exp(1j * 2 * math.pi * 10.0 * p.T_s)
+    H = np.polyval(b, z) / np.polyval(a, z)
+    assert abs(H) == pytest.approx(1 / math.sqrt(2), abs=2e-4)
+
+
+def test_nominal_cascade_is_stable_at_every_load():
+    for m in (0.0, 2.5, 5.0, 7.5):
+        r = cascade_poles(m=m, theta0=0.3)
+        assert r["stable"], (m, r["max_abs_z"])
+        # the base mode (4-30 Hz) is damped, not just inside the circle
+        base = [zeta for f, zeta in r["modes"] if 3.0 < f < 40.0]
+        assert base and min(base) > 0.1, (m, r["modes"][:6])
+
+
+def test_cascade_poles_catch_an_unstable_tuning():
+    """A stiff PID through the spring's base mode is unstable (the issue's warning), and the analysis says so."""
+    r = cascade_poles({"arm_controller": {"pid.K_p": 400.0, "pid.K_d": 2.0}}, m=7.5)
+    assert not r["stable"]
+
+
+def test_closed_loop_tracks_with_gravity_feedforward():
+    loop = RFSEALoop({"plant_sim": {"load.masses": [5.0]}}, seed=1, m_hat0=5.0)
+    n = 3000
+    t = np.arange(n) * loop.T_s
+    log = loop.run(0.3 * (1 - np.cos(2 * np.pi * 0.25 * t)))
+    err = np.degrees(log.theta - log.theta_r)[500:]
+    assert np.sqrt(np.mean(err**2)) < 0.5 and not log.saturated.any()
+    assert np.all(np.isfinite(log.tau_m_cmd))
+
+
+def test_arm_pid_integral_bounded_and_params_rejected():
+    pid = ArmPID({"pid.i_max": 1.0})
+    for _ in range(10000):
+        pid.update(1.0, 0.0, 0.0, 0.0, 0.0)
+    assert pid.i_term == pytest.approx(1.0)
+    with pytest.raises(ParamError, match="out of range"):
+        ForceController({"dob.f_c_hz": -3.0})
+    with pytest.raises(ParamError, match="out of range"):
+        ArmPID({"pid.K_p": -1.0})
+    with pytest.raises(ParamError, match="cannot close"):
+        ArmPID({"geometry.l1": 0.01})

@@ -1,0 +1,129 @@
+"""True RFSEA plant, nominal model and linkage kinematics (paper 000, (1)-(2), (8)-(9), (14)-(19))."""
+import math
+
+import numpy as np
+import pytest
+
+from sea_control.core.linkage import (LinkageGeometry, arm_from_actuator, f_phi, gravity_ff_force, phi_of_theta,
+                                      theta_of_xl, xl_of_theta)
+from sea_control.core.rfsea_model import RFSEAParams, force_plant_tf, rfsea_ss
+from sea_control.params import ParamError
+from sea_sim.rfsea_linkage import RFSEAPlant, plant_table
+
+
+def test_table1_derived_quantities():
+    p = RFSEAParams()
+    assert p.M_r == pytest.approx(551.0, abs=0.5)          # N_m^2 J_m (errata: 551 kg)
+    assert p.K_s == 166712.0 and p.N_m == 9425.0
+    num, den = force_plant_tf(p)
+    assert num[0] / den[-1] == pytest.approx(1.0)            # unit DC gain of P_n
+    A, B, C, D = rfsea_ss(p, 2.5)
+    ev = np.linalg.eigvals(A)
+    assert np.all(ev.real < 1e-9)                           # passive: no unstable mode
+    # static: a motor torque against a locked-free load moves x_l freely (one rigid mode)
+    assert np.sum(np.abs(ev) < 1e-6) == 1
+
+
+def test_locked_plant_matches_derived_Pn():
+    """With mismatch and effects off, the locked true plant's force step equals P_n (8)-(9) as derived."""
+    off = {f"mismatch.{k}": 0.0 for k in ("K_s", "J_m", "B_m", "M_s", "B_s", "B_l", "k_tau", "J_a", "r", "l2")}
+    off.update({"arm_locked": True, "effects.motor_friction": False, "effects.screw_friction": False,
+                "effects.quantisation": False, "effects.noise": False, "init_hold": False})
+    plant = RFSEAPlant(off)
+    p = plant.nominal
+    F_m = 10.0
+    F = []
+    for _ in range(400):
+        F.append(plant.measure().F_s)
+        plant.step(F_m / p.N_m)
+    F = np.array(F)
+    # P_n is critically damped (zeta = 1.0): step response K (1 - (1 + w t) e^{-w t}), delayed 1 sample
+    w, zeta = p.omega_n, p.B_n / (2 * math.sqrt(p.K_n * p.M_n))
+    assert zeta == pytest.approx(1.0, abs=0.02)
+    t = np.arange(400) * p.T_s - 2 * p.T_s
+    ref = np.where(t > 0, F_m * (1 - (1 + w * t) * np.exp(-w * t)), 0.0)
+    assert np.max(np.abs(F - ref)) < 0.02 * F_m
+
+
+def test_linkage_round_trip_and_transmission():
+    g = LinkageGeometry()
+    for th in (-0.5, 0.0, 0.4, 0.9):
+        assert theta_of_xl(xl_of_theta(th, g), g) == pytest.approx(th, abs=1e-12)
+        phi = phi_of_theta(th, g)
+        h = 1e-7   # f = dL/dphi, (15) corrected
+        assert f_phi(phi, g) == pytest.approx((xl_of_theta(th + h, g) - xl_of_theta(th - h, g)) / (2 * h), rel=1e-6)
+    # rate / acceleration mapping is the exact derivative chain
+    th0, thd, thdd = 0.3, 0.7, -1.1
+    h = 1e-5
+    xl = [xl_of_theta(th0 + thd * s + 0.5 * thdd * s * s, g) for s in (-h, 0.0, h)]
+    x_dot, x_ddot = (xl[2] - xl[0]) / (2 * h), (xl[2] - 2 * xl[1] + xl[0]) / h**2
+    th, td, tdd = arm_from_actuator(xl[1], x_dot, x_ddot, g)
+    assert (th, td) == pytest.approx((th0, thd), abs=1e-6) and tdd == pytest.approx(thdd, abs=1e-3)
+
+
+def test_gravity_ff_holds_the_arm():
+    """F_l = -f^-1 tau_g (31, sign corrected) holds a loaded arm: the plant starts at rest and stays."""
+    plant = RFSEAPlant({"load.masses": [5.0], "theta_0": 0.3, "effects.noise": False})
+    tau0 = plant.measure().tau_m
+    assert tau0 * plant.N_m * plant.k_tau == pytest.approx(
+        gravity_ff_force(5.0, 0.3, plant.g) * (plant.r_c / plant.g.r), rel=0.02)
+    for _ in range(300):
+        plant.step(tau0)
+    assert abs(plant.truth()["theta"] - 0.3) < 1e-3
+
+
+def test_encoders_quantise_to_the_papers_resolution():
+    plant = RFSEAPlant({"effects.noise": False})
+    dx = plant.dx_s
+    assert dx * plant.nominal.K_s == pytest.approx(897.2 / 20000, rel=0.03)   # ~0.045 N per count
+    xs = [plant.measure().x_s for _ in range(3)]
+    assert all(abs(x / dx - round(x / dx)) < 1e-9 for x in xs)
+
+
+def test_unmodelled_effects_are_on_and_switchable():
+    on = RFSEAPlant({"load.masses": [5.0]})
+    assert on.M_s > 0 and on.tau_c > 0 and on.F_c_screw > 0 and on.beta != 0 and on.k_tau != 1.0
+    off = RFSEAPlant({"load.masses": [5.0], "effects.spring_side_mass": False, "effects.screw_friction": False,
+                      "effects.com_offset": False})
+    assert off.M_s == 0 and off.F_c_screw == 0 and off.beta == 0 and off.r_c == off.g.r
+
+
+def test_latency_and_load_events():
+    plant = RFSEAPlant({"latency_samples": 3, "load.times": [0.0, 0.005], "load.masses": [0.0, 2.5],
+                        "init_hold": False})
+    for k in range(3):
+        assert plant.measure().tau_m == 0.0
+        plant.step(0.01 * (k + 1))
+    assert plant.measure().tau_m == pytest.approx(0.01)      # u_0 applies over [t_3, t_4)
+    for _ in range(3):
+        plant.step(0.0)
+    assert plant.truth()["m_true"] == 2.5
+
+
+@pytest.mark.parametrize("changes, words", [
+    ({"load.masses": [2.5, -1.0], "load.times": [0.0, 1.0]}, "out of range"),
+    ({"geometry.l1": 0.05}, "cannot close"),
+    ({"mismatch.K_s": 0.9}, "out of range"),
+    ({"load.masses": [1.0, 2.0]}, "same non-zero number"),
+    ({"theta_0": 1.5}, "outside the arm range"),
+    ({"geometry.L_min": 0.3}, "L_max"),
+    ({"spring_encoder.counts_per_rev": 0}, "out of range"),
+])
+def test_bad_parameters_rejected_with_reason(changes, words):
+    with pytest.raises(ParamError, match=words):
+        plant_table().resolve(changes)
+
+
+def test_set_params_validates_first_and_read_only():
+    plant = RFSEAPlant()
+    with pytest.raises(ParamError, match="read-only"):
+        plant.set_params({"substeps": 20})
+    with pytest.raises(ParamError):
+        plant.set_params({"mismatch.K_s": 2.0})
+    assert plant.params["mismatch.K_s"] == 0.02
+    plant.set_params({"mismatch.K_s": 0.0})
+    assert plant.K_s == plant.nominal.K_s
+    with pytest.raises(ParamError, match="mass"):
+        plant.set_load(-2.0)
+    with pytest.raises(ParamError, match="not finite"):
+        plant.step(float("nan"))
