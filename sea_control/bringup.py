@@ -84,6 +84,8 @@ def _map_osl(secs: Mapping[str, Mapping[str, Any]], run: Mapping[str, Any]) -> D
     for sect, vals in secs.items():
         nodes.setdefault(SECTION_NODE.get(sect, sect), {}).update(vals)
     nodes.setdefault("dob", {})["model"] = "osl_testbed"
+    if run["trajectory"] == "osl_walking_perturbation":
+        nodes["gait_trajectory"]["plant_latency_samples"] = nodes["plant_sim"]["latency_samples"]
     return nodes
 
 

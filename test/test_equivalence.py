@@ -30,71 +30,89 @@ def _sea_run(scenario: str, sets, out: Path, single: bool) -> Path:
     return Path(r.stdout.strip().splitlines()[-1])
 
 
-def _offline_fr(sets):
-    from sea_control.experiments import osl_frequency_response as fr
+SHORT_WALK = ["experiment.strides=2"]
+
+
+def _osl_params(name, sets):
+    import importlib
+
     from sea_control.experiments.cli import resolve_params
-    from sea_control.experiments.osl_loop import OSLLoop
-    from sea_control.core.freq_id import log_frequencies, wavelet_schedule, wavelet_signal
     from sea_control.params import load_params_file, parse_set_args
     from sea_control.share import config_path
 
-    params = resolve_params(fr.tables(), load_params_file(config_path("osl_frequency_response")), parse_set_args(sets))
-    cfg = fr.configurations(params)["dob_on"]
-    ex = cfg["experiment"]
-    loop = OSLLoop.build(cfg, seed=0)
-    # OSLLoop.build's stability check runs the FSF on unit states and leaves the
-    # predictor's phi_j history (_prev, _c23) changed (dob_stability.loop_matrix
-    # restores only the buffer and the DOB state): start from the reset state the
-    # nodes start from. Reported to the OSL core owner.
-    loop.reset()
-    f = log_frequencies(ex["f_lo_hz"], ex["f_hi_hz"], ex["per_decade"])
-    sched = wavelet_schedule(f, ex["repetitions"], ex["cycles"], ex["min_wavelet_s"], ex["pause_s"])
-    r = loop.run(sched[-1].t1 + 0.1, lambda t: wavelet_signal(t, sched, ex["amplitude_rad"]))
-    metrics = _metrics(r["t"], r["theta_j"], r["tau_s"], sched, cfg)
-    return cfg, sched, r, metrics
+    mod = importlib.import_module(f"sea_control.experiments.{name}")
+    params = resolve_params(mod.tables(), load_params_file(config_path(name)), parse_set_args(sets))
+    return mod, mod.configurations(params)["dob_on"]
 
 
-def _metrics(t, theta_j, tau_s, sched, cfg):
-    """Table III metrics exactly as osl_frequency_response.frequency_response computes them."""
-    from sea_control.core.freq_id import identify, table3_metrics
-    from sea_control.core.fsf import FSFController
+def _summary(monkeypatch, mod, cfg, graph_signals=None):
+    """The experiment's own summary of one configuration (frequency_response / walking_run).
 
-    idf = identify(t, theta_j, tau_s, sched)
-    fs = np.array(sorted(idf))
-    H = np.array([complex(idf[x]["H_re"], idf[x]["H_im"]) for x in fs])
-    num, den = FSFController(cfg["fsf_controller"]).design.compliance_tf()
-    Hd = np.polyval(num, 2j * np.pi * fs) / np.polyval(den, 2j * np.pi * fs)
-    return table3_metrics(fs, H, Hd)
+    The stability analysis (OSLLoop.build's check, loop.spectral_radius) runs the
+    FSF on unit states and leaves the predictor's phi_j history (_prev, _c23)
+    changed (dob_stability.loop_matrix restores only the buffer and the DOB
+    state), so the offline loop is reset right before run(): the state the nodes
+    start from. (Reported to the OSL core owner.) With ``graph_signals`` the
+    loop's run() returns the signals recorded from the node graph instead, so the
+    summary numbers come from the experiment's own metric code in both cases.
+    """
+    from sea_control.experiments import osl_loop
+
+    run = osl_loop.OSLLoop.run
+    captured = {}
+
+    def run_capture(self, *a, **kw):
+        self.reset()
+        r = graph_signals if graph_signals is not None else run(self, *a, **kw)
+        captured.update(r)
+        return r
+
+    with monkeypatch.context() as m:
+        m.setattr(osl_loop.OSLLoop, "run", run_capture)
+        fn = mod.frequency_response if hasattr(mod, "frequency_response") else mod.walking_run
+        out = fn(cfg, seed=0)
+    return out, captured
 
 
-def _graph_fr(bag: Path, cfg, sched):
-    from sea_control.contract import read_signals
+def _graph_signals(bag: Path, cfg):
+    from sea_control.contract import read_signals, sample_index
 
     s = read_signals(bag, ["/osl/measurement", "/osl/motor_command"])
-    N, K_s = cfg["plant_sim"]["nominal.N"], cfg["plant_sim"]["nominal.K_s"]
+    N, K_s, T = cfg["plant_sim"]["nominal.N"], cfg["plant_sim"]["nominal.K_s"], cfg["plant_sim"]["nominal.T_s"]
     m, c = s["/osl/measurement"], s["/osl/motor_command"]
     n = len(c["V_a"])
+    assert [sample_index(x, T) for x in c["stamp_ns"]] == list(range(n)), "every sample recorded, in order"
     phi_a, phi_j = np.array(m["phi_a"][:n]), np.array(m["phi_j"][:n])
-    T = cfg["plant_sim"]["nominal.T_s"]
-    t = np.arange(n) * T
-    sig = {"theta_j": phi_j / N, "tau_s": K_s * (phi_j - phi_a) / N, "V_cmd": np.array(c["V_a"]), "V_hat": np.array(c["V_d_hat"])}
-    return sig, _metrics(t, sig["theta_j"], sig["tau_s"], sched, cfg), m["stamp_ns"][:n]
+    return {"t": np.arange(n) * T, "theta_j": phi_j / N, "theta_a": phi_a / N, "tau_s": K_s * (phi_j - phi_a) / N,
+            "V_cmd": np.array(c["V_a"]), "V_hat": np.array(c["V_d_hat"]), "tau_s_true": np.full(n, np.nan),
+            "diverged": np.array(0)}
 
 
-@pytest.mark.parametrize("single", [False, True], ids=["processes", "single_process"])
-def test_osl_frequency_response_equivalence(tmp_path: Path, ros_domain: int, single: bool):
-    cfg, sched, r, metrics = _offline_fr(SHORT_FR)
-    bag = _sea_run("config/run_osl_frequency_response.yaml", SHORT_FR, tmp_path / "run", single)
-    sig, m3, stamps = _graph_fr(bag, cfg, sched)
-    n = len(r["t"])
-    assert len(sig["V_cmd"]) == n, "every sample recorded"
-    from sea_control.contract import sample_index
-    assert [sample_index(s, cfg["plant_sim"]["nominal.T_s"]) for s in stamps] == list(range(n))
-    for k in ("theta_j", "tau_s", "V_cmd", "V_hat"):
+def _compare(a, b, path=""):
+    if isinstance(a, dict):
+        for k in a:
+            _compare(a[k], b[k], f"{path}.{k}")
+    elif isinstance(a, (list, tuple)):
+        np.testing.assert_allclose(np.array(b, dtype=float), np.array(a, dtype=float), rtol=RTOL, atol=1e-12, err_msg=path)
+    elif isinstance(a, (int, float, np.floating)) and not isinstance(a, bool):
+        assert b == pytest.approx(a, rel=RTOL, abs=1e-12), path
+
+
+@pytest.mark.parametrize("name,sets,single", [
+    ("osl_frequency_response", SHORT_FR, False), ("osl_frequency_response", SHORT_FR, True),
+    ("osl_walking_perturbation", SHORT_WALK, False), ("osl_walking_perturbation", SHORT_WALK, True)],
+    ids=["fr-processes", "fr-single_process", "walk-processes", "walk-single_process"])
+def test_osl_equivalence(tmp_path: Path, ros_domain: int, monkeypatch, name, sets, single):
+    mod, cfg = _osl_params(name, sets)
+    off, r = _summary(monkeypatch, mod, cfg)
+    assert off.get("diverged") is False
+    bag = _sea_run(f"config/run_{name}.yaml", sets, tmp_path / "run", single)
+    sig = _graph_signals(bag, cfg)
+    assert len(sig["V_cmd"]) == len(r["t"])
+    for k in ("theta_j", "theta_a", "tau_s", "V_cmd", "V_hat"):
         np.testing.assert_allclose(sig[k], r[k], rtol=RTOL, atol=1e-12, err_msg=k)
-    for band in ("0.5", "0.5-5", "0.5-50"):
-        for q, v in metrics[band].items():
-            assert m3[band][q] == pytest.approx(v, rel=RTOL, abs=1e-12), (band, q)
+    on_graph, _ = _summary(monkeypatch, mod, cfg, sig)
+    _compare({k: v for k, v in off.items() if k not in ("spectral_radius",)}, on_graph)
 
 
 SHORT_RF = ["experiment.loads_increasing=[2.5]", "experiment.initial_move_s=1.0", "experiment.period_s=1.0",

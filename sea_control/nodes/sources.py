@@ -97,6 +97,60 @@ def _osl_fr(values: Mapping[str, Any], section: Callable[[str], Dict[str, Any]])
                      None, sched[-1].t1 + 0.1)
 
 
+def _osl_walk_table():
+    from sea_control.core.gait import gait_table
+    from sea_control.core.osl_model import nominal_specs
+    from sea_control.experiments.osl_walking_perturbation import experiment_table
+    from sea_control.params import ParamTable
+
+    e, g = experiment_table(), gait_table()
+    lat = ParamSpec("plant_latency_samples", 1, "the plant's loop latency d (plant_sim.latency_samples): V_ff[k + d] is issued at k",
+                    "samples", 1, 50, read_only=True)
+    return ParamTable("gait_trajectory", list(nominal_specs()) + [s for s in g.specs if s.name not in ("nominal.T_s",)]
+                      + [s for s in e.specs if s.name not in g] + [lat], tuple(g.checks) + tuple(e.checks))
+
+
+def _osl_walk(values: Mapping[str, Any], section: Callable[[str], Dict[str, Any]]) -> OSLSource:
+    """The references of :func:`sea_control.experiments.osl_walking_perturbation.walking_run`, built the same way."""
+    import numpy as np
+
+    from sea_control.core.feedforward import ModelInversionFF
+    from sea_control.core.gait import GaitTrajectory, gait_table
+    from sea_control.core.osl_model import params_from
+    from sea_control.experiments.osl_walking_perturbation import _fade
+
+    gp = {k: v for k, v in values.items() if k in gait_table()}
+    gp["pulse.every_n_strides"] = 2
+    gp["pulse.first_stride"] = 1
+    gait = GaitTrajectory(gp)
+    p = params_from(dict(values))
+    T, N, K_s = p.T_s, p.N, p.K_s
+    Tst = float(gp["stride_period_s"])
+    n = int(round(int(values["strides"]) * Tst / T))
+    d = int(values["plant_latency_samples"])
+    tk = np.arange(n + d + 3) * T
+    ref = gait.sample(tk)
+    w = np.array([_fade(t, values["fade_in_s"]) for t in tk])
+    th = w[:, 0] * ref["theta_j"]
+    thd = w[:, 0] * ref["theta_j_dot"] + w[:, 1] * ref["theta_j"]
+    tau = w[:, 0] * ref["tau_k"]
+    taud = w[:, 0] * ref["tau_k_dot"] + w[:, 1] * ref["tau_k"]
+    V_ff, _ = ModelInversionFF(p).trajectory(tau, taud, th, thd)
+    th_a = th - tau / K_s
+    th_a_dot = thd - taud / K_s
+    env = th + ref["pulse"]
+    dT = 1.0 / T
+
+    def reference(t: float) -> Tuple[float, float, float, float, float]:
+        k = min(int(round(t * dT)), len(tk) - 1)
+        kv = min(k + d, len(tk) - 1)
+        return th[k], thd[k], N * th_a[k], N * th_a_dot[k], V_ff[kv]
+
+    src = OSLSource(T, N, _osl_lead(section("fsf_controller")), lambda t: env[min(int(round(t * dT)), len(env) - 1)],
+                    reference, n * T)
+    return src
+
+
 RFSEA_RUNS = ("increasing", "decreasing", "unloaded", "calibration")
 
 
@@ -161,6 +215,7 @@ def _rfsea(values: Mapping[str, Any], section: Callable[[str], Dict[str, Any]]) 
 
 
 TRAJECTORIES: Dict[str, Tuple[Callable[[], Any], Callable[..., Any]]] = {
+    "osl_walking_perturbation": (_osl_walk_table, _osl_walk),
     "rfsea_mass_estimation": (_rfsea_table, _rfsea),
     "osl_zero": (_osl_zero_table, _osl_zero),
     "osl_frequency_response": (_osl_fr_table, _osl_fr),
