@@ -22,7 +22,8 @@ friction (``effects.motor_friction``, ``effects.screw_friction``, the latter
 load dependent), the load's centre-of-mass offset (``effects.com_offset``:
 radius r + dr, angle offset beta, disc inertia), plus parameter mismatch
 (``mismatch.*``), encoder quantisation and noise, the 897.2 N force limit and
-the motor torque limit, and a command latency of ``latency_samples``.
+the motor torque limit, a command latency of ``latency_samples``, a spring
+hard stop and actuator end stops at the stroke limits L_min, L_max.
 Sample timing per docs/ARCHITECTURE.md: ``measure()`` then ``step(u_k)``; u_k
 takes effect over [t_{k+d}, t_{k+d+1}).
 """
@@ -328,6 +329,9 @@ class RFSEAPlant:
         m = self.m
         J = g.J_a + m * (self.r_c * self.r_c + 0.5 * self.rho * self.rho)
         Qth = m * G_ACC * self.r_c * math.cos(th + self.beta) - self.B_l * f * f * vth + tau_ext
+        if L > g.L_max or L < g.L_min:                   # actuator end stops (stroke limits)
+            dL = L - (g.L_max if L > g.L_max else g.L_min)
+            Qth -= f * (1.0e6 * dL + 2.0e3 * f * vth)
         gm = N * (tau - self.B_m * N * u) - Mr * fp * vth * vth   # scalar multiplying j
         # M = [[M_s + Mr, -Mr f], [-Mr f, J + Mr f^2]]
         m11, m12, m22 = self.M_s + Mr, -Mr * f, J + Mr * f * f

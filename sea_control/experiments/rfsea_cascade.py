@@ -114,3 +114,45 @@ def cascade_poles(params: Optional[Mapping[str, Mapping[str, Any]]] = None, m: f
     modes.sort(key=lambda t: -t[2])
     return {"stable": bool(np.max(np.abs(z)) < 1.0), "max_abs_z": float(np.max(np.abs(z))), "n_states": int(A.shape[0]),
             "z": z, "modes": [(round(f, 3), round(zeta, 4)) for f, zeta, _ in modes]}
+
+
+def open_loop_base_mode(m: float, theta0: float = 0.0) -> Tuple[float, float]:
+    """(f_hz, zeta) of the true plant's spring mode with the motor torque held, friction off.
+
+    Linear 2-DOF model at theta0: M = [[M_s + M_r, -M_r f], [-M_r f, J + M_r f^2]],
+    C = diag(B_s, B_l f^2) + N_m^2 B_m j j^T, K = diag(K_s, 0), j = [-1, f].
+    """
+    from sea_sim.rfsea_linkage import RFSEAPlant
+
+    p = RFSEAPlant({"load.masses": [float(m)], "theta_0": float(theta0)})
+    g = p.g
+    f = p._f(theta0 - g.alpha_0)
+    J = g.J_a + m * (p.r_c**2 + 0.5 * p.rho**2)
+    j = np.array([-1.0, f])
+    M = np.diag([p.M_s, J]) + p.M_r * np.outer(j, j)
+    C = np.diag([p.B_s, p.B_l * f * f]) + p.N_m**2 * p.B_m * np.outer(j, j)
+    K = np.diag([p.K_s, 0.0])
+    Mi = np.linalg.inv(M)
+    A = np.block([[np.zeros((2, 2)), np.eye(2)], [-Mi @ K, -Mi @ C]])
+    ev = [e for e in np.linalg.eigvals(A) if abs(e.imag) > 1e-6 or abs(e) > 1.0]
+    e = max(ev, key=lambda x: abs(x))
+    return float(abs(e) / (2 * math.pi)), float(-e.real / abs(e))
+
+
+def format_poles(masses=(0.0, 2.5, 5.0, 7.5), thetas=(-0.4, 0.0, 0.6)) -> str:
+    """Table: least-damped mode above 3 Hz (the base mode) and max |z| per operating point."""
+    lines = [f"{'m [kg]':>7s} {'theta0 [rad]':>12s} {'open-loop base mode [Hz], zeta':>31s} {'stable':>7s} {'max|z|':>9s} "
+             f"{'least-damped mode >3 Hz':>24s} {'zeta':>7s}"]
+    for m in masses:
+        for th in thetas:
+            r = cascade_poles(m=m, theta0=th)
+            base = [(z, f) for f, z in r["modes"] if 3.0 < f < 60.0]
+            zb, fb = min(base) if base else (float("nan"), float("nan"))
+            fo, zo = open_loop_base_mode(m, th)
+            lines.append(f"{m:7.1f} {th:12.2f} {fo:24.2f}, {zo:5.3f} {str(r['stable']):>7s} {r['max_abs_z']:9.5f} "
+                         f"{fb:24.2f} {zb:7.3f}")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    print(format_poles())
