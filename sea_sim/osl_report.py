@@ -78,6 +78,7 @@ def compliance_md(freqs: Sequence[float] = (0.5, 2.0, 5.0, 10.0, 15.0, 20.0, 30.
     rows = ["| latency d | FSF | " + " | ".join(f"{f:g} Hz" for f in freqs) + " |", "|---|---|" + "---|" * len(freqs)]
     for d in (1, 2, 3, 4, 5):
         for label, fx in (("paper law", {}), ("predictor, order 3", {"predictor.enable": True}),
+                          ("predictor, order 3, window 4", {"predictor.enable": True, "predictor.env_window": 4}),
                           ("predictor, order 2", {"predictor.enable": True, "predictor.env_order": 2})):
             try:
                 r = [compliance_error(d, fx, f) for f in freqs]
@@ -91,11 +92,14 @@ def compliance_md(freqs: Sequence[float] = (0.5, 2.0, 5.0, 10.0, 15.0, 20.0, 30.
 
 def noise_gain_md() -> str:
     """Std of V_c with the motor held by friction, default noise and quantisation."""
-    rows = ["| latency d | paper law | predictor order 1 | order 2 | order 3 |", "|---|---|---|---|---|"]
+    rows = ["| latency d | paper law | predictor order 1 | order 2 | order 3 | order 3, window 3 | order 3, window 4 | order 3, window 6 |",
+            "|---|---|---|---|---|---|---|---|"]
     for d in (1, 2, 3, 4, 5):
         cells: List[str] = []
         for fx in ({}, {"predictor.enable": True, "predictor.env_order": 1},
-                   {"predictor.enable": True, "predictor.env_order": 2}, {"predictor.enable": True}):
+                   {"predictor.enable": True, "predictor.env_order": 2}, {"predictor.enable": True},
+                   {"predictor.enable": True, "predictor.env_window": 3}, {"predictor.enable": True, "predictor.env_window": 4},
+                   {"predictor.enable": True, "predictor.env_window": 6}):
             pl = OSLTestbed(plant_table().resolve({"latency_samples": d, "friction.coulomb_nm": 5.0, "friction.stiction_nm": 5.0}))
             try:
                 fsf = FSFController(fsf_table().resolve({"latency_samples": d, **fx}))

@@ -164,3 +164,20 @@ def test_set_params_toggles_predictor_and_keeps_commands_in_flight() -> None:
     with pytest.raises(ParamError, match="latency_samples = 6"):
         fsf.set_params({"latency_samples": 6})            # paper law unstable there: rejected, unchanged
     assert fsf.params["latency_samples"] == 3
+
+
+def test_longer_env_window_amplifies_noise_less() -> None:
+    def v_std(window: int) -> float:
+        plant = OSLTestbed(plant_table().resolve({"latency_samples": 4, "friction.coulomb_nm": 5.0, "friction.stiction_nm": 5.0}))
+        fsf = FSFController(fsf_table().resolve({"latency_samples": 4, "predictor.enable": True, "predictor.env_window": window}))
+        V = []
+        for _ in range(800):                       # motor held by friction: V_c is measurement noise only
+            V.append(fsf.update(plant.measure(), 0.0, 0.0))
+            plant.step(V[-1], 0.0)
+        return float(np.std(V[100:]))
+    s2, s4 = v_std(2), v_std(4)
+    assert s4 < 0.2 * s2, (s2, s4)                 # measured 0.53 V vs 0.057 V
+    # and keeps the compliance within 2 % up to 10 Hz at d = 4 (measured +1.1 %)
+    from sea_sim.osl_report import compliance_error
+    fx = {"predictor.enable": True, "predictor.env_window": 4}
+    assert abs(abs(compliance_error(4, fx, 10.0)) - 1) < 0.02

@@ -94,7 +94,8 @@ PRED = {"predictor.enable": True}
     (1, {}, {}),                                                   # the paper's law
     (1, PRED, {}),
     (4, {**PRED, "predictor.env_order": 2}, {}),
-    (4, PRED, {"enable.noise": False}),                            # order 3 amplifies noise at d = 4 (docs)
+    (4, PRED, {"enable.noise": False}),                            # order 3, window 2 amplifies noise at d = 4 (docs)
+    (4, {**PRED, "predictor.env_window": 4}, {}),                  # a longer fit window tames it
 ])
 def test_stiction_no_hunting_after_growing_burst(latency, fsf_set, plant_set) -> None:
     plant = OSLTestbed(plant_table().resolve({"latency_samples": latency, **plant_set}))

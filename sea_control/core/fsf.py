@@ -198,7 +198,7 @@ def _make_predictor(v: Mapping[str, Any], p: OSLParams) -> Optional[StatePredict
     if not v["predictor.enable"]:
         return None
     return StatePredictor(p, v["latency_samples"], v["predictor.offset_samples"], v["predictor.env_order"],
-                          v["predictor.env_filter_hz"])
+                          v["predictor.env_filter_hz"], v["predictor.env_window"])
 
 
 def fsf_table() -> ParamTable:
@@ -216,6 +216,7 @@ def fsf_table() -> ParamTable:
         S("latency_samples", 1, "loop latency d the controller is designed for", "samples", 1, 50),
         S("predictor.enable", False, "act on the predicted state at the centre of the command's hold interval (latency compensation)", ""),
         S("predictor.offset_samples", 0.5, "prediction horizon beyond latency_samples (0.5: centre of the hold interval)", "samples", 0.0, 1.0, max_exclusive=True),
+        S("predictor.env_window", 2, "samples the phi_j extrapolation is fitted to (2: Hermite through the last two)", "samples", 2, 50),
         S("predictor.env_filter_hz", 0.0, "low-pass cutoff on the extrapolation's acceleration/jerk terms (0: off)", "Hz", 0.0, 1e4),
         S("predictor.env_order", 3, "polynomial order of the phi_j extrapolation (1 const. velocity, 2 const. acceleration, 3 cubic Hermite)", "", 1, 3),
     ]

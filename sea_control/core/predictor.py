@@ -69,6 +69,10 @@ class StatePredictor:
         Horizon beyond d, 0 <= offset < 1 [samples]; 0.5 = centre of the hold interval.
     env_order : {1, 2, 3}
         Polynomial order of the phi_j extrapolation.
+    env_window : int
+        Number of samples (this one and window - 1 past ones) the order-2/3
+        extrapolation is fitted to, >= 2. Longer windows amplify noise less and
+        follow fast motion less well.
     env_filter_hz : float
         Cutoff of a first-order low-pass on the acceleration/jerk coefficients
         of the extrapolation [Hz]; 0 = unfiltered. Trades high-frequency
@@ -83,7 +87,7 @@ class StatePredictor:
     """
 
     def __init__(self, p: OSLParams, latency_samples: int, offset_samples: float = 0.5, env_order: int = 3,
-                 env_filter_hz: float = 0.0) -> None:
+                 env_filter_hz: float = 0.0, env_window: int = 2) -> None:
         d = int(latency_samples)
         if d < 1 or d != latency_samples:
             raise ValueError(f"StatePredictor: latency_samples = {latency_samples}: expected an integer >= 1")
@@ -95,6 +99,10 @@ class StatePredictor:
             raise ValueError(f"StatePredictor: env_filter_hz = {env_filter_hz}: expected a number >= 0")
         self.d, self.order, self.T = d, int(env_order), p.T_s
         self._a_f = math.exp(-2.0 * math.pi * env_filter_hz * p.T_s) if env_filter_hz > 0 else 0.0
+        if int(env_window) != env_window or env_window < 2:
+            raise ValueError(f"StatePredictor: env_window = {env_window}: expected an integer >= 2")
+        self.window = int(env_window)
+        self._L = self._fit_matrix()
         self.h = d + float(offset_samples)
         T, hT = p.T_s, self.h * p.T_s
         Ac, Bc, Ec = _knee_matrices(p)
@@ -119,29 +127,48 @@ class StatePredictor:
     def reset(self) -> None:
         """Empty pipeline (d commands of 0 V, as the plant's FIFO starts) and no phi_j history."""
         self.buffer: deque = deque([0.0] * self.d, maxlen=self.d)
-        self._prev = None
+        self._hist: deque = deque(maxlen=self.window - 1)
         self._c23 = (0.0, 0.0)
 
     def env_coefficients(self, phi_j: float, phi_j_dot: float) -> np.ndarray:
-        """[c0..c3] of the phi_j extrapolation from this and the previous sample (updates the history)."""
-        T = self.T
+        """[c0..c3] of the phi_j extrapolation from this and past samples (updates the history).
+
+        c0 = phi_j, c1 = phi_j' (this sample). Order 2: c2 from the least-squares
+        slope of phi_j' over the window. Order 3: (c2, c3) by least squares on the
+        window's positions and rates (the cubic Hermite through the last two
+        samples when env_window = 2).
+        """
         c = np.array([phi_j, phi_j_dot, 0.0, 0.0])
-        if self._prev is not None and self.order >= 2:
-            pj, pv = self._prev
-            if self.order == 2:
-                c[2] = 0.5 * (phi_j_dot - pv) / T
-            else:  # cubic Hermite backwards: matches (phi_j, phi_j') at t_k and t_{k-1}
-                r1 = pj - phi_j + phi_j_dot * T          # = c2 T^2 - c3 T^3
-                r2 = pv - phi_j_dot                       # = -2 c2 T + 3 c3 T^2
-                c[3] = (2.0 * r1 + r2 * T) / T**3
-                c[2] = (r1 + c[3] * T**3) / T**2
+        hist = self._hist
+        if self.order >= 2 and len(hist) == self.window - 1:
+            r = np.empty(2 * len(hist))
+            for i, (pj, pv) in enumerate(hist):         # i = 0 is t_{k-1}
+                r[2 * i] = pj - phi_j + phi_j_dot * (i + 1) * self.T
+                r[2 * i + 1] = pv - phi_j_dot
+            c[2:] = self._L @ r
             if self._a_f > 0.0:                           # first-order low-pass on c2, c3
                 a = self._a_f
                 c[2] = a * self._c23[0] + (1.0 - a) * c[2]
                 c[3] = a * self._c23[1] + (1.0 - a) * c[3]
             self._c23 = (float(c[2]), float(c[3]))
-        self._prev = (float(phi_j), float(phi_j_dot))
+        hist.appendleft((float(phi_j), float(phi_j_dot)))
         return c
+
+    def _fit_matrix(self) -> np.ndarray:
+        """L with [c2, c3] = L r, r = residuals of the past window (rows: position, rate per past sample)."""
+        T, m = self.T, self.window
+        rows, w = [], []
+        for i in range(1, m):
+            tau = -i * T
+            rows.append([tau**2, tau**3]); w.append(1.0 / T**2)          # position: c2 tau^2 + c3 tau^3
+            rows.append([2 * tau, 3 * tau**2]); w.append(1.0 / T)         # rate: 2 c2 tau + 3 c3 tau^2
+        A = np.array(rows) * np.array(w)[:, None]
+        if self.order == 2:                                               # rates only, c3 = 0
+            A2 = A[1::2, :1]
+            L = np.zeros((2, A.shape[0]))
+            L[0, 1::2] = (np.linalg.pinv(A2) * np.array(w[1::2]))[0]
+            return L
+        return np.linalg.pinv(A) * np.array(w)
 
     def predict(self, x: Sequence[float]) -> np.ndarray:
         """x0 with x^ = x0 + w V_k, from x_k = [phi_a, phi_a', phi_j, phi_j'] (call once per sample)."""
