@@ -1,0 +1,215 @@
+"""``sea_analyze BAG [--out DIR] [--format table|json|markdown]`` and ``sea_analyze --compare BAG_A BAG_B``.
+
+Reads a rosbag2 MCAP bag (directory or bare ``.mcap``) in one streaming
+pass, recognises the experiment from its recorded parameters, computes that
+experiment's metrics with the offline experiments' functions
+(:mod:`sea_control.analysis.experiments`) and, for any run, message counts,
+drops and gaps per topic, loop timing and ``/diagnostics`` faults
+(:mod:`sea_control.analysis.runstats`). Writes ``DIR/summary.json``, PNG+SVG
+plots and a self-contained ``DIR/report.html``; prints a table beside the
+paper's numbers. A truncated bag is analysed up to its last complete chunk
+and the report says what was recovered and lost. Bad input (missing bag,
+foreign bag, missing topics, wrong types) exits 2 with a one-line reason.
+
+``summary.json`` keys (schema ``sea_analyze/1``): ``schema``, ``bag``,
+``experiment``, ``model``, ``configuration``, ``recovery`` (complete,
+chunks_read, messages_recovered, bytes_total, bytes_read, bytes_lost,
+last_log_time_ns, reason, metadata_yaml_counts), ``topics`` (per topic: type,
+count, dds_sequence_gaps, dds_sequence_missing, k_first, k_last, k_missing,
+k_duplicates, k_gaps_first, receive_interval_p50_s/p99_s/max_s),
+``loop_timing`` (loop, latency and period {n, p50_s, p99_s, max_s, mean_s},
+samples_with_command, samples_measured), ``diagnostics`` (nodes, faults,
+total_faults, nodes_with_errors), ``metrics`` and ``paper`` (experiment
+specific, same key paths), ``parameters`` (recorded, per node), ``plots``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any, Dict, List, Mapping, Optional, Tuple
+
+from sea_control.bagio import BagError, BagReader
+
+SCHEMA = "sea_analyze/1"
+
+
+def _jsonable(x: Any) -> Any:
+    import numpy as np
+
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, (float, np.floating)):
+        return float(x) if math.isfinite(float(x)) else None
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, np.ndarray):
+        return _jsonable(x.tolist())
+    return x
+
+
+def analyse(path: str, progress: bool = True) -> Tuple[Dict[str, Any], Dict[str, Any]]:
+    """``(summary, series)`` of one bag; raises BagError with a reason for a bag that cannot be analysed."""
+    from sea_control.analysis import experiments as X
+    from sea_control.analysis.runstats import diagnostics_faults, loop_timing, topic_table
+    from sea_control.analysis.signals import extract
+    from sea_control.contract import dt_ns_of, load_contract
+
+    reader = BagReader(path)
+    contract = load_contract()
+    exp, model = X.recognise(reader, contract)
+    P = reader.parameters
+    need = X.required_topics(exp)
+    if need:
+        reader.require({n: contract.topics[n].type for n in need}, f"the {exp} analysis")
+    T_s = P.get("plant_sim", {}).get("nominal.T_s")
+    dt_ns = dt_ns_of(float(T_s)) if T_s else _infer_dt_ns(reader)
+    sig, stats, other = extract(reader, contract, dt_ns, progress=progress)
+    config = X.configuration(exp, P)
+    summary: Dict[str, Any] = {"schema": SCHEMA, "bag": str(path), "experiment": exp, "model": model,
+                               "configuration": config, "recovery": reader.recovery.as_dict(),
+                               "sample_period_ns": dt_ns}
+    summary["topics"] = topic_table(stats, {n: t.msgtype for n, t in reader.topics.items()})
+    lt, lt_series = loop_timing(model, sig)
+    summary["loop_timing"] = lt
+    summary["diagnostics"] = diagnostics_faults(other.get("/diagnostics", []))
+    summary["parameter_changes"] = _param_changes(other.get("/parameter_events", []))
+    series: Dict[str, Any] = {"loop": lt_series}
+    if exp in X.ANALYSERS:
+        metrics, s = X.ANALYSERS[exp](sig, P)
+        summary["metrics"], summary["paper"] = metrics, X.paper_values(exp, config)
+        series.update(s)
+    else:
+        summary["metrics"], summary["paper"] = {}, {}
+    summary["parameters"] = P
+    return _jsonable(summary), series
+
+
+def _infer_dt_ns(reader: BagReader) -> int:
+    """Sample period from the stamps of /clock-free per-sample topics when T_s was not recorded (0 = unknown)."""
+    from sea_control.analysis.signals import decode_joint_state
+
+    stamps: List[int] = []
+    for m in reader.messages():
+        if m.msgtype == "sensor_msgs/msg/JointState":
+            stamps.append(decode_joint_state(m.data)[0])
+            if len(stamps) > 200:
+                break
+    d = sorted({b - a for a, b in zip(stamps, stamps[1:]) if b > a})
+    return d[0] if d else 0
+
+
+def _param_changes(msgs: List[Tuple[int, Any]]) -> List[Dict[str, Any]]:
+    from rclpy.parameter import parameter_value_to_python
+
+    out = []
+    for t_ns, ev in msgs:
+        for p in ev.changed_parameters:
+            v = parameter_value_to_python(p.value)
+            out.append({"log_time_ns": t_ns, "node": ev.node, "name": p.name,
+                        "value": list(v) if hasattr(v, "__len__") and not isinstance(v, str) else v})
+    return out
+
+
+# ---------------------------------------------------------------- output
+def _flat(d: Any, prefix: str = "") -> Dict[str, Any]:
+    out: Dict[str, Any] = {}
+    if isinstance(d, Mapping):
+        for k, v in d.items():
+            out.update(_flat(v, f"{prefix}{k}."))
+    else:
+        out[prefix[:-1]] = d
+    return out
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    if isinstance(v, list):
+        return "[" + ", ".join(_fmt(x) for x in v[:8]) + (", ..." if len(v) > 8 else "") + "]"
+    return "-" if v is None else str(v)
+
+
+def metric_rows(summaries: List[Dict[str, Any]]) -> List[List[str]]:
+    """Rows ``[metric, value per bag..., paper]`` of the numeric metrics (points and frequencies left out)."""
+    keys: List[str] = []
+    flats = []
+    for s in summaries:
+        f = {k: v for k, v in _flat(s.get("metrics", {})).items()
+             if not k.startswith(("points.", "frequencies_hz")) and not isinstance(v, str)}
+        flats.append(f)
+        keys += [k for k in f if k not in keys]
+    paper = _flat(summaries[0].get("paper", {}))
+    return [[k] + [_fmt(f.get(k)) for f in flats] + [_fmt(paper.get(k))] for k in keys]
+
+
+def render(summaries: List[Dict[str, Any]], fmt: str = "table") -> str:
+    """The results as a plain-text table or Markdown (one column per bag, then the paper)."""
+    heads = ["metric"] + [f"{Path(s['bag']).name} ({s['configuration'] or s['experiment']})" for s in summaries] + ["paper"]
+    rows = metric_rows(summaries)
+    trows = []
+    for s in summaries:
+        for n, t in s["topics"].items():
+            trows.append([Path(s["bag"]).name, n, str(t["count"]), str(t["k_missing"]), str(t["dds_sequence_missing"]),
+                          _fmt(t["receive_interval_p99_s"])])
+    th = ["bag", "topic", "count", "missing (k)", "missing (DDS seq)", "recv interval p99 [s]"]
+    lines: List[str] = []
+    for s in summaries:
+        rec = s["recovery"]
+        state = "complete" if rec["complete"] else (f"TRUNCATED: {rec['reason']}; recovered {rec['messages_recovered']} messages "
+                                                    f"in {rec['chunks_read']} chunks, lost {rec['bytes_lost']} bytes")
+        lt = s["loop_timing"].get("latency") or {}
+        lines.append(f"{s['bag']}: {s['experiment']} / {s['model']} / {s['configuration'] or '-'}; {state}; "
+                     f"loop latency p50 {_fmt(lt.get('p50_s'))} s p99 {_fmt(lt.get('p99_s'))} s; "
+                     f"faults {s['diagnostics']['total_faults']}; parameter changes {len(s.get('parameter_changes', []))}")
+    if fmt == "markdown":
+        md = lambda h, rs: "\n".join(["| " + " | ".join(h) + " |", "|" + "---|" * len(h)] + ["| " + " | ".join(r) + " |" for r in rs])
+        return "\n".join(f"- {x}" for x in lines) + "\n\n" + (md(heads, rows) + "\n\n" if rows else "") + md(th, trows)
+    w = lambda rs, h: [max(len(str(r[i])) for r in rs + [h]) for i in range(len(h))]
+    tab = lambda h, rs: "\n".join("  ".join(str(c).ljust(x) for c, x in zip(r, w(rs, h))) for r in [h] + rs)
+    return "\n".join(lines) + "\n\n" + (tab(heads, rows) + "\n\n" if rows else "") + tab(th, trows)
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    ap = argparse.ArgumentParser(prog="sea_analyze", description=__doc__.split("\n\n")[0])
+    ap.add_argument("bag", nargs="?", help="bag directory or .mcap file")
+    ap.add_argument("--compare", nargs=2, metavar=("BAG_A", "BAG_B"), help="two runs side by side")
+    ap.add_argument("--out", default=None, help="output directory (default: <bag>_analysis)")
+    ap.add_argument("--format", choices=("table", "json", "markdown"), default="table")
+    ap.add_argument("--no-plots", action="store_true", help="summary and table only")
+    args = ap.parse_args(argv)
+    bags = list(args.compare) if args.compare else ([args.bag] if args.bag else [])
+    if not bags:
+        ap.error("give a BAG or --compare BAG_A BAG_B")
+    try:
+        results = [analyse(b) for b in bags]
+    except BagError as e:
+        print(f"sea_analyze: error: {e}", file=sys.stderr)
+        return 2
+    summaries = [r[0] for r in results]
+    out = Path(args.out or (Path(bags[0]).with_suffix("").as_posix().rstrip("/") + ("_compare" if args.compare else "_analysis")))
+    out.mkdir(parents=True, exist_ok=True)
+    doc: Any = summaries[0] if len(summaries) == 1 else {"schema": SCHEMA + "/compare", "runs": summaries}
+    if not args.no_plots:
+        from sea_control.analysis.plots import make_plots
+        from sea_control.analysis.report import write_report
+
+        files = make_plots([r[1] for r in results], summaries, out)
+        for s in summaries:
+            s["plots"] = [str(f) for f in files]
+        write_report(out / "report.html", summaries, files, render(summaries, "markdown"))
+    (out / "summary.json").write_text(json.dumps(doc, indent=2, default=str))
+    if args.format == "json":
+        print(json.dumps(doc, indent=2, default=str))
+    else:
+        print(render(summaries, args.format))
+        print(f"\nsummary: {out / 'summary.json'}" + ("" if args.no_plots else f"\nreport: {out / 'report.html'}"))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
