@@ -304,12 +304,12 @@ def format_table(summary: Mapping[str, Any]) -> str:
         lines.append(f"{run + ' LMS paper-like mu window-end error [%]':58s}{f(r['lms_err_pct'])} {f(p[run]['lms_err_pct'])}")
         lines.append(f"{run + ' LMS best mu window-end error [%]':58s}{f(r['lms_best_err_pct'])} {'-':>9}")
         lines.append(f"{run + ' NLMS best mu window-end error [%]':58s}{f(r['nlms_best_err_pct'])} {'-':>9}")
-        lines.append(f"{run + ': Fig. 10 (paper: plotted only)':58s}{'with':>9} {'without':>9}")
+        lines.append(f"{run + ': Fig. 10, estimation (paper: plotted only)':58s}{'with':>9} {'without':>9}")
         for i, mass in enumerate(r["loads_kg"]):
-            lines.append(f"{run + f' lowest-point dev {mass:g} kg, with / without [deg]':58s}"
+            lines.append(f"{run + f' lowest-point deviation {mass:g} kg [deg]':58s}"
                          f"{f(r['lowest_point_dev_deg_with'][i])} {f(r['lowest_point_dev_deg_without'][i])}")
         for i, mass in enumerate(r["loads_kg"]):
-            lines.append(f"{run + f' impedance Delta theta {mass:g} kg, with / without [deg]':58s}"
+            lines.append(f"{run + f' impedance Delta theta at lowest point {mass:g} kg [deg]':58s}"
                          f"{f(r['delta_theta_deg_at_lowest_with'][i])} {f(r['delta_theta_deg_at_lowest_without'][i])}")
     t = m["lms_tuning"]
     lines.append(f"LMS mu: paper-like {m['lms_mu_paper']:.3g}, best {t['lms_best_mu']:g}; NLMS best {t['nlms_best_mu']:g}")
