@@ -20,12 +20,14 @@ plant_sim:
     mismatch.R: 0.04
     mismatch.J: 0.05
     mismatch.b: 0.05
-    # gearbox friction at the motor shaft (x N = 50 for joint frame); calibrated values: see docs
-    friction.coulomb_nm: 0.02
-    friction.stiction_nm: 0.03
+    # gearbox friction at the motor shaft (x N = 50 for joint frame) and loop latency:
+    # calibrated against Table III (DOB off) and the paper's DOB limits by
+    # `python -m sea_control.experiments.osl_calibrate --d 3 4 5` (docs/readme/osl_dob_experiments.md)
+    friction.coulomb_nm: 4.15
+    friction.stiction_nm: 4.64
     friction.stribeck_velocity_rad_s: 0.5
-    friction.viscous_nms: 2.0e-4
-    latency_samples: 1
+    friction.viscous_nms: 4.7e-3
+    latency_samples: 4
     encoder_resolution_deg: 0.022
     noise.phi_std_rad: 1.0e-4
     noise.phi_dot_std_rad_s: 0.05
