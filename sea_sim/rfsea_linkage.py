@@ -172,6 +172,8 @@ class RFSEAPlant:
     ...     p.step(p.measure().tau_m)        # hold the initial torque for 0.1 s
     >>> round(p.truth()["t"], 3)
     0.1
+    >>> round(p.true.K_s / p.nominal.K_s, 3)          # default mismatch +2 %
+    1.02
     """
 
     def __init__(self, params: Optional[Mapping[str, Any]] = None, seed: int = 0) -> None:
@@ -207,6 +209,10 @@ class RFSEAPlant:
         self.x_stop = v["stop_ratio"] * v["F_max"] / self.K_s
         self.tau_lim = min(v["tau_m_max"], v["F_max"] / self.N_m)
         self.locked = bool(v["arm_locked"])
+        #: the true model parameters (nominal x (1 + mismatch), effects applied); geometry in ``self.g``
+        self.true = RFSEAParams(J_m=self.J_m, B_m=self.B_m, M_s=self.M_s, B_s=self.B_s, K_s=self.K_s,
+                                N_m=self.N_m, B_l=self.B_l, T_s=self.T_s)
+        self.true_geometry = self.g
 
     def set_params(self, changes: Mapping[str, Any]) -> None:
         """Validate ``changes`` (ParamError with the reason, nothing changed), then apply."""

@@ -23,3 +23,13 @@ def test_cli_rejects_bad_set_with_reason(tmp_path, capsys):
     assert rc == 2
     assert "load.masses" in capsys.readouterr().err
     assert not (tmp_path / "summary.json").exists()
+
+
+def test_experiment_module_examples_hold():
+    """The docstring examples of the RFSEA experiment modules (not covered by test_doctests)."""
+    import doctest
+    import importlib
+
+    for name in ("rfsea_loop", "rfsea_cascade", "rfsea_filter_compare", "rfsea_force_step"):
+        mod = importlib.import_module(f"sea_control.experiments.{name}")
+        assert doctest.testmod(mod, optionflags=doctest.NORMALIZE_WHITESPACE).failed == 0, name

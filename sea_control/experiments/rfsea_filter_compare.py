@@ -73,8 +73,11 @@ def _metrics(est: np.ndarray, truth: np.ndarray, T_s: float, f_split_hz: float, 
 
 def compare(params: Optional[Mapping[str, Mapping[str, Any]]] = None, seed: int = 0, duration: float = 8.0,
             mass: float = 2.5, amplitude: float = 0.3, freq_hz: float = 0.25, skip: float = 1.0,
-            f_split_hz: float = 5.0) -> Dict[str, Dict[str, Dict[str, float]]]:
-    """Run the loop and return {estimator: {signal: {delay_ms, rms_error, rms_noise, rms_truth}}}."""
+            f_split_hz: float = 5.0, record: Optional[Dict[str, Any]] = None) -> Dict[str, Dict[str, Dict[str, float]]]:
+    """Run the loop and return {estimator: {signal: {delay_ms, rms_error, rms_noise, rms_lf_error, rms_truth}}}.
+
+    If ``record`` is a dict, the per-sample series are stored in it (``t``, and
+    ``kalman`` / ``lowpass`` / ``truth`` / ``raw`` -> {signal: array})."""
     params = {k: dict(v) for k, v in (params or {}).items()}
     ps = params.setdefault("plant_sim", {})
     ps.setdefault("load.masses", [mass])
@@ -87,15 +90,23 @@ def compare(params: Optional[Mapping[str, Mapping[str, Any]]] = None, seed: int 
     theta_r = amplitude * (1.0 - np.cos(2.0 * np.pi * freq_hz * t))
     theta_r_dot = amplitude * 2.0 * np.pi * freq_hz * np.sin(2.0 * np.pi * freq_hz * t)
     rec = {e: {s: np.zeros(n) for s in SIGNALS} for e in ("kalman", "lowpass", "truth")}
+    raw = {"theta_m": np.zeros(n), "x_s": np.zeros(n)}
     for k in range(n):
         tr = loop.plant.truth()
         loop.step(float(theta_r[k]), float(theta_r_dot[k]), False)
         ek = loop.last_estimate
         el = lp.update(loop.last_meas)
+        raw["theta_m"][k], raw["x_s"][k] = loop.last_meas.theta_m, loop.last_meas.x_s
         for s in SIGNALS:
             rec["kalman"][s][k] = getattr(ek, s)
             rec["lowpass"][s][k] = getattr(el, s)
             rec["truth"][s][k] = tr[s]
+    if record is not None:
+        record.update(rec)
+        record["t"] = t
+        dt = loop.T_s   # the "measurement" of Fig. 6: encoder twice differenced
+        record["raw"] = {"theta_m_ddot": np.gradient(np.gradient(raw["theta_m"], dt), dt),
+                         "x_s_ddot": np.gradient(np.gradient(raw["x_s"], dt), dt)}
     k0 = int(round(skip / loop.T_s))
     trim = int(round(0.5 / loop.T_s))
     return {e: {s: _metrics(rec[e][s][k0:], rec["truth"][s][k0:], loop.T_s, f_split_hz, trim) for s in SIGNALS}
@@ -111,5 +122,39 @@ def format_compare(r: Mapping[str, Mapping[str, Mapping[str, float]]]) -> str:
     return "\n".join(lines)
 
 
+def plot_fig6(record: Mapping[str, Any], path: str, t0: float = 2.0, t1: float = 4.0) -> None:
+    """Fig. 6 of the paper: motor and spring acceleration, low-pass vs Kalman vs measurement (and truth)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = record["t"]
+    w = (t >= t0) & (t <= t1)
+    fig, axs = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    for ax, s, lab in ((axs[0], "theta_m_ddot", "motor accel [rad/s^2]"), (axs[1], "x_s_ddot", "spring accel [m/s^2]")):
+        ax.plot(t[w], record["raw"][s][w], color="0.8", lw=0.6, label="measurement (encoder, differenced)")
+        ax.plot(t[w], record["truth"][s][w], color="k", lw=0.5, alpha=0.6, label="simulation truth")
+        ax.plot(t[w], record["kalman"][s][w], color="tab:orange", lw=1.0, label="Kalman")
+        ax.plot(t[w], record["lowpass"][s][w], color="tab:blue", lw=1.6, label="low-pass")
+        lim = 3.0 * np.std(record["truth"][s][w]) + 1e-12
+        ax.set_ylim(np.mean(record["truth"][s][w]) - lim, np.mean(record["truth"][s][w]) + lim)
+        ax.set_ylabel(lab)
+    axs[0].legend(fontsize=7, loc="upper right")
+    axs[1].set_xlabel("t [s]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+
+
 if __name__ == "__main__":
-    print(format_compare(compare()))
+    import argparse
+
+    ap = argparse.ArgumentParser(description="Kalman vs low-pass against the truth (Fig. 6 of paper 000)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--plot", default=None, help="write a Fig. 6-like PNG here")
+    a = ap.parse_args()
+    rec: Dict[str, Any] = {}
+    print(format_compare(compare(seed=a.seed, record=rec)))
+    if a.plot:
+        plot_fig6(rec, a.plot)
+        print(f"figure: {a.plot}")

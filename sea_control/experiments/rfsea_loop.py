@@ -16,6 +16,12 @@ values (docs/ARCHITECTURE.md), per sample k:
 The hooks default to :class:`FixedMass` (no estimation: m_hat fixed) and
 :class:`NoImpedance` (delta_theta = 0, tau = tau_L). Every signal is logged
 per sample in a :class:`LoopLog` of numpy arrays.
+
+The default gains come from the computed closed-loop poles
+(:mod:`sea_control.experiments.rfsea_cascade`). Keep arm trajectories slow:
+Table 1's motor damping reflects to N_m^2 B_m = 19 010 N s/m at the nut, so an
+arm rate of 0.5 rad/s already takes about 460 N of the 897.2 N available
+(e.g. 0.3 (1 - cos(2 pi 0.25 t)) rad peaks at 0.47 rad/s).
 """
 from __future__ import annotations
 
