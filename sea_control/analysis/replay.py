@@ -1,0 +1,202 @@
+"""``sea_replay BAG [--config PARAMS.yaml] [--set node.param=value ...] [--nodes a,b] --out NEWBAG``.
+
+Feeds the recorded measurement topics of a bag back through the state
+estimator (and optionally the impedance controller) with new parameters and
+writes a new bag: every recorded message is copied byte for byte, except the
+outputs of the replayed nodes, which are recomputed sample by sample.
+
+The replayed node is the node itself, run headless: its class's own
+``make_table``/``configure``/``compute`` (:mod:`sea_control.nodes.state_estimator`,
+:mod:`sea_control.nodes.impedance_controller`) with ``setup_io`` captured
+instead of creating ROS entities, so the replay has no algorithm of its own.
+Its inputs for sample k are the recorded (or already replayed) messages
+stamped k, exactly what the live node consumed in lockstep. This is an
+open-loop replay: the plant does not react to the new estimates.
+
+Parameters: recorded values of the node <- ``--config`` (a ROS 2 params file;
+the node's section) <- ``--set node.param=value``, validated by the node's
+table (a bad value exits 2 with the reason). With the recorded parameters
+the replay reproduces the recorded outputs to 1e-9 relative (tested in
+test/test_replay.py; in practice bit-identical). The new bag records the
+parameters used and ``custom_data["sea_control.replay"]`` (source bag, nodes,
+changes).
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import sys
+from pathlib import Path
+from typing import Any, Dict, List, Mapping, Optional, Tuple
+
+from sea_control.bagio import BagError, BagReader, BagWriter
+from sea_control.params import ParamError, load_params_file, parse_set_args
+
+NODES = {"state_estimator": ("sea_control.nodes.state_estimator", "StateEstimatorNode"),
+         "impedance_controller": ("sea_control.nodes.impedance_controller", "ImpedanceNode")}
+ORDER = ("state_estimator", "impedance_controller")
+
+
+class Headless:
+    """A SampleNode subclass's configure/compute without ROS (see module docstring)."""
+
+    def __init__(self, name: str, recorded: Mapping[str, Any], overrides: Mapping[str, Any]) -> None:
+        from sea_control.contract import load_contract
+        from sea_control.nodes.base import COMMON_SPECS
+        from sea_control.nodes.diag import Faults
+        from sea_control.params import ParamTable
+
+        mod, cls_name = NODES[name]
+        cls = getattr(importlib.import_module(mod), cls_name)
+        obj = cls.__new__(cls)
+        obj.contract = load_contract()
+        obj.faults = Faults()
+        obj.mode = "lockstep"
+        io: Dict[str, Any] = {}
+        obj.setup_io = lambda inputs, outputs: io.update(inputs=inputs, outputs=outputs)
+        own = obj.make_table()
+        table = ParamTable(own.section, list(COMMON_SPECS) + list(own.specs), own.checks)
+        base = {k: v for k, v in recorded.items() if k in table}
+        unknown = [k for k in overrides if k not in table]
+        if unknown:
+            raise ParamError(f"{name}: unknown parameter(s) {', '.join(unknown)}: expected names of {name}'s table")
+        self.values = table.resolve(dict(overrides), base=base)
+        obj.values = dict(self.values)
+        obj.configure(dict(self.values))
+        self.name, self.obj = name, obj
+        self.inputs = io["inputs"]
+        self.outputs = [obj.contract.topic(o) for o in io["outputs"]]
+        self.in_topics = [obj.contract.topic(i.topic) for i in self.inputs]
+
+    def run(self, cols: Mapping[str, Dict[int, Dict[str, float]]], ks: List[int]) -> Dict[str, Dict[int, Dict[str, float]]]:
+        """Outputs per topic per sample for the trigger samples ``ks`` (inputs from ``cols``)."""
+        out: Dict[str, Dict[int, Dict[str, float]]] = {t.name: {} for t in self.outputs}
+        dt = ks[1] - ks[0] if len(ks) > 1 else 1
+        for k in ks:
+            x: Dict[str, float] = {}
+            ok = True
+            for inp, t in zip(self.inputs, self.in_topics):
+                v = cols.get(t.name, {}).get(k - inp.lag * dt)
+                if v is None:
+                    if inp.lag and inp.initial:
+                        v = dict(inp.initial)
+                    else:
+                        ok = False
+                        break
+                x.update(v)
+            if not ok:
+                continue
+            y = self.obj.compute(k, x)
+            for t in self.outputs:
+                out[t.name][k] = {s: y[s] for s in t.symbols()}
+        return out
+
+
+def _columns(reader: BagReader, names: List[str]) -> Dict[str, Dict[int, Dict[str, float]]]:
+    from sea_control.analysis.signals import decode_joint_state
+    from sea_control.contract import load_contract
+
+    c = load_contract()
+    cols: Dict[str, Dict[int, Dict[str, float]]] = {n: {} for n in names}
+    for m in reader.messages(names):
+        stamp, *arrs = decode_joint_state(m.data)
+        t = c.topic(m.topic)
+        by = dict(zip(("position", "velocity", "effort"), arrs))
+        vals: Dict[str, float] = {}
+        for f, spec in t.fields.items():
+            if len(by[f]) != len(spec.symbols):
+                raise BagError(f"{m.topic} stamp {stamp}: field {f} has {len(by[f])} values, expected {len(spec.symbols)}")
+            vals.update(zip(spec.symbols, by[f]))
+        cols[m.topic].setdefault(stamp, vals)  # a re-sent sample is kept once
+    return cols
+
+
+def replay(bag: str, out: str, nodes: List[str], config: Optional[str], sets: Mapping[str, Mapping[str, Any]]) -> Dict[str, Any]:
+    """Replay ``nodes`` over ``bag`` into the new bag ``out``; returns a short report."""
+    from rclpy.serialization import serialize_message
+
+    reader = BagReader(bag)
+    P = reader.parameters
+    doc = load_params_file(config) if config else {}
+    for s in sets:
+        if s not in NODES:
+            raise ParamError(f"--set {s}.*: {s} is not replayed: expected one of {', '.join(nodes)}")
+    runners = []
+    for n in [x for x in ORDER if x in nodes]:
+        if n not in P:
+            raise BagError(f"the bag has no recorded parameters of {n}: cannot replay it (recorded: {', '.join(sorted(P))})")
+        over = {**doc.get("**", {}), **doc.get(n, {})}
+        over = {k: v for k, v in over.items() if k in doc.get(n, {}) or k.startswith("nominal.")}
+        over.update(sets.get(n, {}))
+        runners.append(Headless(n, P[n], over))
+    need = sorted({t.name for r in runners for t in r.in_topics})
+    reader.require({t: "sensor_msgs/msg/JointState" for t in need if t not in {o.name for r in runners for o in r.outputs}},
+                   "replay")
+    cols = _columns(reader, need)
+    trigger = runners[0].in_topics[0].name
+    ks = sorted(cols[trigger])
+    replayed: Dict[str, Dict[int, Dict[str, float]]] = {}
+    for r in runners:
+        res = r.run({**cols, **replayed}, ks)
+        replayed.update(res)
+        cols.update(res)
+    # write: copy everything, replacing the replayed topics sample by sample
+    topics = {t.name: t for r in runners for t in r.outputs}
+    w = BagWriter(out).open()
+    try:
+        cids = {n: w.add_topic(n, t.msgtype, (t.qos or [{}])[0]) for n, t in reader.topics.items()}
+        for n, t in topics.items():
+            if n not in cids:
+                cids[n] = w.add_topic(n, t.type, {"depth": 100})
+        for node, vals in P.items():
+            w.record_parameters(node, vals)
+        for r in runners:
+            w.record_parameters(r.name, r.values)
+        w.custom_data["sea_control.replay"] = json.dumps({"source": str(bag), "nodes": [r.name for r in runners],
+                                                          "changes": {r.name: {k: v for k, v in r.values.items()
+                                                                               if P[r.name].get(k) != v} for r in runners}},
+                                                         default=str)
+        written = {n: set() for n in topics}
+        for m in reader.messages():
+            if m.topic in topics:
+                from sea_control.analysis.signals import decode_joint_state
+                k = decode_joint_state(m.data)[0]
+                if k in written[m.topic] or k not in replayed[m.topic]:
+                    continue
+                written[m.topic].add(k)
+                data = serialize_message(topics[m.topic].pack(replayed[m.topic][k], k))
+                w.write(cids[m.topic], data, m.log_time_ns, m.publish_time_ns, len(written[m.topic]))
+            else:
+                w.write(cids[m.topic], m.data, m.log_time_ns, m.publish_time_ns, m.sequence)
+    finally:
+        w.close()
+    return {"bag": out, "nodes": [r.name for r in runners], "samples": len(ks),
+            "changes": json.loads(w.custom_data["sea_control.replay"])["changes"],
+            "source_recovery": reader.recovery.describe()}
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    ap = argparse.ArgumentParser(prog="sea_replay", description=__doc__.split("\n\n")[0])
+    ap.add_argument("bag")
+    ap.add_argument("--config", default=None, help="ROS 2 params file with new values (node sections)")
+    ap.add_argument("--set", dest="sets", action="append", default=[], metavar="node.param=value")
+    ap.add_argument("--nodes", default="state_estimator", help=f"comma-separated, of: {', '.join(NODES)}")
+    ap.add_argument("--out", required=True, help="new bag directory")
+    args = ap.parse_args(argv)
+    nodes = [n.strip() for n in args.nodes.split(",") if n.strip()]
+    bad = [n for n in nodes if n not in NODES]
+    if bad:
+        print(f"sea_replay: error: cannot replay {', '.join(bad)}: expected {', '.join(NODES)}", file=sys.stderr)
+        return 2
+    try:
+        rep = replay(args.bag, args.out, nodes, args.config, parse_set_args(args.sets))
+    except (BagError, ParamError, FileNotFoundError) as e:
+        print(f"sea_replay: error: {e}", file=sys.stderr)
+        return 2
+    print(json.dumps(rep, indent=1, default=str))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
