@@ -74,3 +74,11 @@ def test_cli_writes_summary_and_rejects_bad_set(tmp_path, capsys):
         assert cli.main(["rfsea_mass_estimation", "--set", bad, "--out", str(tmp_path / "bad")]) == 2
         assert why in capsys.readouterr().err
     assert not (tmp_path / "bad" / "summary.json").exists()
+
+
+def test_scenario_docstring_examples():
+    import doctest
+
+    from sea_control.experiments import rfsea_scenario
+
+    assert doctest.testmod(rfsea_scenario, optionflags=doctest.NORMALIZE_WHITESPACE).failed == 0
