@@ -51,7 +51,7 @@ plant_sim:
       noise: true
     friction:
       tau_c_motor: 1.0e-4   # N m (calibrated with the screw friction to Fig. 4's 0.8 N P-only bias)
-      F_c_screw: 1.2        # N
+      F_c_screw: 1.05       # N
       mu_screw: 0.03
       static_ratio: 1.2
     spring_encoder:

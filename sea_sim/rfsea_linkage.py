@@ -95,7 +95,7 @@ def plant_table() -> ParamTable:
         S("effects.quantisation", True, "quantise both encoders"),
         S("effects.noise", True, "add seeded encoder noise"),
         S("friction.tau_c_motor", 1.0e-4, "motor Coulomb friction torque", "N m", 0.0, 0.1),
-        S("friction.F_c_screw", 1.2, "ball-screw Coulomb friction at the nut", "N", 0.0, 100.0),
+        S("friction.F_c_screw", 1.05, "ball-screw Coulomb friction at the nut", "N", 0.0, 100.0),
         S("friction.mu_screw", 0.03, "ball-screw friction per unit axial force (efficiency loss)", "", 0.0, 0.5),
         S("friction.static_ratio", 1.2, "static / Coulomb friction ratio", "", 1.0, 3.0),
         S("spring_encoder.counts_per_rev", 20000, "spring encoder counts per rev after interpolation", "", 1, 10**7),
