@@ -71,6 +71,18 @@ def _py(value: Any) -> Any:
     return list(v) if hasattr(v, "__len__") and not isinstance(v, (str, bytes)) else v
 
 
+def _params_files(argv: List[str]) -> List[str]:
+    out, in_ros = [], False
+    for i, a in enumerate(argv):
+        if a == "--ros-args":
+            in_ros = True
+        elif a == "--":
+            in_ros = False
+        elif in_ros and a == "--params-file" and i + 1 < len(argv):
+            out.append(argv[i + 1])
+    return out
+
+
 def make_node(overrides: Optional[Dict[str, Any]] = None, cli_args: Optional[List[str]] = None):
     """Build the recorder node (rclpy must be initialised); returns ``(node, writer)``."""
     from rcl_interfaces.srv import GetParameters, ListParameters
@@ -158,7 +170,17 @@ def make_node(overrides: Optional[Dict[str, Any]] = None, cli_args: Optional[Lis
                 ask(full)
 
         node.create_timer(0.25, poll_graph)
-    # the recorder's own parameters are known now
+    # the recorder's own parameters are known now; so are those of a params file it was started with
+    # (sea_run passes every node's resolved parameters that way): recorded at once, so that even a run
+    # shorter than service discovery has them; the service snapshots above merge into them later
+    for path in _params_files(sys.argv if cli_args is None else cli_args):
+        try:
+            from sea_control.params import load_params_file
+            for sect, vals in load_params_file(path).items():
+                if sect not in ("**", "*", "recorder"):
+                    writer.record_parameters(sect, vals)
+        except Exception as e:  # a params file the node itself could read; never fatal here
+            node.get_logger().warn(f"could not record params file {path}: {e}")
     writer.record_parameters("recorder", p)
     return node, writer
 

@@ -1,0 +1,198 @@
+"""sea_analyze on bags recorded from real (shortened) lockstep runs of the node graph, and on damaged bags.
+
+- the frequency-response bag reproduces the offline experiment's Table III numbers (1e-9 relative
+  against the offline loop started from the state the nodes start from; see _offline_fr);
+- the RFSEA bag reproduces the offline run's window-end RLS error;
+- report.html / summary.json / PNG+SVG are produced; --compare works;
+- bad bags: truncated (analysed, with the loss reported), missing topics, wrong types, foreign, junk:
+  exit 2 with a one-line reason and no traceback.
+"""
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+from conftest_bags import joint_state_bytes, ros_env  # noqa: E402
+
+from sea_control.bagio import BagReader, BagWriter  # noqa: E402
+
+PY = sys.executable
+REPO = Path(__file__).resolve().parents[1]
+RTOL = 1e-9
+SHORT_FR = ["experiment.f_hi_hz=6.0", "experiment.per_decade=1", "experiment.repetitions=2",
+            "experiment.cycles=3.0", "experiment.min_wavelet_s=0.0", "experiment.pause_s=0.3"]
+SHORT_RF = ["experiment.loads_increasing=[2.5,5.0]", "experiment.initial_move_s=2.0", "experiment.period_s=1.0",
+            "experiment.cycles_per_load=1", "experiment.calibration=false"]
+
+
+def _sea_run(scenario: str, sets, out: Path) -> Path:
+    cmd = [PY, "-m", "sea_control.bringup", scenario, "--out", str(out)]
+    for s in sets:
+        cmd += ["--set", s]
+    r = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=300, env=ros_env())
+    assert r.returncode == 0, r.stderr[-3000:]
+    return Path(r.stdout.strip().splitlines()[-1])
+
+
+@pytest.fixture(scope="module")
+def fr_bag(tmp_path_factory) -> Path:
+    return _sea_run("config/run_osl_frequency_response.yaml", SHORT_FR, tmp_path_factory.mktemp("fr") / "run")
+
+
+@pytest.fixture(scope="module")
+def rf_bag(tmp_path_factory) -> Path:
+    return _sea_run("config/run_rfsea_mass_estimation.yaml", SHORT_RF, tmp_path_factory.mktemp("rf") / "run")
+
+
+def _analyze(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([PY, "-m", "sea_control.analysis.cli", *args], cwd=REPO, capture_output=True, text=True,
+                          timeout=300)
+
+
+def _offline_fr():
+    """The offline experiment's dob_on configuration, its loop reset before run() (the state the nodes start
+    from: OSLLoop.build's stability check leaves the predictor history changed, reported by the node-suite
+    owner; without the reset the offline numbers differ from the graph's by ~1e-5 relative)."""
+    from sea_control.experiments import osl_frequency_response as mod
+    from sea_control.experiments import osl_loop
+    from sea_control.experiments.cli import resolve_params
+    from sea_control.params import load_params_file, parse_set_args
+    from sea_control.share import config_path
+
+    params = resolve_params(mod.tables(), load_params_file(config_path(mod.__name__.split(".")[-1])), parse_set_args(SHORT_FR))
+    cfg = mod.configurations(params)["dob_on"]
+    run = osl_loop.OSLLoop.run
+
+    def run_reset(self, *a, **kw):
+        self.reset()
+        return run(self, *a, **kw)
+
+    osl_loop.OSLLoop.run = run_reset
+    try:
+        return mod.frequency_response(cfg, seed=0)
+    finally:
+        osl_loop.OSLLoop.run = run
+
+
+def test_frequency_response_bag_reproduces_offline_table3(fr_bag: Path, tmp_path: Path) -> None:
+    out = tmp_path / "an"
+    r = _analyze(str(fr_bag), "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    s = json.loads((out / "summary.json").read_text())
+    assert s["schema"] == "sea_analyze/1" and s["experiment"] == "osl_frequency_response"
+    assert s["configuration"] == "dob_on" and s["recovery"]["complete"]
+    off = _offline_fr()
+    for band in ("0.5", "0.5-5", "0.5-50"):
+        for k, v in off[band].items():
+            assert s["metrics"]["table3"][band][k] == pytest.approx(v, rel=RTOL), (band, k)
+    # the paper's Table III beside ours, in the table and the summary
+    assert s["paper"]["table3"]["0.5"]["magnitude_rmspe_pct"] == 7.2
+    assert "table3.0.5.magnitude_rmspe_pct" in r.stdout and "7.2" in r.stdout
+    # every sample of every per-sample topic recorded (count equality from the stamps' sequence numbers)
+    n = s["topics"]["/osl/measurement"]["count"]
+    for t in ("/osl/measurement", "/osl/reference", "/osl/motor_command", "/osl/environment_command"):
+        assert s["topics"][t]["count"] == n and s["topics"][t]["k_missing"] == 0
+    assert s["loop_timing"]["samples_with_command"] == n and s["loop_timing"]["latency"]["p99_s"] > 0
+    for f in ("bode.png", "bode.svg", "time.png", "timing.png", "report.html"):
+        assert (out / f).stat().st_size > 1000, f
+    html = (out / "report.html").read_text()
+    assert "data:image/png;base64," in html and 'src="bode' not in html  # self-contained
+
+
+def test_rfsea_bag_reproduces_offline_errors_and_compare(rf_bag: Path, tmp_path: Path) -> None:
+    from sea_control.experiments import rfsea_mass_estimation as me
+    from sea_control.experiments.cli import resolve_params
+    from sea_control.experiments.rfsea_scenario import window_end_errors
+    from sea_control.params import load_params_file, parse_set_args
+    from sea_control.share import config_path
+
+    out = tmp_path / "an"
+    r = _analyze(str(rf_bag), "--out", str(out), "--format", "markdown")
+    assert r.returncode == 0, r.stderr
+    s = json.loads((out / "summary.json").read_text())
+    assert s["experiment"] == "rfsea_mass_estimation" and s["configuration"] == "increasing"
+    params = resolve_params(me.tables(), load_params_file(config_path("rfsea_mass_estimation")), parse_set_args(SHORT_RF))
+    cfg, imp, ex = me._setup(params)
+    sc = me._scenario(ex, list(ex["loads_increasing"]))
+    w = me.simulate(params, sc, 0, cfg, imp, estimate=True)
+    ref = window_end_errors(w["t"], w["m_hat"], w["m_true"], w["active"], sc.T0 + 0.01)
+    assert s["metrics"]["rls_err_pct"] == pytest.approx(ref["mean_pct"], rel=RTOL)
+    assert s["metrics"]["window_end"]["rel_pct"] == pytest.approx(ref["rel_pct"], rel=RTOL)
+    assert s["paper"]["rls_err_pct"] == 1.726 and "| rls_err_pct |" in r.stdout
+    assert (out / "mass.png").exists()
+    # compare the bag with itself: two columns, overlaid plots
+    cmp_out = tmp_path / "cmp"
+    r = _analyze("--compare", str(rf_bag), str(rf_bag), "--out", str(cmp_out))
+    assert r.returncode == 0, r.stderr
+    c = json.loads((cmp_out / "summary.json").read_text())
+    assert len(c["runs"]) == 2 and (cmp_out / "mass.svg").exists()
+
+
+def _rewrite(src: Path, dst: Path, drop=(), retype=None) -> Path:
+    """A real bag rewritten by the real writer without ``drop`` topics / with ``retype`` {topic: type}."""
+    rd = BagReader(src)
+    w = BagWriter(dst).open()
+    try:
+        cids = {n: w.add_topic(n, (retype or {}).get(n, t.msgtype), t.qos[0] if t.qos else {})
+                for n, t in rd.topics.items() if n not in drop}
+        for node, p in rd.parameters.items():
+            w.record_parameters(node, p)
+        for m in rd.messages():
+            if m.topic in cids:
+                w.write(cids[m.topic], m.data, m.log_time_ns, m.publish_time_ns, m.sequence)
+    finally:
+        w.close()
+    return dst
+
+
+def _clean_error(r: subprocess.CompletedProcess, *needles: str) -> None:
+    assert r.returncode == 2, (r.returncode, r.stdout[-500:], r.stderr[-2000:])
+    assert "Traceback" not in r.stderr and r.stderr.startswith("sea_analyze: error: ")
+    assert len(r.stderr.strip().splitlines()) == 1
+    for n in needles:
+        assert n in r.stderr, r.stderr
+
+
+def test_truncated_bag_is_analysed_with_loss_reported(rf_bag: Path, tmp_path: Path) -> None:
+    bag = tmp_path / "cut"
+    shutil.copytree(rf_bag, bag)
+    f = next(bag.glob("*.mcap"))
+    data = f.read_bytes()
+    f.write_bytes(data[: int(len(data) * 0.8)])  # what a killed recorder leaves: no summary, a partial chunk
+    out = tmp_path / "an"
+    r = _analyze(str(bag), "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    s = json.loads((out / "summary.json").read_text())
+    rec = s["recovery"]
+    assert not rec["complete"] and rec["bytes_lost"] > 0 and rec["messages_recovered"] > 0
+    assert "TRUNCATED" in r.stdout
+    full = BagReader(rf_bag).topics["/rfsea/state_estimate"].count
+    assert 0 < s["topics"]["/rfsea/state_estimate"]["count"] < full
+    assert s["metrics"]["window_end"]["rel_pct"]  # the analysis is still produced
+    assert "TRUNCATED" in (out / "report.html").read_text()
+
+
+def test_missing_topic_wrong_type_foreign_and_junk_bags(rf_bag: Path, tmp_path: Path) -> None:
+    _clean_error(_analyze(str(_rewrite(rf_bag, tmp_path / "miss", drop=("/rfsea/state_estimate",)))),
+                 "missing topics: /rfsea/state_estimate")
+    _clean_error(_analyze(str(_rewrite(rf_bag, tmp_path / "wrong", retype={"/rfsea/reference": "std_msgs/msg/Float64MultiArray"}))),
+                 "wrong message types", "/rfsea/reference is std_msgs/msg/Float64MultiArray")
+    foreign = tmp_path / "foreign"
+    w = BagWriter(foreign).open()
+    try:
+        cid = w.add_topic("/joint_states", "sensor_msgs/msg/JointState")
+        for k in range(50):
+            w.write(cid, joint_state_bytes(k * 10**7, ["wheel_left", "wheel_right"], [k, -k]), k * 10**7)
+    finally:
+        w.close()
+    _clean_error(_analyze(str(foreign)), "not a sea_control bag", "/joint_states")
+    (tmp_path / "junk.mcap").write_bytes(b"\x89MCAP0\r\n" + bytes(100))
+    _clean_error(_analyze(str(tmp_path / "junk.mcap")))
+    _clean_error(_analyze(str(tmp_path / "nothing_here")), "does not exist")
