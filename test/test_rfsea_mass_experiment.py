@@ -82,3 +82,29 @@ def test_scenario_docstring_examples():
     from sea_control.experiments import rfsea_scenario
 
     assert doctest.testmod(rfsea_scenario, optionflags=doctest.NORMALIZE_WHITESPACE).failed == 0
+
+
+def test_impedance_loop_stable_when_estimate_overshoots():
+    """A 7.5 kg estimate on a 2.5 kg load for a whole run (worse than the first samples after a
+    decrease) on the true plant: the loop stays bounded, Delta theta stays near (m_hat - m) g r cos / K_d."""
+    import numpy as np
+
+    from sea_control.core.gating import WindowGate
+    from sea_control.core.impedance import ImpedanceModel
+    from sea_control.experiments import rfsea_mass_estimation as me
+    from sea_control.experiments.cli import resolve_params
+    from sea_control.experiments.rfsea_loop import FixedMass, RFSEALoop
+
+    params = resolve_params(me.tables(), {}, {"experiment": {"initial_move_s": 1.0}})
+    _, imp, ex = me._setup(params)
+    sc = me._scenario(ex, [2.5])
+    n = int(round(sc.t_end / imp.T_s))
+    ref = np.array([sc.reference(k * imp.T_s) for k in range(n)])
+    loop_params = {s: dict(params[s]) for s in ("plant_sim", "state_estimator", "dob", "arm_controller")}
+    loop_params["plant_sim"].update({"load.masses": [2.5], "theta_0": sc.theta_init})
+    hook = me.ScheduledImpedance(ImpedanceModel(imp), sc, WindowGate(sc.centres, 0.3), imp.T_s)
+    log = RFSEALoop(loop_params, seed=0, mass_estimator=FixedMass(7.5), impedance=hook).run(ref[:, 0], ref[:, 1])
+    assert np.all(np.isfinite(log.theta)) and np.all(np.isfinite(log.delta_theta))
+    assert np.degrees(np.abs(log.theta - ref[:, 0])).max() < 25.0
+    static = np.degrees(5.0 * 9.81 * imp.r * np.cos(np.radians(ex["dip_deg"])) / imp.K_d)   # 2.3 deg
+    assert np.degrees(np.abs(log.delta_theta)).max() < 2.0 * static
