@@ -36,6 +36,11 @@ Policies (the "window trap" and windup)
   windows, so the window's own data are the relevant ones; with the reset,
   lambda = 1 inside the window gives the least-squares fit of that window with
   the previous estimate as a weak prior.
+- *J_a prior*: J_a cannot be separated from m inside one window and is only
+  weakly excited elsewhere; left free it drifts and moves the mass estimate by
+  a few percent from run to run. ``P0_J`` (default 1e-6 kg^2 m^4, one standard
+  deviation 1e-3 kg m^2, about 5 % of the arm's nominal 0.02 kg m^2) keeps it
+  near the nominal value, so the remaining error is a pure torque-chain scale.
 - *Covariance bound*: trace(P) is kept <= ``P_max`` by scaling P down (only
   when forgetting with lambda < 1 and weak excitation would grow it).
 - *Excitation check*: a sample with ``sigma^T sigma < sigma_min_sq`` or a
