@@ -70,7 +70,8 @@ def test_cli_writes_summary_and_rejects_bad_set(tmp_path, capsys):
     assert "25.570" in out                        # the paper column is printed beside ours
     for bad, why in (("impedance_controller.mass_estimator.lam=1.5", "0 < mass_estimator.lam <= 1"),
                      ("impedance_controller.mass_estimator.m0=-1", "out of range"),
-                     ("experiment.loads_increasing=[2.5,-1]", "out of range")):
+                     ("experiment.loads_increasing=[2.5,-1]", "out of range"),
+                     ("plant_sim.load.masses=[5.0]", "set experiment.loads_increasing")):
         assert cli.main(["rfsea_mass_estimation", "--set", bad, "--out", str(tmp_path / "bad")]) == 2
         assert why in capsys.readouterr().err
     assert not (tmp_path / "bad" / "summary.json").exists()

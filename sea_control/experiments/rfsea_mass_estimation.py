@@ -40,7 +40,7 @@ from sea_control.core.rfsea_model import params_from
 from sea_control.experiments.rfsea_loop import FixedMass, RFSEALoop, loop_tables
 from sea_control.experiments.rfsea_scenario import (Scenario, error_at, lowest_points, replay, window_end_errors,
                                                     window_end_values)
-from sea_control.params import ParamSpec, ParamTable
+from sea_control.params import ParamError, ParamSpec, ParamTable
 
 PAPER: Dict[str, Any] = {
     "initial": {"rls": {"err_pct_1p5s": 25.57, "err_pct_2p0s": 2.444}, "lms": {"err_pct_1p5s": 57.77, "err_pct_2p0s": 17.18}},
@@ -117,6 +117,13 @@ class ScheduledImpedance:
 
 def _setup(params: Mapping[str, Mapping[str, Any]]) -> Tuple[EstimatorConfig, ImpedanceConfig, Dict[str, Any]]:
     se, ic, ex = params["state_estimator"], params["impedance_controller"], params["experiment"]
+    pdef = loop_tables()["plant_sim"].defaults()
+    for k, instead in (("load.times", "experiment.loads_increasing / loads_decreasing / initial_masses"),
+                       ("load.masses", "experiment.loads_increasing / loads_decreasing / initial_masses"),
+                       ("theta_0", "experiment.theta_init_deg")):
+        if params["plant_sim"][k] != pdef[k]:
+            raise ParamError(f"plant_sim.{k} = {params['plant_sim'][k]!r} is set by this experiment's scenario "
+                             f"and would be ignored: set {instead} instead")
     geo, nom = geometry_from(se), params_from(se)
     cfg = config_from(ic, r=geo.r, J_a0=geo.J_a)
     imp = ImpedanceConfig(K_d=ic["impedance.K_d"], B_d=ic["impedance.B_d"], T_s=nom.T_s, r=geo.r, J_a=geo.J_a,
