@@ -21,12 +21,15 @@ is computed once (discrete Riccati equation) and ``update`` is a predict and a
 correct. The measurement variance is the encoder's quantisation q^2/12 plus its
 noise. The motor filter takes F_trans = K_s x_s from the spring encoder. The
 spring filter's model (21) needs F_trans too, which nothing measures
-independently of x_s: with ``spring.model = true`` it takes the force the motor
-side transmits by (1c), N_m (J_m theta_m'' + B_m theta_m' - tau_m), from the
-motor filter; measured here that is *worse* (the Euler step of the 51 Hz
-K_s/M_s mode and the model errors of (1c) dominate), so the default is the
-kinematic spring filter (Omega_2 = 0, d alone). Tuned defaults (jerk PSDs)
-and the measured delay/noise against the simulation's truth are in
+independently of x_s. Two model options are implemented and measured *worse*
+than the kinematic filter (Omega_2 = 0, d alone), which is the default
+(docs/readme/rfsea_plant_kalman_force.md): ``spring.model = eq21`` takes the
+force the motor side transmits by (1c), N_m (J_m theta_m'' + B_m theta_m' -
+tau_m), from the motor filter (its noise divided by the small M_s swamps
+x_s''); ``force_plant`` uses the locked-load model P_n, Omega_2 = (-N_m tau_m -
+B_n x_s' - K_n x_s) / M_n, which removes the high-frequency noise but is wrong
+at low frequency when the arm moves (the load's motion is not locked). Tuned
+defaults (jerk PSDs) and the measured delay/noise against the simulation's truth are in
 docs/readme/rfsea_plant_kalman_force.md.
 
 The arm angle, rate and acceleration follow from x_l = x_s + theta_m / N_m
@@ -43,7 +46,7 @@ from scipy.linalg import solve_discrete_are
 
 from sea_control.core.linkage import LinkageGeometry, arm_from_actuator, f_phi, geometry_from, linkage_specs
 from sea_control.core.rfsea_model import RFSEAParams, params_from, rfsea_nominal_specs
-from sea_control.params import ParamSpec, ParamTable
+from sea_control.params import ParamError, ParamSpec, ParamTable
 
 
 @dataclass(frozen=True)
@@ -142,7 +145,8 @@ def estimator_specs() -> List[ParamSpec]:
     return [
         S("motor.jerk_psd", 1.0e4, "motor filter: PSD of the unknown acceleration's random walk", "rad^2/s^5", 0.0, 1e20, min_exclusive=True),
         S("spring.jerk_psd", 1.0e-4, "spring filter: PSD of the unknown acceleration's random walk", "m^2/s^5", 0.0, 1e10, min_exclusive=True),
-        S("spring.model", False, "use Omega_2 of (21) with F_trans (else a kinematic filter)"),
+        S("spring.model", "kinematic", "spring filter's known input: kinematic (none), eq21 (Omega_2 of (21), F_trans from (1c)) or force_plant (P_n: locked-load (1))",
+          choices=("kinematic", "eq21", "force_plant")),
         S("motor.resolution", 2.0 * np.pi / 4096, "motor encoder resolution", "rad", 0.0, 1.0, min_exclusive=True),
         S("motor.noise", 0.0, "motor encoder noise std", "rad", 0.0, 1.0),
         S("spring.resolution", 897.2 / 166712.0 / 20000, "spring encoder resolution", "m", 0.0, 1e-2, min_exclusive=True),
@@ -188,9 +192,13 @@ class KalmanEstimator:
         r1 = v["motor.resolution"] ** 2 / 12.0 + v["motor.noise"] ** 2
         r2 = v["spring.resolution"] ** 2 / 12.0 + v["spring.noise"] ** 2
         self.kf_m = InputKalman(dt, p.B_m / p.J_m, 0.0, r1, v["motor.jerk_psd"])
-        self.spring_model = bool(v["spring.model"]) and p.M_s > 0.0
-        if self.spring_model:
+        self.spring_model = v["spring.model"]
+        if self.spring_model == "eq21" and p.M_s <= 0.0:
+            raise ParamError("state_estimator.spring.model = eq21 needs nominal.M_s > 0 (Omega_2 divides by M_s)")
+        if self.spring_model == "eq21":
             self.kf_s = InputKalman(dt, p.B_s / p.M_s, p.K_s / p.M_s, r2, v["spring.jerk_psd"])
+        elif self.spring_model == "force_plant":
+            self.kf_s = InputKalman(dt, p.B_n / p.M_n, p.K_n / p.M_n, r2, v["spring.jerk_psd"])
         else:
             self.kf_s = InputKalman(dt, 0.0, 0.0, r2, v["spring.jerk_psd"])
 
@@ -218,7 +226,9 @@ class KalmanEstimator:
         """
         p = self.nominal
         m = self.kf_m.update(meas.theta_m, (tau_m + F_trans / p.N_m) / p.J_m)
-        if self.spring_model:   # F_trans as the motor side transmits it, (1c): N_m (J_m theta_m'' + B_m theta_m' - tau_m)
+        if self.spring_model == "force_plant":   # (M_n s^2 + B_n s + K_n) x_s = -N_m tau_m (+ load motion in d)
+            s = self.kf_s.update(meas.x_s, -p.N_m * tau_m / p.M_n)
+        elif self.spring_model == "eq21":   # F_trans as the motor side transmits it, (1c)
             F_motor = p.N_m * (p.J_m * m[2] + p.B_m * m[1] - tau_m)
             s = self.kf_s.update(meas.x_s, F_motor / p.M_s)
         else:
