@@ -20,6 +20,9 @@
 #                     for non-joint signals)
 #   position / velocity / effort = the arrays given under `fields`, element i
 #                     belonging to name[i]; a field not listed is left empty.
+# plant_sim subscribes to every per-sample topic of its model in lockstep mode (the
+# lockstep watchdog: it names the node that went silent); dob (OSL) follows
+# fsf_controller's parameter changes on /parameter_events for its stability check.
 # Where a quantity is not a joint position/velocity/effort (a voltage command, a
 # disturbance estimate, an acceleration, a mass), the field used and its unit are
 # stated per topic below: read the unit from here, not from the JointState docs.
@@ -64,7 +67,7 @@ topics:
     type: rcl_interfaces/msg/ParameterEvent
     qos: parameter_events
     publisher: "*"
-    subscribers: [recorder]
+    subscribers: [dob, recorder]
     models: [osl_testbed, rfsea_linkage]
     per_sample: false
     fields:
@@ -92,7 +95,7 @@ topics:
     qos: control
     qos_realtime: control_rt
     publisher: gait_trajectory
-    subscribers: [fsf_controller, recorder]
+    subscribers: [fsf_controller, recorder, plant_sim]
     models: [osl_testbed]
     per_sample: true
     joints: [phi_a_des, phi_j_des, phi_a_dot_des, phi_j_dot_des, V_ff]
@@ -116,7 +119,7 @@ topics:
     qos: control
     qos_realtime: control_rt
     publisher: fsf_controller
-    subscribers: [dob, recorder]
+    subscribers: [dob, recorder, plant_sim]
     models: [osl_testbed]
     per_sample: true
     joints: [knee_motor]
@@ -160,7 +163,7 @@ topics:
     qos: control
     qos_realtime: control_rt
     publisher: gait_trajectory
-    subscribers: [state_estimator, impedance_controller, recorder]
+    subscribers: [state_estimator, impedance_controller, recorder, plant_sim]
     models: [rfsea_linkage]
     per_sample: true
     joints: [theta_r, theta_r_dot, theta_r_ddot, estimation_window, impedance_window]
@@ -172,7 +175,7 @@ topics:
     qos: control
     qos_realtime: control_rt
     publisher: state_estimator
-    subscribers: [impedance_controller, recorder]
+    subscribers: [impedance_controller, recorder, plant_sim]
     models: [rfsea_linkage]
     per_sample: true
     joints: [theta, theta_dot, theta_ddot, tau_L, m_hat, estimation_active, theta_m_ddot, x_s_ddot]
@@ -184,7 +187,7 @@ topics:
     qos: control
     qos_realtime: control_rt
     publisher: impedance_controller
-    subscribers: [dob, recorder]
+    subscribers: [dob, recorder, plant_sim]
     models: [rfsea_linkage]
     per_sample: true
     joints: [F_d, F_pid, F_ff, theta_d, delta_theta, tau_imp]

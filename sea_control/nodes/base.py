@@ -121,6 +121,9 @@ class SeaNode(Node):
     """
 
     NODE_NAME = "sea_node"
+    #: Specs of parameters that the experiments' params files put in this node's section
+    #: but that another node uses: validated (a bad value still fails), not declared.
+    FOREIGN_SPECS: Sequence[ParamSpec] = ()
 
     def __init__(self, argv: Optional[Sequence[str]] = None, contract: Optional[Contract] = None, **kw: Any) -> None:
         super().__init__(self.NODE_NAME, **kw)
@@ -194,9 +197,18 @@ class SeaNode(Node):
             ov = _ros_args_overrides(argv, self.NODE_NAME)
         except ParamError as e:
             raise StartupError(str(e)) from None
+        foreign = {s.name: s for s in self.FOREIGN_SPECS if s.name not in self.table}
         for src, vals in (("params file", ov["node"]), ("-p", ov["-p"])):
             for k, v in vals.items():
                 if k in _COMMON or k.startswith("qos_overrides."):
+                    continue
+                if k in foreign:
+                    try:
+                        r = foreign[k].check_range(foreign[k].coerce(v), prefix=f"{self.NODE_NAME}.")
+                    except ParamError as e:
+                        r = f"{self.NODE_NAME}.{e}"
+                    if r:
+                        raise StartupError(f"{src}: {r}")
                     continue
                 r = self.table.validate_one(k, v)
                 if r:
@@ -270,7 +282,27 @@ def run_nodes(node_classes: Sequence[Type[SeaNode]], argv: Optional[Sequence[str
     argv = list(sys.argv if argv is None else argv)
     from rclpy.signals import SignalHandlerOptions
 
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    stop = rclpy.task.Future()
+
+    def _handler(signum: int, _frame: Any) -> None:
+        if not stop.done():
+            stop.set_result(signal.Signals(signum).name)
+
+    name = getattr(node_classes[0], "NODE_NAME", "sea_control") if node_classes else "sea_control"
+    try:  # a malformed params file gets our reason, not rcl's parser trace
+        _ros_args_overrides(argv, name)
+    except ParamError as e:
+        print(f"{name}: error: {e}", file=sys.stderr)
+        return 2
+    # installed first, so a signal during start-up also ends in a clean stop
+    old = {s: signal.signal(s, _handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as e:  # rcl rejected the arguments
+        for sig, h in old.items():
+            signal.signal(sig, h)
+        print(f"{name}: error: bad ROS arguments {argv[1:]}: {e}", file=sys.stderr)
+        return 2
     nodes: List[SeaNode] = []
     others: List[Any] = []
     status = 0
@@ -285,24 +317,13 @@ def run_nodes(node_classes: Sequence[Type[SeaNode]], argv: Optional[Sequence[str
             return 2
         kind = executor or str(nodes[0].values["executor"])
         ex = _make_executor(kind)
-        stop = rclpy.task.Future()
         for n in nodes:
             n._stop_future = stop
             ex.add_node(n)
         for n, _ in others:
             ex.add_node(n)
-
-        def _handler(signum: int, _frame: Any) -> None:
-            if not stop.done():
-                stop.set_result(signal.Signals(signum).name)
-
-        old = {s: signal.signal(s, _handler) for s in (signal.SIGINT, signal.SIGTERM)}
-        try:
-            while not stop.done() and rclpy.ok():
-                ex.spin_until_future_complete(stop, timeout_sec=0.1)
-        finally:
-            for s, h in old.items():
-                signal.signal(s, h)
+        while not stop.done() and rclpy.ok():
+            ex.spin_until_future_complete(stop, timeout_sec=0.1)
         if others:  # let the recorder drain what is still queued
             drain_until = time.monotonic() + 0.3
             while time.monotonic() < drain_until:
@@ -327,6 +348,8 @@ def run_nodes(node_classes: Sequence[Type[SeaNode]], argv: Optional[Sequence[str
                 n.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
+        for sig, h in old.items():
+            signal.signal(sig, h)
     return status
 
 

@@ -86,6 +86,8 @@ class DOBNode(SampleNode):
 
         from sea_control.core.dob import DisturbanceObserver
 
+        self._fsf_changes = {}
+        self.create_subscription(ParameterEvent, "/parameter_events", self._on_param_event, self.qos("/parameter_events"))
         if self.model == "rfsea_linkage":
             from sea_control.core.force_control import ForceController
 
@@ -93,10 +95,8 @@ class DOBNode(SampleNode):
             self.setup_io([Input("/rfsea/measurement"), Input("/rfsea/force_command")], ["/rfsea/motor_command"])
             return
 
-        self._fsf_changes: Dict[str, Any] = {}
         self.core = DisturbanceObserver(self._core_values(v), stability_check=lambda vals: self._check(vals))
         self.setup_io([Input("/osl/measurement"), Input("/osl/voltage_desired")], ["/osl/motor_command"])
-        self.create_subscription(ParameterEvent, "/parameter_events", self._on_param_event, self.qos("/parameter_events"))
 
     def _on_param_event(self, ev: Any) -> None:
         if ev.node.lstrip("/") != "fsf_controller":

@@ -25,7 +25,7 @@ from sea_control.nodes.sampling import Input, SampleNode
 from sea_control.nodes import sources
 from sea_control.params import ParamSpec, ParamTable
 
-TRAJECTORY = ParamSpec("trajectory", "osl_zero", "reference schedule", "", choices=tuple(sources.TRAJECTORIES), read_only=True)
+TRAJECTORY = ParamSpec("trajectory", "osl_walking_perturbation", "reference schedule", "", choices=tuple(sources.TRAJECTORIES), read_only=True)
 
 
 class GaitNode(SampleNode):

@@ -25,8 +25,20 @@ from sea_control.params import ParamSpec, ParamTable
 TAU_SCALE = ParamSpec("tau_scale", 1.0, "torque-chain calibration factor on tau_L (see rfsea_mass_estimation)", "", 0.1, 10.0)
 
 
+def _foreign() -> list:
+    from sea_control.core.gating import gating_specs
+    from sea_control.core.mass_estimation import estimator_specs
+
+    return estimator_specs() + gating_specs()
+
+
 class ImpedanceNode(SampleNode):
+    """``rfsea_mass_estimation``'s ``impedance_controller`` section also holds the
+    mass-estimator and gating specs, which the ``state_estimator`` uses: they are
+    validated here but not declared."""
+
     NODE_NAME = "impedance_controller"
+    FOREIGN_SPECS = _foreign()
 
     def make_table(self) -> ParamTable:
         from sea_control.core.force_control import arm_table

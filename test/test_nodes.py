@@ -1,0 +1,140 @@
+"""Real nodes on a real DDS: the live graph matches the contract, nodes start from
+params files, bad files and values fail with clear messages, SIGINT/SIGTERM stop
+cleanly (issue 4, secs. 1, 2, 9)."""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+from typing import Dict, List, Set, Tuple
+
+import pytest
+
+from conftest import PY, REPO
+
+OSL = ["plant_sim", "gait_trajectory", "fsf_controller", "dob"]
+RFSEA = ["plant_sim", "gait_trajectory", "state_estimator", "impedance_controller", "dob"]
+IGNORED = {"/rosout", "/parameter_events", "/clock", "/diagnostics"}  # checked separately below
+
+
+def _start(name: str, args: List[str]) -> subprocess.Popen:
+    return subprocess.Popen([PY, "-m", f"sea_control.nodes.{name}", "--ros-args"] + args, cwd=REPO,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def _resolved_params(scenario: str, tmp: Path) -> Path:
+    from sea_control.bringup import resolve_run, write_params
+
+    run, nodes = resolve_run(scenario, ["sea_run.duration_s=1000"], tmp)
+    return write_params(nodes, tmp / "params.yaml")
+
+
+def _graph(names: List[str], expect: Dict[str, Tuple[Set, Set]], timeout: float = 30.0) -> Dict[str, Tuple[Set, Set]]:
+    """Live (publishers, subscriptions) with types of each node, polled until every
+    expected endpoint is discovered (or ``timeout``), then 0.5 s more for extras."""
+    import rclpy
+
+    rclpy.init(domain_id=int(os.environ["ROS_DOMAIN_ID"]))
+    node = rclpy.create_node("graph_probe")
+
+    def query() -> Dict[str, Tuple[Set, Set]]:
+        present = {n for n, _ in node.get_node_names_and_namespaces()}
+        out = {}
+        for n in names:
+            if n not in present:
+                continue
+            pubs = {(t, ty) for t, tys in node.get_publisher_names_and_types_by_node(n, "/") for ty in tys}
+            subs = {(t, ty) for t, tys in node.get_subscriber_names_and_types_by_node(n, "/") for ty in tys}
+            out[n] = (pubs, subs)
+        return out
+
+    try:
+        t_end = time.monotonic() + timeout
+        live: Dict[str, Tuple[Set, Set]] = {}
+        while time.monotonic() < t_end:
+            rclpy.spin_once(node, timeout_sec=0.1)
+            live = query()
+            if all(n in live and expect[n][0] <= live[n][0] and expect[n][1] <= live[n][1] for n in names):
+                time.sleep(0.5)
+                return query()
+        return live
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()
+
+
+@pytest.mark.parametrize("model,scenario,names", [
+    ("osl_testbed", "config/run_osl_frequency_response.yaml", OSL),
+    ("rfsea_linkage", "config/run_rfsea_mass_estimation.yaml", RFSEA)], ids=["osl", "rfsea"])
+def test_live_graph_matches_contract(tmp_path: Path, ros_domain: int, model: str, scenario: str, names: List[str]):
+    from sea_control.contract import load_contract
+
+    params = _resolved_params(scenario, tmp_path)
+    # the plant waits for its graph before sample 0: keep it waiting (an unknown node is expected)
+    procs = {n: _start(n, ["--params-file", str(params)] + (["-p", "lockstep.expect_nodes:=[nobody]"] if n == "plant_sim" else []))
+             for n in names}
+    c = load_contract()
+    expect = {n: ({(t.name, t.type) for t in c.for_model(model) if t.publisher in (n, "*")},
+                  {(t.name, t.type) for t in c.for_model(model) if n in t.subscribers}) for n in names}
+    try:
+        live = _graph(names, expect)
+    finally:
+        sigs = {}
+        for i, (n, p) in enumerate(procs.items()):
+            sigs[n] = signal.SIGTERM if i % 2 else signal.SIGINT
+            p.send_signal(sigs[n])
+        logs = {n: p.communicate(timeout=15)[0] for n, p in procs.items()}
+    for n, p in procs.items():
+        assert p.returncode == 0, f"{n} did not stop cleanly on {sigs[n].name}: {logs[n][-2000:]}"
+    assert set(live) == set(names), f"nodes missing from the graph: {sorted(set(names) - set(live))}"
+    for n in names:
+        pubs, subs = live[n]
+        want_pub = {(t.name, t.type) for t in c.for_model(model) if t.publisher == n}
+        want_sub = {(t.name, t.type) for t in c.for_model(model) if n in t.subscribers}
+        assert {x for x in pubs if x[0] not in IGNORED} == {x for x in want_pub if x[0] not in IGNORED}, n
+        assert {x for x in subs if x[0] not in IGNORED} == {x for x in want_sub if x[0] not in IGNORED}, n
+        assert ("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray") in pubs, n
+        assert ("/parameter_events", "rcl_interfaces/msg/ParameterEvent") in pubs, n
+        if n == "plant_sim":
+            assert ("/clock", "rosgraph_msgs/msg/Clock") in pubs
+        else:
+            assert ("/clock", "rosgraph_msgs/msg/Clock") in subs, f"{n} must run on sim time"
+        if ("/parameter_events", "rcl_interfaces/msg/ParameterEvent") in want_sub:
+            assert ("/parameter_events", "rcl_interfaces/msg/ParameterEvent") in subs, n
+
+
+BAD = [
+    ("fsf_controller", ["-p", "K_k:=-5.0"], "fsf_controller.K_k = -5.0 is out of range"),
+    ("fsf_controller", ["-p", "K_k:=stiff"], "K_k"),
+    ("dob", ["-p", "variant:=paper", "-p", "f_q_hz:=60.0"], "predicted unstable"),
+    ("gait_trajectory", ["-p", "nominal.N:=0.5"], "nominal.N = 0.5 is out of range"),
+    ("plant_sim", ["-p", "model:=osl"], "plant_sim.model = 'osl' is not allowed"),
+    ("state_estimator", ["-p", "estimator:=kalman_rls"], "state_estimator.estimator = 'kalman_rls' is not allowed"),
+]
+
+
+@pytest.mark.parametrize("name,args,reason", BAD, ids=[f"{b[0]}-{i}" for i, b in enumerate(BAD)])
+def test_bad_value_fails_with_reason(ros_domain: int, name: str, args: List[str], reason: str):
+    p = _start(name, args)
+    out = p.communicate(timeout=30)[0]
+    assert p.returncode == 2, out
+    assert reason in out, out
+
+
+def test_bad_params_files(tmp_path: Path, ros_domain: int):
+    bad_yaml = tmp_path / "bad.yaml"
+    bad_yaml.write_text("fsf_controller:\n  ros__parameters:\n    K_k: [1, 2\n")
+    unknown = tmp_path / "unknown.yaml"
+    unknown.write_text("fsf_controller:\n  ros__parameters:\n    K_kk: 50.0\n")
+    inconsistent = tmp_path / "friction.yaml"
+    inconsistent.write_text("plant_sim:\n  ros__parameters:\n    friction.coulomb_nm: 0.5\n    friction.stiction_nm: 0.1\n")
+    cases = [("fsf_controller", bad_yaml, f"params file {bad_yaml} is not valid YAML"),
+             ("fsf_controller", unknown, "fsf_controller.K_kk is not a parameter of fsf_controller"),
+             ("fsf_controller", tmp_path / "missing.yaml", "does not exist"),
+             ("plant_sim", inconsistent, "expected stiction >= Coulomb")]
+    procs = [(n, _start(n, ["--params-file", str(f)]), r) for n, f, r in cases]
+    for n, p, r in procs:
+        out = p.communicate(timeout=30)[0]
+        assert p.returncode == 2 and r in out, (n, out)
