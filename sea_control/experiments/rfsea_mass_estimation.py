@@ -311,6 +311,10 @@ def format_table(summary: Mapping[str, Any]) -> str:
         lines.append(f"{run + ' LMS paper-like mu window-end error [%]':58s}{f(r['lms_err_pct'])} {f(p[run]['lms_err_pct'])}")
         lines.append(f"{run + ' LMS best mu window-end error [%]':58s}{f(r['lms_best_err_pct'])} {'-':>9}")
         lines.append(f"{run + ' NLMS best mu window-end error [%]':58s}{f(r['nlms_best_err_pct'])} {'-':>9}")
+        ratio = lambda a, b: a / b if isinstance(a, float) and isinstance(b, float) and b > 0 else float("nan")
+        lines.append(f"{run + ' LMS / RLS error ratio, paper-like mu':58s}{f(ratio(r['lms_err_pct'], r['rls_err_pct']))} "
+                     f"{f(ratio(p[run]['lms_err_pct'], p[run]['rls_err_pct']))}")
+        lines.append(f"{run + ' LMS / RLS error ratio, best mu':58s}{f(ratio(r['lms_best_err_pct'], r['rls_err_pct']))} {'-':>9}")
         lines.append(f"{run + ': Fig. 10, estimation (paper: plotted only)':58s}{'with':>9} {'without':>9}")
         for i, mass in enumerate(r["loads_kg"]):
             lines.append(f"{run + f' lowest-point deviation {mass:g} kg [deg]':58s}"
