@@ -127,3 +127,27 @@ def test_set_params_validates_first_and_read_only():
         plant.set_load(-2.0)
     with pytest.raises(ParamError, match="not finite"):
         plant.step(float("nan"))
+
+
+def _ls_mass(plant_params):
+    """Least-squares fit of (18), tau_L = J_a theta'' - m g r cos(theta), on the loop's own estimates."""
+    from sea_control.experiments.rfsea_loop import RFSEALoop
+
+    loop = RFSEALoop({"plant_sim": plant_params}, seed=0, m_hat0=5.0)
+    t = np.arange(3000) * loop.T_s
+    log = loop.run(0.3 * (1 - np.cos(2 * np.pi * 0.25 * t)))
+    w = slice(500, None)
+    A = np.c_[log.theta_ddot_hat[w], -9.81 * 0.20 * np.cos(log.theta_hat[w])]
+    return np.linalg.lstsq(A, log.tau_L_hat[w], rcond=None)[0][1]
+
+
+def test_unmodelled_effects_make_a_perfect_fit_impossible():
+    """With mismatch and the (18)-violating effects on (default), even a batch fit of (18) misses the mass;
+    with them off it recovers it: the plant is not the estimator's model."""
+    m_on = _ls_mass({"load.masses": [5.0]})
+    off = {"load.masses": [5.0], "effects.spring_side_mass": False, "effects.screw_friction": False,
+           "effects.com_offset": False}
+    off.update({f"mismatch.{k}": 0.0 for k in ("K_s", "J_m", "B_m", "M_s", "B_s", "B_l", "k_tau", "J_a", "r", "l2")})
+    m_off = _ls_mass(off)
+    assert abs(m_off / 5.0 - 1) < 0.005
+    assert abs(m_on / 5.0 - 1) > 0.01
