@@ -134,7 +134,7 @@ def _ls_mass(plant_params):
     from sea_control.experiments.rfsea_loop import RFSEALoop
 
     loop = RFSEALoop({"plant_sim": plant_params}, seed=0, m_hat0=5.0)
-    t = np.arange(3000) * loop.T_s
+    t = np.arange(4000) * loop.T_s
     log = loop.run(0.3 * (1 - np.cos(2 * np.pi * 0.25 * t)))
     w = slice(500, None)
     A = np.c_[log.theta_ddot_hat[w], -9.81 * 0.20 * np.cos(log.theta_hat[w])]
@@ -150,4 +150,4 @@ def test_unmodelled_effects_make_a_perfect_fit_impossible():
     off.update({f"mismatch.{k}": 0.0 for k in ("K_s", "J_m", "B_m", "M_s", "B_s", "B_l", "k_tau", "J_a", "r", "l2")})
     m_off = _ls_mass(off)
     assert abs(m_off / 5.0 - 1) < 0.005
-    assert abs(m_on / 5.0 - 1) > 0.01
+    assert abs(m_on / 5.0 - 1) > 0.015
