@@ -1,0 +1,80 @@
+"""sea_run end to end: a runtime parameter change through the parameter services
+takes effect at the next sample and is in the bag; a rejected one keeps the run
+going (issue 4, secs. 1, 4, 9)."""
+from __future__ import annotations
+
+import os
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import PY, REPO
+
+
+def _call(node, srv_type, name, req, timeout=10.0):
+    import rclpy
+
+    cli = node.create_client(srv_type, name)
+    assert cli.wait_for_service(timeout_sec=timeout), f"{name} not available"
+    fut = cli.call_async(req)
+    rclpy.spin_until_future_complete(node, fut, timeout_sec=timeout)
+    assert fut.done(), f"{name}: no answer"
+    return fut.result()
+
+
+def test_runtime_parameter_change_and_rejection(tmp_path: Path, ros_domain: int):
+    import rclpy
+    from rcl_interfaces.msg import Parameter, ParameterEvent, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters, SetParametersAtomically
+    from rclpy.serialization import deserialize_message
+    from rosgraph_msgs.msg import Clock
+
+    from sea_control.bagio import BagReader
+    from sea_control.contract import read_signals
+
+    out = tmp_path / "run"
+    proc = subprocess.Popen([PY, "-m", "sea_control.bringup", "config/run_osl_frequency_response.yaml", "--out", str(out),
+                             "--set", "sea_run.duration_s=8.0"], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    rclpy.init(domain_id=int(os.environ["ROS_DOMAIN_ID"]))
+    node = rclpy.create_node("param_client")
+    try:
+        ticks = []
+        from sea_control.contract import qos_profile
+
+        node.create_subscription(Clock, "/clock", lambda m: ticks.append(m), qos_profile("/clock"))
+        t_end = time.monotonic() + 60
+        while len(ticks) < 50 and time.monotonic() < t_end and proc.poll() is None:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        assert len(ticks) >= 50, "the run did not start"
+        dbl = lambda v: ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=v)
+        # 1. out of range (descriptor) and predicted unstable (the core's stability check): rejected
+        r = _call(node, SetParameters, "/dob/set_parameters", SetParameters.Request(parameters=[Parameter(name="f_q_hz", value=dbl(500.0))]))
+        assert not r.results[0].successful
+        r = _call(node, SetParametersAtomically, "/dob/set_parameters_atomically", SetParametersAtomically.Request(parameters=[
+            Parameter(name="variant", value=ParameterValue(type=ParameterType.PARAMETER_STRING, string_value="paper")),
+            Parameter(name="f_q_hz", value=dbl(60.0))]))
+        assert not r.result.successful and "predicted unstable" in r.result.reason, r.result.reason
+        # 2. accepted: the DOB switched off mid-run
+        r = _call(node, SetParameters, "/dob/set_parameters", SetParameters.Request(parameters=[
+            Parameter(name="enabled", value=ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=False))]))
+        assert r.results[0].successful, r.results[0].reason
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 0, stderr[-3000:]
+    bag = Path(stdout.strip().splitlines()[-1])
+    # the change is in the bag, the rejected ones are not
+    events = [deserialize_message(m.data, ParameterEvent) for m in BagReader(bag).messages(["/parameter_events"])]
+    dob_changes = [(p.name, p.value) for e in events if e.node == "/dob" for p in e.changed_parameters]
+    assert [n for n, _ in dob_changes] == ["enabled"] and dob_changes[0][1].bool_value is False, dob_changes
+    # and took effect at a sample boundary: V^_d nonzero before, exactly 0 from some sample on
+    v = np.array(read_signals(bag, ["/osl/motor_command"])["/osl/motor_command"]["V_d_hat"])
+    assert len(v) == int(round(8.0 * 450))
+    nz = np.nonzero(v != 0.0)[0]
+    k0 = nz[-1] + 1
+    assert 50 <= k0 < len(v) - 1, k0
+    assert np.count_nonzero(v[:k0]) > 0.9 * k0 and not v[k0:].any()
