@@ -189,15 +189,3 @@ def test_calibration_factor():
     with pytest.raises(ParamError, match="calibration run failed"):
         calibrate_tau_scale(5.0, float("nan"))
 
-
-def _report(data):
-    t, th, thdd, tau, m, centres = data
-    for name, est in [("rls", RLSMassEstimator(CFG)), ("rls_noreset", RLSMassEstimator(CFG, reset_on_window=False)),
-                      ("lms", LMSMassEstimator(CFG, mu=lms_mu_for_time_constant(0.41, R, T_S))),
-                      ("nlms", LMSMassEstimator(CFG, mu=0.05, normalized=True))]:
-        mh, act = run_estimator(est, t, th, thdd, tau, centres)
-        print(name, window_end_errors(mh, m, act))
-
-
-if __name__ == "__main__":
-    _report(synthetic_run([2.5, 5.0, 7.5, 0.0, 5.0], seed=1))
