@@ -119,3 +119,29 @@ if __name__ == "__main__":
 
     if sys.argv[1:2] == ["publish"]:
         sys.exit(_publish_main(sys.argv[2:]))
+
+
+_RUNS: Dict[tuple, Path] = {}
+
+
+def sea_run_bag(scenario: str, sets: Sequence[str], root: Path) -> Path:
+    """Bag of a real ``sea_run`` (separate processes, lockstep), run once per (scenario, sets) per session."""
+    import subprocess
+    import sys
+
+    key = (scenario, tuple(sets))
+    if key not in _RUNS or not _RUNS[key].exists():
+        out = root / f"run{len(_RUNS)}"
+        cmd = [sys.executable, "-m", "sea_control.bringup", scenario, "--out", str(out)]
+        for s in sets:
+            cmd += ["--set", s]
+        repo = Path(__file__).resolve().parents[1]
+        r = subprocess.run(cmd, cwd=repo, capture_output=True, text=True, timeout=300, env=ros_env())
+        assert r.returncode == 0, r.stderr[-3000:]
+        _RUNS[key] = Path(r.stdout.strip().splitlines()[-1])
+    return _RUNS[key]
+
+
+#: the shortened RFSEA run shared by test_analysis and test_replay (a load change included)
+SHORT_RF = ["experiment.loads_increasing=[2.5,5.0]", "experiment.initial_move_s=2.0", "experiment.period_s=1.0",
+            "experiment.cycles_per_load=1", "experiment.calibration=false"]

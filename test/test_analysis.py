@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
-from conftest_bags import joint_state_bytes, ros_env  # noqa: E402
+from conftest_bags import SHORT_RF, joint_state_bytes, ros_env, sea_run_bag  # noqa: E402
 
 from sea_control.bagio import BagReader, BagWriter  # noqa: E402
 
@@ -28,8 +28,6 @@ REPO = Path(__file__).resolve().parents[1]
 RTOL = 1e-9
 SHORT_FR = ["experiment.f_hi_hz=6.0", "experiment.per_decade=1", "experiment.repetitions=2",
             "experiment.cycles=3.0", "experiment.min_wavelet_s=0.0", "experiment.pause_s=0.3"]
-SHORT_RF = ["experiment.loads_increasing=[2.5,5.0]", "experiment.initial_move_s=2.0", "experiment.period_s=1.0",
-            "experiment.cycles_per_load=1", "experiment.calibration=false"]
 
 
 def _sea_run(scenario: str, sets, out: Path) -> Path:
@@ -48,7 +46,7 @@ def fr_bag(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def rf_bag(tmp_path_factory) -> Path:
-    return _sea_run("config/run_rfsea_mass_estimation.yaml", SHORT_RF, tmp_path_factory.mktemp("rf") / "run")
+    return sea_run_bag("config/run_rfsea_mass_estimation.yaml", SHORT_RF, tmp_path_factory.getbasetemp())
 
 
 def _analyze(*args: str) -> subprocess.CompletedProcess:

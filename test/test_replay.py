@@ -1,0 +1,81 @@
+"""sea_replay on a bag recorded from a real lockstep RFSEA run.
+
+- with the recorded parameters the replayed /rfsea/state_estimate equals the recorded one to 1e-9
+  relative (the documented tolerance; it is bit-identical in practice) and every other topic is
+  copied byte for byte;
+- a new forgetting factor changes the estimates and the new bag analyses and compares;
+- bad --set values are rejected with a reason (exit 2).
+"""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+from conftest_bags import SHORT_RF, sea_run_bag  # noqa: E402
+
+from sea_control.bagio import BagReader  # noqa: E402
+
+PY = sys.executable
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def bag(tmp_path_factory) -> Path:
+    return sea_run_bag("config/run_rfsea_mass_estimation.yaml", SHORT_RF, tmp_path_factory.getbasetemp())
+
+
+def _replay(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([PY, "-m", "sea_control.analysis.replay", *args], cwd=REPO, capture_output=True, text=True,
+                          timeout=300)
+
+
+def _signals(bag: Path, topic: str):
+    from sea_control.contract import read_signals
+    return {k: np.asarray(v) for k, v in read_signals(bag, [topic])[topic].items()}
+
+
+def test_replay_with_recorded_parameters_reproduces_estimates(bag: Path, tmp_path: Path) -> None:
+    out = tmp_path / "same"
+    r = _replay(str(bag), "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    a, b = _signals(bag, "/rfsea/state_estimate"), _signals(out, "/rfsea/state_estimate")
+    assert len(a["m_hat"]) == len(b["m_hat"]) > 1000
+    for k in ("m_hat", "theta_hat", "theta_ddot_hat", "tau_L_hat", "estimation_active"):
+        np.testing.assert_allclose(b[k], a[k], rtol=1e-9, atol=1e-12, err_msg=k)
+    ra, rb = BagReader(bag), BagReader(out)
+    for t in ("/rfsea/measurement", "/rfsea/reference", "/rfsea/force_command"):
+        assert [m.data for m in ra.messages([t])] == [m.data for m in rb.messages([t])], t
+    assert json.loads(rb.metadata["custom_data"]["sea_control.replay"])["changes"] == {"state_estimator": {}}
+
+
+def test_new_forgetting_factor_changes_estimates_and_compares(bag: Path, tmp_path: Path) -> None:
+    cfg = tmp_path / "new.yaml"
+    cfg.write_text("state_estimator:\n  ros__parameters:\n    mass_estimator.lam: 0.98\n")
+    out = tmp_path / "lam098"
+    r = _replay(str(bag), "--config", str(cfg), "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    assert BagReader(out).parameters["state_estimator"]["mass_estimator.lam"] == 0.98
+    a, b = _signals(bag, "/rfsea/state_estimate"), _signals(out, "/rfsea/state_estimate")
+    assert np.max(np.abs(a["m_hat"] - b["m_hat"])) > 1e-3
+    np.testing.assert_array_equal(a["theta_hat"], b["theta_hat"])  # the Kalman part is unchanged
+    c = subprocess.run([PY, "-m", "sea_control.analysis.cli", "--compare", str(bag), str(out), "--out",
+                        str(tmp_path / "cmp"), "--no-plots"], cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert c.returncode == 0, c.stderr
+    runs = json.loads((tmp_path / "cmp" / "summary.json").read_text())["runs"]
+    assert runs[0]["metrics"]["rls_err_pct"] != runs[1]["metrics"]["rls_err_pct"]
+    assert "rls_err_pct" in c.stdout
+
+
+def test_bad_values_rejected_with_reason(bag: Path, tmp_path: Path) -> None:
+    r = _replay(str(bag), "--set", "state_estimator.mass_estimator.lam=1.5", "--out", str(tmp_path / "x"))
+    assert r.returncode == 2 and "mass_estimator.lam" in r.stderr and "Traceback" not in r.stderr
+    r = _replay(str(bag), "--set", "state_estimator.no_such=1", "--out", str(tmp_path / "y"))
+    assert r.returncode == 2 and "no_such" in r.stderr
+    r = _replay(str(bag), "--nodes", "plant_sim", "--out", str(tmp_path / "z"))
+    assert r.returncode == 2 and "cannot replay plant_sim" in r.stderr
