@@ -79,6 +79,10 @@ class GearboxFriction:
         return max(self.stiction_nm, self.coulomb_nm)
 
     def resolve(self, v_free: float, v_prev: float, g: float) -> float:
+        """Friction torque of :meth:`resolve_stick` alone [N m]."""
+        return self.resolve_stick(v_free, v_prev, g)[0]
+
+    def resolve_stick(self, v_free: float, v_prev: float, g: float) -> tuple:
         """Friction torque [N m] (signed, acting on phi_a) over one substep.
 
         Parameters
@@ -93,15 +97,18 @@ class GearboxFriction:
 
         Returns
         -------
-        float
-            tau_f: stick -> exactly the torque that brings the velocity to 0;
-            slip -> ``-sign(v_free) F(|v_prev|)``.
+        (float, bool)
+            tau_f and whether the shaft sticks: stick -> exactly the torque that
+            brings the velocity to 0; slip -> ``-sign(v_free) F(|v_prev|)``.
+
+        >>> GearboxFriction(0.02, 0.03).resolve_stick(0.01, 0.0, 1.0)
+        (-0.01, True)
         """
         fmax = self.breakaway_nm
         if fmax <= 0.0:
-            return 0.0
+            return 0.0, False
         tau_req = -v_free / g
         if abs(tau_req) <= fmax:
-            return tau_req
+            return tau_req, True
         level = self.sliding(abs(v_prev))
-        return -level if v_free > 0.0 else level
+        return (-level if v_free > 0.0 else level), False

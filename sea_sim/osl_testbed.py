@@ -289,7 +289,6 @@ class OSLTestbed:
         V = self._fifo[0]
         self._fifo.append(float(V_a))
         V = min(max(V, -self._vmax), self._vmax)
-        self._V_applied = V
         (a00, a01, a02), (a10, a11, a12) = self._Ad
         (b00, b01, b02), (b10, b11, b12) = self._Bd
         fr = self._friction
@@ -307,9 +306,9 @@ class OSLTestbed:
             r = (th1 - th0) / h
             phi_free = a00 * phi + a01 * v + a02 * th0 + b00 * V + b02 * r
             v_free = a10 * phi + a11 * v + a12 * th0 + b10 * V + b12 * r
-            tau_f = fr.resolve(v_free, v, b11)
+            tau_f, stuck = fr.resolve_stick(v_free, v, b11)
             phi = phi_free + b01 * tau_f
-            v = 0.0 if tau_f != 0.0 and abs(v_free + b11 * tau_f) < 1e-12 else v_free + b11 * tau_f
+            v = 0.0 if stuck else v_free + b11 * tau_f          # sticking: exactly at rest
             tf_sum += tau_f
             th0 = th1
         self._phi_a, self._phi_a_dot = phi, v
