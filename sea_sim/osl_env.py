@@ -8,8 +8,11 @@ Two modes:
 - ``"ideal"`` (default): kinematic. Between samples theta_j follows the cubic
   Hermite segment from (theta_k, theta_dot_k) to (theta_cmd, theta_dot_cmd),
   reaching theta_cmd exactly at t_{k+1}. theta_dot_cmd is the commanded rate
-  when the caller gives one, else the secant (theta_cmd - theta_k) / T_s. The
-  velocity is continuous across samples.
+  when the caller gives one, else the 3-point backward difference
+  (3 theta_cmd - 4 theta_k + theta_{k-1}) / (2 T_s) (the secant on the first
+  step). The velocity is continuous across samples. Pass the rate when it is
+  known: the backward difference still lags, and the FSF predictor, which
+  extrapolates phi_j from phi_j and phi_j', is sensitive to that.
 - ``"motor"``: the same Hermite reference tracked by a critically damped
   position servo of bandwidth ``bandwidth_hz`` (with the reference's
   acceleration as feedforward), with the acceleration and the speed clipped at the environment motor's limits (joint frame).
@@ -59,11 +62,13 @@ class EnvMotor:
     theta_dot: float = field(default=0.0, init=False)
     _ref: float = field(default=0.0, init=False)
     _ref_dot: float = field(default=0.0, init=False)
+    _ref_prev: Optional[float] = field(default=None, init=False)
 
     def reset(self, theta: float = 0.0) -> None:
         """Rest at ``theta`` [rad]."""
         self.theta = self._ref = float(theta)
         self.theta_dot = self._ref_dot = 0.0
+        self._ref_prev = None
 
     def advance(self, theta_cmd: float, theta_dot_cmd: Optional[float]) -> List[Tuple[float, float]]:
         """Integrate one sample; return (theta_j, theta_j_dot) at the end of each substep."""
@@ -71,7 +76,12 @@ class EnvMotor:
         n = self.substeps
         p0, v0 = self._ref, self._ref_dot
         p1 = float(theta_cmd)
-        v1 = (p1 - p0) / T if theta_dot_cmd is None else float(theta_dot_cmd)
+        if theta_dot_cmd is not None:
+            v1 = float(theta_dot_cmd)
+        elif self._ref_prev is None:
+            v1 = (p1 - p0) / T                                    # secant
+        else:                                                     # 3-point backward difference, O(T^2)
+            v1 = (3.0 * p1 - 4.0 * p0 + self._ref_prev) / (2.0 * T)
         out: List[Tuple[float, float]] = []
         h = T / n
         wn = 2.0 * math.pi * self.bandwidth_hz
@@ -92,5 +102,6 @@ class EnvMotor:
                 self.theta += h * 0.5 * (self.theta_dot + v)
                 self.theta_dot = v
             out.append((self.theta, self.theta_dot))
+        self._ref_prev = p0
         self._ref, self._ref_dot = p1, v1
         return out
