@@ -21,14 +21,19 @@ is computed once (discrete Riccati equation) and ``update`` is a predict and a
 correct. The measurement variance is the encoder's quantisation q^2/12 plus its
 noise. The motor filter takes F_trans = K_s x_s from the spring encoder. The
 spring filter's model (21) needs F_trans too, which nothing measures
-independently of x_s. Two model options are implemented and measured *worse*
-than the kinematic filter (Omega_2 = 0, d alone), which is the default
-(docs/readme/rfsea_plant_kalman_force.md): ``spring.model = eq21`` takes the
-force the motor side transmits by (1c), N_m (J_m theta_m'' + B_m theta_m' -
-tau_m), from the motor filter (its noise divided by the small M_s swamps
-x_s''); ``force_plant`` uses the locked-load model P_n, Omega_2 = (-N_m tau_m -
-B_n x_s' - K_n x_s) / M_n, which removes the high-frequency noise but is wrong
-at low frequency when the arm moves (the load's motion is not locked). Tuned
+independently of x_s. The default (``spring.model = force_plant_hf``) uses the
+physics of the high frequencies instead: there the load's inertia blocks the
+nut, so the spring side moves as in the locked-load plant P_n of (8)-(9),
+x_s'' = -N_m tau_m / M_n, and a first-order high-pass (corner ``spring.hp_hz``)
+of that term is the known input; below it the filter is kinematic (d alone).
+This makes the spring filter follow the same command-driven vibration of motor
+and housing that the motor filter follows through tau_m, so it cancels in
+x_l'' = x_s'' + theta_m'' / N_m as it does in the plant. The alternatives are
+implemented and measured worse: ``kinematic`` (no input), ``eq21`` (Omega_2 of
+(21) with the force the motor side transmits by (1c), N_m (J_m theta_m'' + B_m
+theta_m' - tau_m), from the motor filter: its noise divided by the small M_s
+swamps x_s''), and ``force_plant`` (P_n at all frequencies: wrong at low
+frequency once the arm moves). Tuned
 defaults (jerk PSDs) and the measured delay/noise against the simulation's truth are in
 docs/readme/rfsea_plant_kalman_force.md.
 
@@ -38,6 +43,7 @@ arm torque from the spring, tau_L = f(phi) F_s with F_s = -K_s x_s (14).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Dict, List, Mapping, Optional
 
@@ -145,8 +151,9 @@ def estimator_specs() -> List[ParamSpec]:
     return [
         S("motor.jerk_psd", 1.0e4, "motor filter: PSD of the unknown acceleration's random walk", "rad^2/s^5", 0.0, 1e20, min_exclusive=True),
         S("spring.jerk_psd", 1.0e-4, "spring filter: PSD of the unknown acceleration's random walk", "m^2/s^5", 0.0, 1e10, min_exclusive=True),
-        S("spring.model", "kinematic", "spring filter's known input: kinematic (none), eq21 (Omega_2 of (21), F_trans from (1c)) or force_plant (P_n: locked-load (1))",
-          choices=("kinematic", "eq21", "force_plant")),
+        S("spring.model", "force_plant_hf", "spring filter's known input: kinematic (none), eq21 (Omega_2 of (21), F_trans from (1c)) or force_plant (P_n: locked-load (1))",
+          choices=("kinematic", "eq21", "force_plant", "force_plant_hf")),
+        S("spring.hp_hz", 15.0, "force_plant_hf: corner of the high-pass on -N_m tau_m / M_n", "Hz", 0.01, 200.0),
         S("motor.resolution", 2.0 * np.pi / 4096, "motor encoder resolution", "rad", 0.0, 1.0, min_exclusive=True),
         S("motor.noise", 0.0, "motor encoder noise std", "rad", 0.0, 1.0),
         S("spring.resolution", 897.2 / 166712.0 / 20000, "spring encoder resolution", "m", 0.0, 1e-2, min_exclusive=True),
@@ -199,8 +206,11 @@ class KalmanEstimator:
             self.kf_s = InputKalman(dt, p.B_s / p.M_s, p.K_s / p.M_s, r2, v["spring.jerk_psd"])
         elif self.spring_model == "force_plant":
             self.kf_s = InputKalman(dt, p.B_n / p.M_n, p.K_n / p.M_n, r2, v["spring.jerk_psd"])
-        else:
+        else:   # kinematic, force_plant_hf
             self.kf_s = InputKalman(dt, 0.0, 0.0, r2, v["spring.jerk_psd"])
+        self.hp_a = math.exp(-2.0 * math.pi * v["spring.hp_hz"] * dt)   # first-order high-pass pole
+        self.hp_x: Optional[float] = None
+        self.hp_y = 0.0
 
     def set_params(self, changes: Mapping[str, Any]) -> None:
         """Validate (ParamError, nothing changed), then rebuild the gains; the state restarts."""
@@ -210,6 +220,7 @@ class KalmanEstimator:
     def reset(self) -> None:
         self.kf_m.reset()
         self.kf_s.reset()
+        self.hp_x, self.hp_y = None, 0.0
 
     def update(self, meas: Any, tau_m: float, F_trans: float) -> RFSEAEstimate:
         """Estimates at t_k from the encoders and the known inputs of the last interval.
@@ -228,6 +239,13 @@ class KalmanEstimator:
         m = self.kf_m.update(meas.theta_m, (tau_m + F_trans / p.N_m) / p.J_m)
         if self.spring_model == "force_plant":   # (M_n s^2 + B_n s + K_n) x_s = -N_m tau_m (+ load motion in d)
             s = self.kf_s.update(meas.x_s, -p.N_m * tau_m / p.M_n)
+        elif self.spring_model == "force_plant_hf":   # high frequencies: the load's inertia blocks x_l, x_s'' = -N_m tau_m / M_n
+            u = -p.N_m * tau_m / p.M_n
+            if self.hp_x is None:
+                self.hp_x, self.hp_y = u, 0.0
+            self.hp_y = self.hp_a * (self.hp_y + u - self.hp_x)
+            self.hp_x = u
+            s = self.kf_s.update(meas.x_s, self.hp_y)
         elif self.spring_model == "eq21":   # F_trans as the motor side transmits it, (1c)
             F_motor = p.N_m * (p.J_m * m[2] + p.B_m * m[1] - tau_m)
             s = self.kf_s.update(meas.x_s, F_motor / p.M_s)

@@ -14,7 +14,7 @@ Examples
 --------
 >>> r = cascade_poles(m=2.5)
 >>> r["stable"], r["n_states"]
-(True, 24)
+(True, 26)
 """
 from __future__ import annotations
 
@@ -39,6 +39,8 @@ def _slots(loop: RFSEALoop) -> List[Tuple[Any, str, Optional[int]]]:
     est = loop.estimator
     for kf in (est.kf_m, est.kf_s):
         s += [(kf, "x", i) for i in range(3)]
+    if getattr(est, "spring_model", "") == "force_plant_hf":
+        s += [(est, "hp_x", None), (est, "hp_y", None)]
     f = loop.force
     s.append((f, "F_m_prev", None))
     if f.dob is not None:
