@@ -15,12 +15,18 @@ experiment:
     paper_f_q_hz: 10.0       # paper's DOB setting for dob_paper
     paper_zeta: 0.7
     design_for_plant_latency: true
+    compare_predictor: true  # also run our DOB with the FSF predictor on (dob_on_predictor)
 fsf_controller:
   ros__parameters:
-    predictor.enable: true   # our default: FSF on the d-step prediction
+    # Our default: the FSF on the measured state. On the calibrated testbed the
+    # d-step predictor (Smith-predictor form) loses the velocity feedback against
+    # the large gearbox friction and makes the 0.5 Hz error ~8x worse (see
+    # docs/readme/osl_dob_experiments.md); dob_on_predictor shows it.
+    predictor.enable: false
 dob:
   ros__parameters:
     enabled: true
-    variant: zpet
-    f_q_hz: 30.0
+    variant: zpet            # widest computed stable bandwidth (osl_dob_variants)
+    f_q_hz: 60.0
     zeta: 0.7
+    q_dc: 0.9                # leaky Q: no integral action, so stiction cannot sustain hunting

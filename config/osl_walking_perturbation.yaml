@@ -16,10 +16,11 @@ gait_trajectory:
     pulse.onset_pct: 0.0
 fsf_controller:
   ros__parameters:
-    predictor.enable: true
+    predictor.enable: false  # as in osl_frequency_response.yaml (our default design)
 dob:
   ros__parameters:
     enabled: true
     variant: zpet
-    f_q_hz: 30.0
+    f_q_hz: 60.0
     zeta: 0.7
+    q_dc: 0.9                # leaky Q: no integral action, so stiction cannot sustain hunting

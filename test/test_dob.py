@@ -95,9 +95,14 @@ def test_dob_reduces_friction_induced_error():
     assert e_on < e_off / 3.0
 
 
-def test_no_hunting_after_growing_burst_with_stiction():
-    """A perturbation burst of growing amplitude, then rest: with stiction and the DOB on, no limit cycle."""
-    params = _params()
+@pytest.mark.parametrize("q_dc,hunts", [(0.9, False), (1.0, True)])
+def test_no_hunting_after_growing_burst_with_stiction(q_dc, hunts):
+    """A perturbation burst of growing amplitude, then rest, on the calibrated testbed (stiction on).
+
+    Our default leaky DOB (q_dc 0.9) leaves no limit cycle; the integral DOB
+    (q_dc = 1, Q(1) = 1 as in (18)) hunts: that case documents why the default is leaky.
+    """
+    params = _params(dob={"q_dc": q_dc})
     cfg = fr.configurations(params)["dob_on"]
     loop = OSLLoop.build(cfg)
     T_burst, T_rest = 2.0, 2.0
@@ -110,6 +115,9 @@ def test_no_hunting_after_growing_burst_with_stiction():
     r = loop.run(T_burst + T_rest, theta_j)
     tail = r["tau_s_true"][r["t"] > T_burst + 1.0]
     amp = 0.5 * (tail.max() - tail.min())
-    print(f"residual oscillation amplitude after the burst: {amp:.4f} N m (spring torque)")
+    print(f"q_dc = {q_dc}: residual oscillation amplitude after the burst: {amp:.4f} N m (spring torque)")
     assert not r["diverged"]
-    assert amp < 0.05
+    if hunts:
+        assert amp > 0.2
+    else:
+        assert amp < 0.05

@@ -38,7 +38,7 @@ def _sim(d, f_q, variant, predictor, t_end=3.0):
     params = resolve_params(fr.tables(), None, {
         "plant_sim": dict(LINEAR, latency_samples=d),
         "fsf_controller": {"latency_samples": d, "predictor.enable": predictor},
-        "dob": {"variant": variant, "f_q_hz": f_q, "zeta": 0.7, "latency_samples": d, "output_limit_v": 1000.0}})
+        "dob": {"variant": variant, "f_q_hz": f_q, "zeta": 0.7, "latency_samples": d, "v_supply": 5000.0}})
     loop = OSLLoop.build({k: params[k] for k in ("plant_sim", "fsf_controller", "dob")}, check=False)
     rho = loop.spectral_radius()
     # a short theta_j bump excites the loop; noise keeps exciting it

@@ -43,13 +43,14 @@ Examples
 --------
 >>> from sea_control.core.osl_model import OSLParams
 >>> dob = DOBFilter(OSLParams(), f_q_hz=10.0, zeta=0.7, variant="zpet", latency_samples=3)
->>> dob.order, round(float(max(abs(np.linalg.eigvals(dob.A)))), 9)   # integral action: a pole at z = 1
-(6, 1.0)
+>>> dob.order, bool(max(abs(np.linalg.eigvals(dob.A))) < 1.0)   # poles: Q(z) and z = 0
+(6, True)
 >>> dob.update(0.0, 0.0, 0.0)
 0.0
 """
 from __future__ import annotations
 
+import math
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
@@ -110,12 +111,17 @@ def e_tf(f_q_hz: float, zeta: float) -> Tuple[Poly, Poly]:
     return np.array([w * w]), np.array([1.0, 2.0 * zeta * w, 0.0])
 
 
-def dob_polynomials(p: OSLParams, f_q_hz: float, zeta: float, variant: str, latency_samples: int) -> Dict[str, Poly]:
+def dob_polynomials(p: OSLParams, f_q_hz: float, zeta: float, variant: str, latency_samples: int,
+                    q_dc: float = 1.0) -> Dict[str, Poly]:
     """MISO polynomials of a variant: ``den V^_d = n_a phi_a + n_j phi_j + n_v V``.
 
-    ``V`` is V_a^des for ``paper``; for the other variants it is V_cmd and the
-    internal loop V_cmd = V_a^des - V^_d is folded in (den <- den + n_v), so that
-    the returned filter always takes V_a^des. Returns keys den, n_a, n_j, n_v.
+    ``V`` is V_a^des for ``paper`` (21); for the other variants it is the
+    command actually issued, V_cmd = sat(V_a^des - V^_d) (n_v has lower degree
+    than den, so V^_d,k does not depend on V_cmd,k). Feeding the *saturated*
+    command back is the DOB's anti-windup. ``q_dc`` < 1 makes Q "leaky"
+    (Q(1) = q_dc, latency-aware variants only): no pure integral action, so
+    stiction cannot sustain a hunting limit cycle, at the price of a residual
+    (1 - q_dc) of the low-frequency disturbance. Returns keys den, n_a, n_j, n_v.
     """
     if variant not in VARIANTS:
         raise ParamError(f"dob.variant = {variant!r}: expected one of {', '.join(VARIANTS)}")
@@ -131,6 +137,7 @@ def dob_polynomials(p: OSLParams, f_q_hz: float, zeta: float, variant: str, late
     if variant in ("exact_inverse", "zpet"):
         gn, gd = _c2d(gn_s, gd_s, T, "zoh")
         qn, qd = _c2d(*q_tf(f_q_hz, zeta), T, "zoh")
+        qn = q_dc * qn                                      # leaky Q: Q(1) = q_dc
         g_inv_num = gn if variant == "exact_inverse" else np.r_[np.polyval(gn, 1.0), 0.0]  # (z - z0) -> (1 - z0) z
         den = _mul(qd, g_inv_num, _zpow(d))
         n_a = _mul(qn, gd, _zpow(d))                        # Q G_m^-1 phi_a
@@ -139,6 +146,7 @@ def dob_polynomials(p: OSLParams, f_q_hz: float, zeta: float, variant: str, late
     else:
         method = "bilinear" if variant == "tustin" else "zoh"
         qs_n, qs_d = q_tf(f_q_hz, zeta)
+        qs_n = q_dc * qs_n
         han, had = _c2d(np.polymul(qs_n, gd_s) / gn_s[0], qs_d, T, method)   # (Q/G) as one proper filter
         qn, qd = _c2d(qs_n, qs_d, T, method)
         qn = np.r_[np.zeros(len(qd) - len(qn)), qn]
@@ -148,8 +156,6 @@ def dob_polynomials(p: OSLParams, f_q_hz: float, zeta: float, variant: str, late
         n_a = _mul(han, _zpow(d + 1))
         n_j = -Psi * _mul(qn, _zpow(d + 1))
         n_v = -0.5 * _mul(qn, np.array([1.0, 1.0]))         # z^-d (1 + z^-1)/2
-    # fold V_cmd = V_des - V^_d:  den V^ = n_a phi_a + n_j phi_j + n_v (V_des - V^)
-    den = np.polyadd(den, n_v)                              # -> (den + n_v) V^ = ... + n_v V_des
     return {"den": den, "n_a": n_a, "n_j": n_j, "n_v": n_v}
 
 
@@ -185,7 +191,7 @@ def miso_ss(den: Poly, nums: Sequence[Poly]) -> Tuple[Array, Array, Array, Array
 
 
 class DOBFilter:
-    """A DOB variant realised as one state-space filter (phi_a, phi_j, V_a^des) -> V^_d.
+    """A DOB variant realised as one state-space filter: (phi_a, phi_j, V_a^des) -> V^_d per sample.
 
     Parameters
     ----------
@@ -199,17 +205,30 @@ class DOBFilter:
         One of :data:`VARIANTS`.
     latency_samples : int
         Loop latency d the DOB is designed for (ignored by ``paper``).
+    q_dc : float
+        DC gain of Q (1: the paper's; < 1: leaky, see :func:`dob_polynomials`).
+    v_limit : float, V
+        Driver supply: the command is clipped at +-v_limit; the latency-aware
+        variants feed the clipped command back (anti-windup). inf: linear.
 
     Attributes
     ----------
     A, B, C, D : ndarray
-        Discrete state space; inputs [phi_a (rad, motor), phi_j (rad, motor), V_a^des (V)].
+        Discrete state space; inputs [phi_a (rad, motor), phi_j (rad, motor), V (V)] with
+        V = V_a^des (``paper``) or V_cmd (the others).
     """
 
-    def __init__(self, p: OSLParams, f_q_hz: float, zeta: float, variant: str = "zpet", latency_samples: int = 1) -> None:
+    def __init__(self, p: OSLParams, f_q_hz: float, zeta: float, variant: str = "zpet", latency_samples: int = 1,
+                 v_limit: float = math.inf, q_dc: float = 1.0) -> None:
         self.p, self.f_q_hz, self.zeta, self.variant, self.latency_samples = p, float(f_q_hz), float(zeta), variant, int(latency_samples)
-        pol = dob_polynomials(p, f_q_hz, zeta, variant, latency_samples)
+        self.v_limit = float(v_limit)
+        self.q_dc = float(q_dc)
+        pol = dob_polynomials(p, f_q_hz, zeta, variant, latency_samples, q_dc)
         self.A, self.B, self.C, self.D = miso_ss(pol["den"], [pol["n_a"], pol["n_j"], pol["n_v"]])
+        #: True: the V input is the issued command V_cmd = sat(V_des - V^_d) (latency-aware variants)
+        self.feeds_command = variant != "paper"
+        if self.feeds_command and self.D[0, 2] != 0.0:
+            raise AssertionError("DOBFilter: V_cmd must not feed through")
         self._Cr = self.C[0].copy()
         self._Dr = self.D[0].copy()
         self.reset()
@@ -225,10 +244,14 @@ class DOBFilter:
     def update(self, phi_a: float, phi_j: float, V_des: float) -> float:
         """One sample: V^_d,k from phi_a,k, phi_j,k [rad, motor frame] and V_a^des,k [V].
 
-        The caller sends ``V_des - V^_d`` to the driver.
+        The caller sends ``V_des - V^_d`` to the driver; the latency-aware
+        variants assume it is clipped at +-``v_limit`` (anti-windup).
         """
         u = np.array((phi_a, phi_j, V_des))
         y = float(self._Cr @ self.x + self._Dr @ u)
+        if self.feeds_command:
+            lim = self.v_limit
+            u[2] = min(max(V_des - y, -lim), lim)               # V_cmd as the driver applies it
         self.x = self.A @ self.x + self.B @ u
         return y
 
@@ -243,11 +266,12 @@ def dob_table() -> ParamTable:
     S = ParamSpec
     specs = list(nominal_specs()) + [
         S("enabled", True, "DOB on (V_cmd = V_des - V^_d) or off (V^_d = 0)", ""),
-        S("f_q_hz", 30.0, "Q-filter cutoff f_q (18)", "Hz", 0.1, 200.0),
+        S("f_q_hz", 60.0, "Q-filter cutoff f_q (18)", "Hz", 0.1, 220.0),
         S("zeta", 0.7, "Q-filter damping ratio zeta (18)", "", 0.05, 10.0),
+        S("q_dc", 0.9, "DC gain of Q (1 as in (18); < 1 leaky: no integral action, no stiction hunting; latency-aware variants only)", "", 0.0, 1.0, min_exclusive=True),
         S("variant", "zpet", "discretisation: paper (21) as printed, or a latency-aware inverse", "", choices=VARIANTS),
         S("latency_samples", 1, "loop latency d the DOB is designed for (set to the plant's)", "samples", 1, 50),
-        S("output_limit_v", 36.0, "|V^_d| limit (the driver supply)", "V", 0.0, 1000.0),
+        S("v_supply", 48.0, "driver supply: V_cmd = V_des - V^_d is clipped at +-v_supply, and the latency-aware variants feed the clipped command back (anti-windup); set to the plant's", "V", 1.0, 1e4),
     ]
     return ParamTable(SECTION, specs)
 
@@ -281,8 +305,9 @@ class DisturbanceObserver:
 
     def _build(self) -> None:
         p = self._p
-        self.filter = DOBFilter(params_from(p), p["f_q_hz"], p["zeta"], p["variant"], p["latency_samples"])
-        self._lim = float(p["output_limit_v"])
+        self.filter = DOBFilter(params_from(p), p["f_q_hz"], p["zeta"], p["variant"], p["latency_samples"], p["v_supply"],
+                                p["q_dc"])
+        self._lim = 2.0 * float(p["v_supply"])               # |V^_d| bound: no correction beyond twice the supply
         self._on = bool(p["enabled"])
 
     @property
@@ -301,7 +326,7 @@ class DisturbanceObserver:
         self.filter.reset()
 
     def update(self, phi_a: float, phi_j: float, V_des: float) -> float:
-        """V^_d [V] to subtract from V_des; 0 when disabled. Clipped at +-output_limit_v."""
+        """V^_d [V] to subtract from V_des; 0 when disabled. Bounded by +-2 v_supply."""
         if not self._on:
             return 0.0
         v = self.filter.update(phi_a, phi_j, V_des)

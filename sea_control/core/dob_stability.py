@@ -30,6 +30,7 @@ True
 """
 from __future__ import annotations
 
+import math
 from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
@@ -72,7 +73,8 @@ def _dob_filter(dob: Any) -> Optional[DOBFilter]:
     return dob
 
 
-def loop_matrix(p_true: OSLParams, latency_samples: int, fsf: Any, dob: Any = None, b_extra: float = 0.0) -> Array:
+def loop_matrix(p_true: OSLParams, latency_samples: int, fsf: Any, dob: Any = None, b_extra: float = 0.0,
+                dob_in_prediction: bool = False) -> Array:
     """One-sample transition matrix M of the closed loop (no exogenous inputs).
 
     Parameters
@@ -87,6 +89,9 @@ def loop_matrix(p_true: OSLParams, latency_samples: int, fsf: Any, dob: Any = No
         None (or a disabled observer): DOB off.
     b_extra : float
         Extra linear damping of the true plant (gearbox viscous friction) [N m s/rad].
+    dob_in_prediction : bool
+        The FSF predictor records V_cmd (incl. the DOB correction) instead of
+        V_des = V_c (as :meth:`sea_control.experiments.osl_loop.OSLLoop.run`).
 
     Notes
     -----
@@ -101,6 +106,9 @@ def loop_matrix(p_true: OSLParams, latency_samples: int, fsf: Any, dob: Any = No
     nb = pred.d if pred is not None else 0
     n = 2 + d + nq + nb
     saved_q = filt.x.copy() if filt is not None else None
+    saved_lim = filt.v_limit if filt is not None else None
+    if filt is not None:
+        filt.v_limit = math.inf                            # the linear loop: no saturation
     saved_b = list(pred.buffer) if pred is not None else None
     M = np.zeros((n, n))
     try:
@@ -117,7 +125,7 @@ def loop_matrix(p_true: OSLParams, latency_samples: int, fsf: Any, dob: Any = No
             V_c = fsf.update(_Meas(float(x[0]), float(x[1])), 0.0, 0.0)
             V_hat = filt.update(float(x[0]), 0.0, V_c) if filt is not None else 0.0
             V_cmd = V_c - V_hat
-            if pred is not None:
+            if pred is not None and dob_in_prediction:
                 pred.replace_last(V_cmd)
             out = np.zeros(n)
             out[:2] = Ap @ x + Bp[:, 0] * fifo[0]          # applies V_{k-d}
@@ -130,6 +138,7 @@ def loop_matrix(p_true: OSLParams, latency_samples: int, fsf: Any, dob: Any = No
     finally:
         if filt is not None:
             filt.x = saved_q
+            filt.v_limit = saved_lim
         if pred is not None:
             pred.buffer.clear()
             pred.buffer.extend(saved_b)

@@ -13,7 +13,8 @@ Cost: sum over the 9 Table III cells of ((ours - paper) / paper)^2, plus
 ``w_limits`` x the squared log-ratio of the computed limit at zeta 0.7 to
 10 Hz and half that weight for zeta 1.5 against 5 Hz (found in the walking
 test, not the wavelet test), plus a large penalty if the paper's DOB at
-10 Hz / 0.7 is predicted unstable (it ran on the hardware).
+10 Hz / 0.7 is predicted unstable or marginal (limit below LIMIT_FLOOR_HZ =
+10.3 Hz): it ran on the hardware.
 For each latency d in the range, (F_c, F_s - F_c, b_g) is fitted by
 Nelder-Mead in log coordinates; the best d wins.
 
@@ -41,6 +42,8 @@ from sea_control.experiments import osl_frequency_response as fr
 from sea_control.experiments.cli import resolve_params
 
 #: Reduced test for the fit: all bands covered, 1 repetition (the simulation is seeded).
+#: The paper's DOB ran at 10 Hz / zeta 0.7, so its computed limit must lie above that, with a small margin.
+LIMIT_FLOOR_HZ = 10.3
 FIT_EXPERIMENT = {"per_decade": 5, "repetitions": 1, "pause_s": 1.0, "cycles": 6.0, "run_paper_configs": True}
 
 
@@ -75,8 +78,8 @@ def cost(ev: Mapping[str, Any], w_limits: float = 1.0) -> float:
         for z, target, w in (("0.7", 10.0, w_limits), ("1.5", 5.0, 0.5 * w_limits)):
             lim = max(ev["limits"][z], 0.1)
             c += w * math.log(lim / target) ** 2
-        if ev["limits"]["0.7"] < 10.0:          # the paper ran its DOB at 10 Hz, zeta 0.7: it was stable
-            c += 10.0 * (1.0 + 10.0 - ev["limits"]["0.7"])
+        if ev["limits"]["0.7"] < LIMIT_FLOOR_HZ:  # the paper ran its DOB at 10 Hz, zeta 0.7: it was stable
+            c += 10.0 * (1.0 + LIMIT_FLOOR_HZ - ev["limits"]["0.7"])
     return c
 
 
@@ -123,12 +126,13 @@ def main(argv: Optional[List[str]] = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--d", type=int, nargs="+", default=[2, 3, 4, 5])
     ap.add_argument("--maxiter", type=int, default=40)
+    ap.add_argument("--x0", type=float, nargs=3, default=[3.5, 0.5, 2e-3], metavar=("F_C", "F_S_MINUS_F_C", "B_G"))
     ap.add_argument("--w-limits", type=float, default=1.0)
     ap.add_argument("--out", default="runs/calibration.json")
     args = ap.parse_args(argv)
     results = []
     for d in args.d:
-        best = fit_latency(d, maxiter=args.maxiter, w_limits=args.w_limits)
+        best = fit_latency(d, x0=args.x0, maxiter=args.maxiter, w_limits=args.w_limits)
         results.append(best)
         print("\n".join(fit_report(best)), flush=True)
     winner = min(results, key=lambda r: r["cost"])

@@ -13,7 +13,10 @@ Three controller configurations run on the same (calibrated) testbed:
 - ``dob_paper``: the paper's DOB (21) at f_q = 10 Hz, zeta = 0.7 with that FSF:
   compare with Table III "On" (the calibration check);
 - ``dob_on``: our default design, the ``dob`` and ``fsf_controller`` sections
-  as configured (latency-aware DOB, FSF on the d-step prediction).
+  as configured (latency-aware DOB at a high cutoff; see the README material
+  for why the FSF predictor is off by default on the calibrated testbed);
+- ``dob_on_predictor`` (with ``compare_predictor``): the same with the FSF
+  predictor toggled, for comparison.
 
 Before anything is simulated, each DOB configuration's loop (true plant, its
 latency, DOB, FSF) is checked: a predicted-unstable one raises ParamError
@@ -71,9 +74,10 @@ def experiment_table() -> ParamTable:
         S("amplitude_rad", 0.1, "wavelet amplitude in theta_j (paper: 0.1)", "rad", 1e-4, 1.0),
         S("paper_f_q_hz", 10.0, "the paper's DOB cutoff for dob_paper", "Hz", 0.1, 200.0),
         S("paper_zeta", 0.7, "the paper's DOB damping for dob_paper", "", 0.05, 10.0),
-        S("design_for_plant_latency", True, "set dob/fsf_controller latency_samples to the plant's", ""),
+        S("design_for_plant_latency", True, "set dob/fsf_controller latency_samples (and dob.v_supply) to the plant's", ""),
         S("cutoff_scan_max_hz", 220.0, "upper end of the max-stable-cutoff scan", "Hz", 1.0, 225.0),
         S("run_paper_configs", True, "also run dob_off and dob_paper (the paper's controller)", ""),
+        S("compare_predictor", True, "also run dob_on_predictor: our DOB with the FSF on the d-step prediction", ""),
     ], checks=(table3_bands_covered,))
 
 
@@ -90,6 +94,7 @@ def configurations(params: Mapping[str, Mapping[str, Any]]) -> Dict[str, Dict[st
     if ex["design_for_plant_latency"]:
         base["dob"]["latency_samples"] = d
         base["fsf_controller"]["latency_samples"] = d
+        base["dob"]["v_supply"] = base["plant_sim"]["v_supply"]
     cfgs = {"dob_on": base}
     if ex["run_paper_configs"]:
         off = copy.deepcopy(base)
@@ -98,6 +103,10 @@ def configurations(params: Mapping[str, Mapping[str, Any]]) -> Dict[str, Dict[st
         pap = copy.deepcopy(off)
         pap["dob"].update({"enabled": True, "variant": "paper", "f_q_hz": ex["paper_f_q_hz"], "zeta": ex["paper_zeta"]})
         cfgs = {"dob_off": off, "dob_paper": pap, "dob_on": base}
+    if ex["compare_predictor"]:
+        pr = copy.deepcopy(base)
+        pr["fsf_controller"]["predictor.enable"] = not base["fsf_controller"]["predictor.enable"]
+        cfgs["dob_on_predictor" if pr["fsf_controller"]["predictor.enable"] else "dob_on_no_predictor"] = pr
     return cfgs
 
 

@@ -49,7 +49,7 @@ def experiment_table() -> ParamTable:
         S("paper_zeta", 1.5, "the paper's DOB damping in the walking test", "", 0.05, 10.0),
         S("rmse_window", "stride", "samples of (37) in the RMSE: the whole stride or the pulse (+0.2 s)", "",
           choices=("stride", "pulse")),
-        S("design_for_plant_latency", True, "set dob/fsf_controller latency_samples to the plant's", ""),
+        S("design_for_plant_latency", True, "set dob/fsf_controller latency_samples (and dob.v_supply) to the plant's", ""),
         S("run_paper_configs", True, "also run dob_off and dob_paper", ""),
     ])
 
@@ -66,6 +66,7 @@ def configurations(params: Mapping[str, Mapping[str, Any]]) -> Dict[str, Dict[st
     if ex["design_for_plant_latency"]:
         base["dob"]["latency_samples"] = d
         base["fsf_controller"]["latency_samples"] = d
+        base["dob"]["v_supply"] = base["plant_sim"]["v_supply"]
     if not ex["run_paper_configs"]:
         return {"dob_on": base}
     off = copy.deepcopy(base)
@@ -97,23 +98,31 @@ def walking_run(cfg: Mapping[str, Mapping[str, Any]], seed: int = 0, check: bool
     n = int(round(n_str * Tst / T))
     d = int(cfg["plant_sim"]["latency_samples"])
     tk = np.arange(n + d + 3) * T
-    ref = gait.sample(tk)
-    w = np.array([_fade(t, ex["fade_in_s"]) for t in tk])
-    th = w[:, 0] * ref["theta_j"]
-    thd = w[:, 0] * ref["theta_j_dot"] + w[:, 1] * ref["theta_j"]
-    tau = w[:, 0] * ref["tau_k"]
-    taud = w[:, 0] * ref["tau_k_dot"] + w[:, 1] * ref["tau_k"]
+    lead = float(loop.fsf.reference_lead_samples) * T            # the FSF acts on x^(t_k + lead)
+
+    def desired(times: np.ndarray) -> Tuple[np.ndarray, ...]:
+        ref = gait.sample(times)
+        w = np.array([_fade(t, ex["fade_in_s"]) for t in times])
+        th = w[:, 0] * ref["theta_j"]
+        thd = w[:, 0] * ref["theta_j_dot"] + w[:, 1] * ref["theta_j"]
+        tau = w[:, 0] * ref["tau_k"]
+        taud = w[:, 0] * ref["tau_k_dot"] + w[:, 1] * ref["tau_k"]
+        return th, thd, tau, taud, ref["pulse"]
+
+    th, thd, tau, taud, pulse = desired(tk)
     ff = ModelInversionFF(p)
     V_ff, _ = ff.trajectory(tau, taud, th, thd)                    # (16): V[k] held over [t_k, t_k+1)
-    th_a = th - tau / K_s                                          # (3): theta_a,des
-    th_a_dot = thd - taud / K_s
-    env = th + ref["pulse"]
+    thL, thdL, tauL, taudL, _ = desired(tk + lead) if lead > 0 else (th, thd, tau, taud, pulse)
+    phi_j_des, phi_j_dot_des = N * thL, N * thdL
+    phi_a_des = N * (thL - tauL / K_s)                            # (3): theta_a,des = theta_j,des - tau_s,des / K_s
+    phi_a_dot_des = N * (thdL - taudL / K_s)
+    env = th + pulse
     dT = 1.0 / T
 
     def reference(t: float) -> Tuple[float, float, float, float, float]:
         k = min(int(round(t * dT)), len(tk) - 1)
         kv = min(k + d, len(tk) - 1)                               # issue V[k + d] at k (latency d)
-        return th[k], thd[k], N * th_a[k], N * th_a_dot[k], V_ff[kv]
+        return phi_j_des[k], phi_j_dot_des[k], phi_a_des[k], phi_a_dot_des[k], V_ff[kv]
 
     r = loop.run(n * T, lambda t: env[min(int(round(t * dT)), len(env) - 1)], reference)
     out: Dict[str, Any] = {"spectral_radius": loop.spectral_radius(), "diverged": bool(r["diverged"])}
