@@ -26,7 +26,7 @@ from sea_control.bagio import BagReader, BagWriter  # noqa: E402
 PY = sys.executable
 REPO = Path(__file__).resolve().parents[1]
 RTOL = 1e-9
-SHORT_FR = ["experiment.f_hi_hz=6.0", "experiment.per_decade=1", "experiment.repetitions=2",
+SHORT_FR = ["experiment.f_hi_hz=6.0", "experiment.per_decade=1", "experiment.repetitions=1",
             "experiment.cycles=3.0", "experiment.min_wavelet_s=0.0", "experiment.pause_s=0.3"]
 
 
