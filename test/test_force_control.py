@@ -87,3 +87,19 @@ def test_arm_pid_integral_bounded_and_params_rejected():
         ArmPID({"pid.K_p": -1.0})
     with pytest.raises(ParamError, match="cannot close"):
         ArmPID({"geometry.l1": 0.01})
+
+
+def test_set_params_validates_first_and_changes_nothing_on_error():
+    fc = ForceController({})
+    before = dict(fc.params)
+    with pytest.raises(ParamError, match="dob.f_c_hz"):
+        fc.set_params({"dob.f_c_hz": 1e6})
+    assert fc.params == before
+    fc.set_params({"dob.f_c_hz": 10.0})
+    assert fc.dob is not None and fc.params["dob.f_c_hz"] == 10.0
+    with pytest.raises(ParamError, match="Nyquist"):
+        ForceController({"nominal.T_s": 0.005, "dob.f_c_hz": 150.0})
+    pid = ArmPID({})
+    with pytest.raises(ParamError, match="cannot reach horizontal|outside the stroke|cannot close"):
+        pid.set_params({"geometry.l2": 0.3})
+    assert pid.params["geometry.l2"] == 0.05

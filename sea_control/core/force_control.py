@@ -76,8 +76,16 @@ def force_specs() -> List[ParamSpec]:
     ]
 
 
+def q_below_nyquist(v: Mapping[str, Any]) -> Optional[str]:
+    """Cross-check: the Q cutoff must lie below the Nyquist frequency 1 / (2 T_s)."""
+    ny = 0.5 / v["nominal.T_s"]
+    if v["dob.f_c_hz"] >= ny:
+        return f"dob.f_c_hz = {v['dob.f_c_hz']} Hz must be below the Nyquist frequency {ny:g} Hz of nominal.T_s"
+    return None
+
+
 def force_table(section: str = "dob") -> ParamTable:
-    return ParamTable(section, list(rfsea_nominal_specs()) + force_specs())
+    return ParamTable(section, list(rfsea_nominal_specs()) + force_specs(), checks=(q_below_nyquist,))
 
 
 class ForceDOB:

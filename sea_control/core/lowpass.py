@@ -91,9 +91,18 @@ def lowpass_specs() -> List[ParamSpec]:
     ]
 
 
+def cutoffs_below_nyquist(v: Mapping[str, Any]) -> Optional[str]:
+    """Cross-check: both low-pass cutoffs below the Nyquist frequency 1 / (2 T_s)."""
+    ny = 0.5 / v["nominal.T_s"]
+    for k in ("lowpass.f_c_vel_hz", "lowpass.f_c_acc_hz"):
+        if v[k] >= ny:
+            return f"{k} = {v[k]} Hz must be below the Nyquist frequency {ny:g} Hz of nominal.T_s"
+    return None
+
+
 def lowpass_table(section: str = "state_estimator") -> ParamTable:
     return ParamTable(section, list(rfsea_nominal_specs()) + list(linkage_specs()) + lowpass_specs(),
-                      checks=(linkage_closes,))
+                      checks=(linkage_closes, cutoffs_below_nyquist))
 
 
 class LowPassEstimator:

@@ -33,7 +33,7 @@ import numpy as np
 from sea_control.core.force_control import ArmPID, ForceController, arm_table, force_table
 from sea_control.core.kalman import KalmanEstimator, estimator_specs
 from sea_control.core.linkage import linkage_closes, linkage_specs
-from sea_control.core.lowpass import LowPassEstimator, lowpass_specs
+from sea_control.core.lowpass import LowPassEstimator, cutoffs_below_nyquist, lowpass_specs
 from sea_control.core.rfsea_model import rfsea_nominal_specs
 from sea_control.params import ParamSpec, ParamTable
 from sea_sim.rfsea_linkage import RFSEAPlant, plant_table
@@ -73,7 +73,7 @@ def estimator_table_all(section: str = "state_estimator") -> ParamTable:
     """``state_estimator``: kind (kalman | lowpass) and both filters' parameters."""
     return ParamTable(section, list(rfsea_nominal_specs()) + list(linkage_specs()) + estimator_specs() + lowpass_specs()
                       + [ParamSpec("kind", "kalman", "estimator: Kalman (20)-(22) or low-pass baseline", choices=("kalman", "lowpass"))],
-                      checks=(linkage_closes,))
+                      checks=(linkage_closes, cutoffs_below_nyquist))
 
 
 def loop_tables() -> Dict[str, ParamTable]:
