@@ -115,6 +115,25 @@ def noise_gain_md() -> str:
     return "\n".join(rows)
 
 
+def predictor_choice_md(freqs: Sequence[float] = tuple(float(f) for f in np.round(np.logspace(np.log10(0.5), np.log10(50.0), 11), 2))) -> str:
+    """Combined RMSPE (Table III definition) of the sampled loop vs (26), per latency and predictor setting."""
+    configs = [("paper law", {})] + [
+        (f"order {o}, window {w}", {"predictor.enable": True, "predictor.env_order": o, "predictor.env_window": w})
+        for o, w in ((2, 2), (3, 2), (3, 3), (3, 4), (3, 6))]
+    f = np.array(freqs)
+    rows = ["| latency d | FSF | combined RMSPE (0.5, 5] Hz | combined RMSPE (0.5, 50] Hz |", "|---|---|---|---|"]
+    for d in (1, 2, 3, 4, 5):
+        for label, fx in configs:
+            try:
+                e = np.array([abs(compliance_error(d, fx, x) - 1) for x in f])   # |H - Hd| / |Hd|
+            except Exception:
+                rows.append(f"| {d} | {label} | rejected | rejected |")
+                continue
+            lo, hi = e[(f > 0.5) & (f <= 5.0)], e[f > 0.5]
+            rows.append(f"| {d} | {label} | {100 * np.sqrt(np.mean(lo**2)):.2f} % | {100 * np.sqrt(np.mean(hi**2)):.1f} % |")
+    return "\n".join(rows) + f"\n\nFrequencies: {', '.join(f'{x:g}' for x in f)} Hz (no friction, no noise, no mismatch)."
+
+
 def feedforward_md() -> str:
     p = OSLParams()
     g = GaitTrajectory(gait_table().resolve({"pulse.enable": False}))
@@ -178,6 +197,7 @@ def main() -> None:
     for title, text in (("plant_sim", param_table_md(plant_table())), ("fsf_controller", param_table_md(fsf_table())),
                         ("gait_trajectory", param_table_md(gait_table())), ("Table II", table_ii_md()),
                         ("closed-loop compliance error", compliance_md()), ("predictor noise gain", noise_gain_md()),
+                        ("predictor choice", predictor_choice_md()),
                         ("feedforward", feedforward_md()), ("environment motor", env_motor_md()),
                         ("wavelet demand", wavelet_demand_md())):
         print(f"### {title}\n\n{text}\n", flush=True)
