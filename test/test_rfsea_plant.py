@@ -151,3 +151,28 @@ def test_unmodelled_effects_make_a_perfect_fit_impossible():
     m_off = _ls_mass(off)
     assert abs(m_off / 5.0 - 1) < 0.005
     assert abs(m_on / 5.0 - 1) > 0.015
+
+
+def test_plant_conserves_energy_without_damping_and_friction():
+    """Checks the Lagrangian of the linkage plant (incl. the f'(phi) theta'^2 term): with B_m = B_s = B_l = 0,
+    no friction and no torque, spring + kinetic + gravity energy stays constant while the loaded arm falls."""
+    v = {"nominal.B_m": 0.0, "nominal.B_s": 0.0, "nominal.B_l": 0.0, "load.masses": [5.0], "init_hold": False,
+         "effects.motor_friction": False, "effects.screw_friction": False, "theta_0": -0.3}
+    plant = RFSEAPlant(v)
+
+    def energy():
+        tr = plant.truth()
+        u = tr["theta_m_dot"] / plant.N_m
+        J = plant.g.J_a + plant.m * (plant.r_c**2 + 0.5 * plant.rho**2)
+        return (0.5 * plant.M_s * tr["x_s_dot"] ** 2 + 0.5 * plant.M_r * u**2 + 0.5 * J * tr["theta_dot"] ** 2
+                + 0.5 * plant.K_s * tr["x_s"] ** 2 - plant.m * 9.81 * plant.r_c * math.sin(tr["theta"] + plant.beta))
+
+    E0 = energy()
+    drop = []
+    for _ in range(400):
+        plant.step(0.0)
+        drop.append(energy() - E0)
+    moved = plant.truth()["theta"] + 0.3
+    assert moved > 0.3                                   # it really fell (gravity did work ~ m g r_c moved)
+    work = plant.m * 9.81 * plant.r_c * moved
+    assert max(abs(d) for d in drop) < 0.005 * work
