@@ -10,7 +10,9 @@ of Omega_2 is (B_s / M_s) x_s', not its inverse):
 Each filter carries a third state, an unknown acceleration ``d`` (random
 walk), so the acceleration estimate is Omega + d: (20) with a constant-
 acceleration disturbance, which absorbs friction and parameter mismatch that
-(21) leaves out. State x = [p, p', d], with the paper's Euler steps (20):
+(21) leaves out. State x = [p, p', d], with the steps of (20) (plus the
+1/2 a dt^2 term in the position row, which (20) omits; exact for a constant
+acceleration):
 
     p_{n+1}  = p_n + p'_n dt + 1/2 (Omega_n + d_n) dt^2
     p'_{n+1} = p'_n + (Omega_n + d_n) dt                                     (20), (22)
