@@ -153,16 +153,17 @@ def spectral_radius(p_true: OSLParams, latency_samples: int, fsf: Any, dob: Any 
 def dob_spectral_radius(
     p_true: OSLParams, p_nom: OSLParams, latency_samples: int, fsf: Any,
     f_q_hz: float, zeta: float, variant: str, dob_latency: Optional[int] = None, b_extra: float = 0.0,
+    q_dc: float = 1.0,
 ) -> float:
-    """Spectral radius of the loop with a DOB (f_q_hz, zeta, variant) designed on ``p_nom``."""
-    filt = DOBFilter(p_nom, f_q_hz, zeta, variant, latency_samples if dob_latency is None else dob_latency)
+    """Spectral radius of the loop with a DOB (f_q_hz, zeta, variant, q_dc) designed on ``p_nom``."""
+    filt = DOBFilter(p_nom, f_q_hz, zeta, variant, latency_samples if dob_latency is None else dob_latency, q_dc=q_dc)
     return spectral_radius(p_true, latency_samples, fsf, filt, b_extra)
 
 
 def max_stable_cutoff(
     p_true: OSLParams, p_nom: OSLParams, latency_samples: int, fsf: Any, zeta: float, variant: str,
     f_lo: float = 0.5, f_hi: float = 200.0, n_grid: int = 48, tol_hz: float = 0.05,
-    dob_latency: Optional[int] = None, b_extra: float = 0.0,
+    dob_latency: Optional[int] = None, b_extra: float = 0.0, q_dc: float = 1.0,
 ) -> float:
     """Largest f_q [Hz] such that every cutoff in [f_lo, f_q] gives a stable loop.
 
@@ -171,7 +172,7 @@ def max_stable_cutoff(
     grid is unstable.
     """
     def rho(f: float) -> float:
-        return dob_spectral_radius(p_true, p_nom, latency_samples, fsf, f, zeta, variant, dob_latency, b_extra)
+        return dob_spectral_radius(p_true, p_nom, latency_samples, fsf, f, zeta, variant, dob_latency, b_extra, q_dc)
 
     grid = np.logspace(np.log10(f_lo), np.log10(f_hi), n_grid)
     if rho(grid[0]) >= 1.0:

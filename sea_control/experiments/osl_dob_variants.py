@@ -9,7 +9,8 @@ largest stable Q-filter cutoff of the full discrete loop
 - ``latency+1``: the plant has one sample more latency than the DOB is designed for.
 
 The FSF is the ``fsf_controller`` section of the frequency-response scenario
-(its predictor setting included). The default variant is the one with the
+(its predictor setting included), and the latency-aware variants use its
+``dob.q_dc`` (the paper's uses Q(1) = 1). The default variant is the one with the
 widest stable bandwidth in the ``modelled`` case (ties broken by
 ``latency+1``).
 
@@ -47,7 +48,9 @@ def compare(params: Mapping[str, Mapping[str, Any]], f_hi: float = 220.0) -> Dic
     for v in VARIANTS:
         out[v] = {}
         for case, (pt, dp) in cases.items():
-            out[v][case] = {str(z): max_stable_cutoff(pt, nom, dp, loop.fsf, z, v, f_hi=f_hi, dob_latency=d, b_extra=b)
+            q = 1.0 if v == "paper" else float(cfg["dob"]["q_dc"])
+            out[v][case] = {str(z): max_stable_cutoff(pt, nom, dp, loop.fsf, z, v, f_hi=f_hi, dob_latency=d, b_extra=b,
+                                                      q_dc=q)
                             for z in ZETAS}
     return out
 

@@ -153,7 +153,7 @@ def stability_limits(cfgs: Mapping[str, Mapping[str, Mapping[str, Any]]]) -> Dic
         hi = cfg["experiment"]["cutoff_scan_max_hz"]
         out[name] = {z: max_stable_cutoff(loop.plant.true, loop.dob.filter.p, cfg["plant_sim"]["latency_samples"],
                                           loop.fsf, float(z), variant, f_hi=hi, dob_latency=cfg["dob"]["latency_samples"],
-                                          b_extra=loop._b_extra())
+                                          b_extra=loop._b_extra(), q_dc=cfg["dob"]["q_dc"] if name == "default" else 1.0)
                      for z in ("0.7", "1.5")}
     return out
 
