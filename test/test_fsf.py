@@ -83,9 +83,9 @@ def _phasor(t: np.ndarray, x: np.ndarray, w: float) -> complex:
     return complex(c[0], c[1])
 
 
-def closed_loop_compliance(latency: int, predictor: bool, f: float, amp: float = 0.02) -> complex:
+def closed_loop_compliance(latency: int, predictor: bool, f: float, amp: float = 0.02, plant_set: dict = None) -> complex:
     """theta_j / tau_s of the simulated loop at f Hz, divided by the designed (26)."""
-    plant = OSLTestbed(plant_table().resolve({**OFF, "latency_samples": latency}))
+    plant = OSLTestbed(plant_table().resolve({**OFF, "latency_samples": latency, **(plant_set or {})}))
     fsf = FSFController(fsf_table().resolve({"latency_samples": latency, "predictor.enable": predictor}))
     T, w = plant.T_s, 2 * math.pi * f
     n_settle, n = int(round(0.5 / T)), int(round(max(3, int(f)) / f / T))
@@ -108,6 +108,14 @@ def test_closed_loop_compliance_matches_26_within_2pct_latency_1() -> None:
     assert max(mag_err) < 0.02, dict(zip(FREQS, mag_err))
     # the paper's law without latency compensation does not: -20 % at 20 Hz
     assert abs(closed_loop_compliance(1, False, 20.0)) < 0.85
+
+
+def test_closed_loop_compliance_with_default_mismatch_latency_1() -> None:
+    """With the default few-% K_t/R/J/b mismatch (and quantisation, noise) the model-based FSF is within 3 %
+    (measured 2.2 % at 5 Hz; the paper's law without compensation: 23 % at 20 Hz). Friction is off."""
+    on = {"enable.mismatch": True, "enable.quantisation": True, "enable.noise": True}
+    mag_err = [abs(abs(closed_loop_compliance(1, True, f, plant_set=on)) - 1) for f in FREQS]
+    assert max(mag_err) < 0.03, dict(zip(FREQS, mag_err))
 
 
 def test_predictor_brings_latency_4_closer_to_26() -> None:
