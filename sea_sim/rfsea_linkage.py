@@ -290,9 +290,9 @@ class RFSEAPlant:
 
     def step(self, tau_m_cmd: float, tau_ext: float = 0.0) -> None:
         """Integrate [t_k, t_{k+1}) with the command from ``latency_samples`` ago; queue ``tau_m_cmd``."""
+        self._limit(float(tau_m_cmd))        # reject a non-finite command before anything changes
         tau, _ = self._limit(float(self.fifo[0]))
         self.fifo.append(float(tau_m_cmd))  # maxlen d: drops the applied one
-        self._limit(float(tau_m_cmd))  # reject non-finite commands now
         self.tau_applied = tau
         tau_eff = tau * self.k_tau
         for _ in range(self.params["substeps"]):

@@ -176,3 +176,11 @@ def test_plant_conserves_energy_without_damping_and_friction():
     assert moved > 0.3                                   # it really fell (gravity did work ~ m g r_c moved)
     work = plant.m * 9.81 * plant.r_c * moved
     assert max(abs(d) for d in drop) < 0.005 * work
+
+
+def test_rejected_command_changes_nothing():
+    plant = RFSEAPlant({"latency_samples": 2, "init_hold": False})
+    plant.step(0.01)
+    with pytest.raises(ParamError, match="not finite"):
+        plant.step(float("inf"))
+    assert list(plant.fifo) == [0.0, 0.01] and plant.k == 1
