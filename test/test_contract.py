@@ -60,3 +60,28 @@ def test_bad_contract_names_topic(tmp_path: Path):
                  "topics:\n  - {name: /x, type: std_msgs/msg/Float64, qos: nope, publisher: dob, subscribers: [], models: [osl_testbed], fields: {}}\n")
     with pytest.raises(ContractError, match="topic /x: unknown qos profile 'nope'"):
         load_contract(p)
+
+
+def test_fast_codec_matches_rclpy_serialization_both_ways():
+    """sea_control.nodes.cdr (what the nodes publish) reads rclpy's bytes and rclpy reads its bytes."""
+    from rclpy.serialization import deserialize_message, serialize_message
+    from sensor_msgs.msg import JointState
+
+    from sea_control.nodes.sampling import codec
+
+    c = load_contract()
+    n = 0
+    for t in c.topics.values():
+        if not t.per_sample:
+            continue
+        cd = codec(t)
+        vals = {s: (-1.0) ** i * math.e ** (i - 3) for i, s in enumerate(t.symbols())}
+        stamp = sample_stamp_ns(123456, 1 / 450)
+        ref = t.pack(vals, stamp)
+        assert cd.decode(serialize_message(ref)) == (stamp, vals), t.name
+        back = deserialize_message(cd.encode(vals, stamp), JointState)
+        assert t.unpack(back) == (stamp, vals) and list(back.name) == t.joints, t.name
+        n += 1
+    assert n >= 10
+    with pytest.raises(ValueError, match="do not match the contract layout|elements, expected"):
+        codec(c.topic("/osl/motor_command")).decode(serialize_message(c.topic("/osl/voltage_desired").pack({"V_des": 1.0}, 0)))

@@ -22,6 +22,7 @@ from sea_control.contract import sample_index
 from sea_control.nodes.base import run_node
 from sea_control.nodes.sampling import Input, SampleNode
 from sea_control.params import ParamTable
+from sea_sim.osl_testbed import OSLMeasurement as _OSLMeasurement
 
 
 class FSFNode(SampleNode):
@@ -54,13 +55,11 @@ class FSFNode(SampleNode):
             self.core.set_params(ch)
 
     def compute(self, stamp_ns: int, x: Dict[str, float]) -> Dict[str, float]:
-        from sea_sim.osl_testbed import OSLMeasurement
-
         k = sample_index(stamp_ns, self.T_s)
         if self.core.predictor is not None and not self._first:
             self.core.predictor.replace_last(x["V_a"])
         self._first = False
-        m = OSLMeasurement(k * self.T_s, x["phi_a"], x["phi_j"], x["phi_a_dot"], x["phi_j_dot"])
+        m = _OSLMeasurement(k * self.T_s, x["phi_a"], x["phi_j"], x["phi_a_dot"], x["phi_j_dot"])
         V_ff = x["V_ff"]
         V_c = self.core.update(m, x["phi_a_des"], x["phi_j_des"], x["phi_a_dot_des"], x["phi_j_dot_des"], V_ff)
         return {"V_des": V_ff + V_c}

@@ -25,13 +25,19 @@ back-EMF brakes, or ``damping``: V_a = -gain * phi_a_dot).
 """
 from __future__ import annotations
 
+import struct
 import sys
 from typing import Any, Dict, List, Optional
 
 from sea_control.contract import msg_class, sample_stamp_ns
 from sea_control.nodes.base import SeaNode, request_stop, run_node, wall
+from sea_control.nodes.cdr import stamp_of
 from sea_control.nodes.plants import ADAPTERS, finite, node_specs
+from sea_control.nodes.sampling import codec
 from sea_control.params import ParamError, ParamSpec, ParamTable
+
+_CLOCK_HDR = b"\x00\x01\x00\x00"
+_STAMP = struct.Struct("<iI")
 
 MODEL_SPEC = ParamSpec("model", "osl_testbed", "plant model", "", choices=tuple(ADAPTERS), read_only=True)
 
@@ -57,16 +63,20 @@ class PlantSim(SeaNode):
         self.cmd_topics = [c.topic(n) for n in self.plant.commands]
         self.clock_pub = self.create_publisher(Clock, "/clock", self.qos("/clock"))
         self.meas_pub = self.create_publisher(msg_class(self.meas_topic.type), self.meas_topic.name, self.qos(self.meas_topic.name))
+        self.meas_codec = codec(self.meas_topic)
+        self.cmd_codecs = [codec(t) for t in self.cmd_topics]
         self.cmd: List[Dict[int, Dict[str, float]]] = [dict() for _ in self.cmd_topics]
         self.latest: List[Optional[tuple]] = [None for _ in self.cmd_topics]
         for i, t in enumerate(self.cmd_topics):
-            self.create_subscription(msg_class(t.type), t.name, lambda m, i=i: self._on_cmd(i, m), self.qos(t.name))
+            self.create_subscription(msg_class(t.type), t.name, lambda m, i=i: self._on_cmd(i, m), self.qos(t.name), raw=True)
         self.started = False
         self.done = False
         self.t_pub = 0.0
         self.t_progress = wall()
         self.fresh = 0
         self.watchdog_steps = 0
+        self._t_start: Optional[float] = None
+        self._t_end: Optional[float] = None
         self.y: Dict[str, float] = {}
         self._y_k = -1
         self.last_u: Dict[str, float] = {}
@@ -75,7 +85,8 @@ class PlantSim(SeaNode):
         if self.mode == "lockstep":
             for t in c.for_model(self.model):
                 if t.per_sample and t.publisher != self.NODE_NAME and t not in self.cmd_topics:
-                    self.create_subscription(msg_class(t.type), t.name, lambda m, n=t.name: self._watch(n, m), self.qos(t.name))
+                    self.create_subscription(msg_class(t.type), t.name, lambda m, n=t.name: self._watch(n, m), self.qos(t.name),
+                                             raw=True)
             self.create_timer(0.01, self._lockstep_tick, clock=self._steady())
             self.stats.deadline_s = 0.0
         else:
@@ -95,23 +106,20 @@ class PlantSim(SeaNode):
 
     # ---- publishing ----------------------------------------------------------------
     def _publish_sample(self) -> None:
-        from rosgraph_msgs.msg import Clock
-
         stamp = sample_stamp_ns(self.k, self.T_s)
-        c = Clock()
-        c.clock.sec, c.clock.nanosec = int(stamp // 1_000_000_000), int(stamp % 1_000_000_000)
-        self.clock_pub.publish(c)
+        # rosgraph_msgs/Clock serialized: encapsulation + builtin_interfaces/Time
+        self.clock_pub.publish(_CLOCK_HDR + _STAMP.pack(int(stamp // 1_000_000_000), int(stamp % 1_000_000_000)))
         if self.mode == "lockstep" or not self.y or self.k != self._y_k:
             self.y = self.plant.measure()
             self._y_k = self.k
-        self.meas_pub.publish(self.meas_topic.pack(self.y, stamp))
+        self.meas_pub.publish(self.meas_codec.encode(self.y, stamp))
         self.t_pub = wall()
 
     def _on_cmd(self, i: int, msg: Any) -> None:
         t_arr = wall()
         try:
-            stamp, vals = self.cmd_topics[i].unpack(msg)
-        except ValueError as e:
+            stamp, vals = self.cmd_codecs[i].decode(msg)
+        except (ValueError, struct.error) as e:
             self.fault("non_finite_input", str(e))
             return
         bad = finite(vals)
@@ -124,8 +132,9 @@ class PlantSim(SeaNode):
             self._try_step()
 
     def _watch(self, name: str, msg: Any) -> None:
-        s = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
-        self.seen[name] = max(s, self.seen.get(name, -1))
+        s = stamp_of(msg)
+        if s > self.seen.get(name, -1):
+            self.seen[name] = s
 
     # ---- lockstep ------------------------------------------------------------------
     def _ready(self) -> bool:
@@ -150,6 +159,7 @@ class PlantSim(SeaNode):
             if self._ready():
                 self.started = True
                 self.get_logger().info(f"lockstep start: model {self.model}, T_s {self.T_s} s, n_steps {self.n_steps}")
+                self._t_start = wall()
                 self._publish_sample()
                 self.t_progress = now
             return
@@ -157,7 +167,7 @@ class PlantSim(SeaNode):
         if idle > float(self.values["lockstep.timeout_s"]):
             self._stop_silent()
         elif now - self.t_pub > float(self.values["lockstep.resend_s"]):
-            self.meas_pub.publish(self.meas_topic.pack(self.y, sample_stamp_ns(self.k, self.T_s)))
+            self.meas_pub.publish(self.meas_codec.encode(self.y, sample_stamp_ns(self.k, self.T_s)))
             self.t_pub = now
 
     def _try_step(self) -> None:
@@ -178,10 +188,8 @@ class PlantSim(SeaNode):
         self.k += 1
         self.t_progress = wall()
         if self.n_steps and self.k >= self.n_steps:
-            self.done = True
             self.get_logger().info(f"lockstep run complete: {self.k} samples")
-            self.publish_diagnostics()
-            request_stop(self, 0)
+            self._finish(0)
             return
         self._publish_sample()
 
@@ -206,9 +214,7 @@ class PlantSim(SeaNode):
         msg = f"lockstep timeout after {self.values['lockstep.timeout_s']} s: silent node {who}"
         self.faults.raise_("stale_input", msg)
         self.get_logger().error(msg)
-        self.done = True
-        self.publish_diagnostics()
-        request_stop(self, 3)
+        self._finish(3)
 
     # ---- real time -----------------------------------------------------------------
     def _realtime_tick(self) -> None:
@@ -216,7 +222,11 @@ class PlantSim(SeaNode):
             return
         now = wall()
         if not self.started:
+            if not self._ready():
+                return
             self.started = True
+            self._t_start = now
+            self.get_logger().info(f"real-time start: model {self.model}, T_s {self.T_s} s, n_steps {self.n_steps}")
             self._publish_sample()
             self._t_tick = now
             return
@@ -243,11 +253,29 @@ class PlantSim(SeaNode):
             self.last_u = u
         self.k += 1
         if self.n_steps and self.k >= self.n_steps:
-            self.done = True
-            self.publish_diagnostics()
-            request_stop(self, 0)
+            self._finish(0)
             return
         self._publish_sample()
+
+    def summary(self) -> Dict[str, Any]:
+        """Run summary (also logged as one ``summary: {json}`` line at the end)."""
+        st = self.stats.summary()
+        steps = max(self.k, 1)
+        wall_s = (self._t_end or wall()) - (self._t_start or wall())
+        return {"model": self.model, "mode": self.mode, "samples": self.k, "T_s": self.T_s, "wall_s": wall_s,
+                "real_time_ratio": (self.k * self.T_s / wall_s) if wall_s > 0 else float("nan"),
+                "fresh_fraction": self.fresh / steps if self.mode == "realtime" else 1.0,
+                "watchdog_steps": self.watchdog_steps, **{k: v for k, v in st.items() if k != "samples"},
+                "faults": dict(self.faults.counts)}
+
+    def _finish(self, status: int) -> None:
+        import json
+
+        self._t_end = wall()
+        self.done = True
+        self.get_logger().info("summary: " + json.dumps(self.summary()))
+        self.publish_diagnostics()
+        request_stop(self, status)
 
     def extra_status(self) -> list:
         from diagnostic_msgs.msg import KeyValue

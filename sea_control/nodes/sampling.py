@@ -25,11 +25,18 @@ naming this node).
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass, field
 from typing import Any, Dict, List, Optional, Tuple
 
 from sea_control.contract import Topic, msg_class
 from sea_control.nodes.base import SeaNode, wall
+from sea_control.nodes.cdr import JointStateCodec
+
+
+def codec(t: Topic) -> JointStateCodec:
+    """The serialized-bytes codec of a per-sample contract topic."""
+    return JointStateCodec(t.joints, {f: fl.symbols for f, fl in t.fields.items()})
 
 
 @dataclass
@@ -52,6 +59,8 @@ class SampleNode(SeaNode):
         self._in_topics: List[Topic] = [self.contract.topic(i.topic) for i in inputs]
         self._out_topics: List[Topic] = [self.contract.topic(o) for o in outputs]
         self._pubs = [self.create_publisher(msg_class(t.type), t.name, self.qos(t.name)) for t in self._out_topics]
+        self._in_codecs = [codec(t) for t in self._in_topics]
+        self._out_codecs = [codec(t) for t in self._out_topics]
         self._buf: List[Dict[int, Dict[str, float]]] = [dict() for _ in inputs]
         self._latest: List[Optional[Tuple[int, Dict[str, float], float]]] = [None for _ in inputs]
         self._pending: List[Tuple[int, float]] = []  # trigger stamps waiting for inputs (stamp, arrival wall time)
@@ -61,7 +70,7 @@ class SampleNode(SeaNode):
         self._last_wall: Optional[float] = None
         self.samples_done = 0
         for idx, t in enumerate(self._in_topics):
-            self.create_subscription(msg_class(t.type), t.name, lambda m, i=idx: self._on_msg(i, m), self.qos(t.name))
+            self.create_subscription(msg_class(t.type), t.name, lambda m, i=idx: self._on_msg(i, m), self.qos(t.name), raw=True)
 
     # ---- to override ------------------------------------------------------------
     def compute(self, stamp_ns: int, x: Dict[str, float]) -> Dict[str, float]:  # pragma: no cover - abstract
@@ -71,8 +80,8 @@ class SampleNode(SeaNode):
     def _on_msg(self, i: int, msg: Any) -> None:
         t_arr = wall()
         try:
-            stamp, vals = self._in_topics[i].unpack(msg)
-        except ValueError as e:
+            stamp, vals = self._in_codecs[i].decode(msg)
+        except (ValueError, struct.error) as e:
             self.fault("non_finite_input", str(e))
             return
         bad = [k for k, v in vals.items() if not math.isfinite(v)]
@@ -136,7 +145,7 @@ class SampleNode(SeaNode):
 
     def _run_sample(self, stamp: int, x: Dict[str, float], t_arr: float) -> None:
         out = self.compute(stamp, x)
-        msgs = [t.pack(out, stamp) for t in self._out_topics]
+        msgs = [c.encode(out, stamp) for c in self._out_codecs]
         for p, m in zip(self._pubs, msgs):
             p.publish(m)
         t_pub = wall()

@@ -1,0 +1,119 @@
+"""Benchmarks of the ROS node graph (issue 4, sec. 8); prints one JSON document.
+
+- ``lockstep``: OSL frequency-response graph (450 Hz) in lockstep, as a ratio to
+  real time: separate processes (EventsExecutor and SingleThreaded), all in one
+  process, with and without the recorder; beside the offline loop's ratio for the
+  same samples, measured in the same run.
+- ``realtime``: the same graph in real-time mode with separate processes, at 450 Hz
+  and at 1 kHz (nominal.T_s = 1 ms in every section): the fraction of plant steps
+  that got a fresh command (computed from the previous measurement), loop latency
+  (y_k published -> command k received at the plant) p50/p99/max, watchdog steps.
+
+Every figure comes from the plant's ``summary:`` log line (sea_control.nodes.plant_sim).
+The machine's load average is recorded beside them: other processes compete for the
+2 cores. Usage::
+
+    .venv/bin/python bench/bench_ros.py [--quick] [--out bench/bench_ros.json]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any, Dict, List
+
+REPO = Path(__file__).resolve().parents[1]
+SCEN = "config/run_osl_frequency_response.yaml"
+_did = [120]
+
+
+def _run(sets: List[str], single: bool = False) -> Dict[str, Any]:
+    _did[0] += 1
+    env = dict(os.environ, ROS_DOMAIN_ID=str(_did[0]), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    out = Path(tempfile.mkdtemp(prefix="bench_ros_"))
+    cmd = [sys.executable, "-m", "sea_control.bringup", SCEN, "--out", str(out)] + (["--single-process"] if single else [])
+    for s in sets:
+        cmd += ["--set", s]
+    load0 = os.getloadavg()[0]
+    r = subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True, timeout=900)
+    text = r.stderr if single else (out / "logs" / "plant_sim.log").read_text()
+    m = re.search(r"summary: (\{.*\})", text)
+    if r.returncode != 0 or not m:
+        return {"error": f"status {r.returncode}", "stderr": r.stderr[-1500:]}
+    s = json.loads(m.group(1))
+    s["loadavg_1min"] = [round(load0, 2), round(os.getloadavg()[0], 2)]
+    return s
+
+
+def _offline_ratio(duration_s: float) -> float:
+    from sea_control.core.freq_id import log_frequencies, wavelet_schedule, wavelet_signal
+    from sea_control.experiments import osl_frequency_response as fr
+    from sea_control.experiments.cli import resolve_params
+    from sea_control.experiments.osl_loop import OSLLoop
+    from sea_control.params import load_params_file
+    from sea_control.share import config_path
+
+    cfg = fr.configurations(resolve_params(fr.tables(), load_params_file(config_path("osl_frequency_response"))))["dob_on"]
+    ex = cfg["experiment"]
+    sched = wavelet_schedule(log_frequencies(ex["f_lo_hz"], ex["f_hi_hz"], ex["per_decade"]), ex["repetitions"],
+                             ex["cycles"], ex["min_wavelet_s"], ex["pause_s"])
+    loop = OSLLoop.build(cfg, seed=0)
+    t0 = time.perf_counter()
+    loop.run(duration_s, lambda t: wavelet_signal(t, sched, ex["amplitude_rad"]))
+    return duration_s / (time.perf_counter() - t0)
+
+
+def _keep(s: Dict[str, Any], keys: List[str]) -> Dict[str, Any]:
+    return {k: s[k] for k in keys if k in s} if "error" not in s else s
+
+
+def main(argv: List[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help="short runs (10 s real time) instead of 60 s")
+    ap.add_argument("--out", default=None, help="also write the JSON here")
+    a = ap.parse_args(argv)
+    ls_s = 10.0 if a.quick else 20.0
+    rt_s = 10.0 if a.quick else 60.0
+    K_LS = ["real_time_ratio", "samples", "wall_s", "latency_p50_s", "latency_p99_s", "loadavg_1min"]
+    K_RT = ["samples", "fresh_fraction", "watchdog_steps", "latency_p50_s", "latency_p99_s", "latency_max_s",
+            "period_p50_s", "period_p99_s", "period_max_s", "missed_deadlines", "loadavg_1min"]
+    res: Dict[str, Any] = {"bench": "bench_ros", "cpu_count": os.cpu_count(), "lockstep_sim_s": ls_s, "realtime_s": rt_s}
+    d = f"sea_run.duration_s={ls_s}"
+    res["offline_loop_real_time_ratio"] = _offline_ratio(ls_s)
+    lock = {
+        "processes_events": _run([d, "sea_run.nodes=[plant_sim,gait_trajectory,fsf_controller,dob]"]),
+        "processes_single_threaded": _run([d, "sea_run.nodes=[plant_sim,gait_trajectory,fsf_controller,dob]",
+                                           "sea_run.executor=single_threaded"]),
+        "processes_events_with_recorder": _run([d]),
+        "single_process_events": _run([d, "sea_run.nodes=[plant_sim,gait_trajectory,fsf_controller,dob]"], single=True),
+        "single_process_single_threaded": _run([d, "sea_run.nodes=[plant_sim,gait_trajectory,fsf_controller,dob]",
+                                                "sea_run.executor=single_threaded"], single=True),
+        "single_process_with_recorder": _run([d], single=True),
+    }
+    res["lockstep_450hz"] = {k: _keep(v, K_LS) for k, v in lock.items()}
+    res["lockstep_targets"] = {"processes_ratio_min": 1.5, "single_process_ratio_min": 5.0}
+    rt = f"sea_run.duration_s={rt_s}"
+    T1k = [f"{s}.nominal.T_s=0.001" for s in ("plant_sim", "fsf_controller", "dob")]
+    res["realtime"] = {
+        "450hz_processes_events": _keep(_run([rt, "sea_run.mode=realtime", "sea_run.nodes=[plant_sim,gait_trajectory,fsf_controller,dob]"]), K_RT),
+        "450hz_processes_single_threaded": _keep(_run([rt, "sea_run.mode=realtime", "sea_run.executor=single_threaded",
+                                                       "sea_run.nodes=[plant_sim,gait_trajectory,fsf_controller,dob]"]), K_RT),
+        "450hz_processes_events_with_recorder": _keep(_run([rt, "sea_run.mode=realtime"]), K_RT),
+        "1khz_processes_events": _keep(_run([rt, "sea_run.mode=realtime", "sea_run.nodes=[plant_sim,gait_trajectory,fsf_controller,dob]"] + T1k), K_RT),
+    }
+    res["realtime_target_fresh_fraction"] = 0.995
+    txt = json.dumps(res, indent=2)
+    print(txt)
+    if a.out:
+        Path(a.out).write_text(txt + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
