@@ -52,19 +52,59 @@ import os
 import struct
 import threading
 import time
+import zlib
 from dataclasses import dataclass, field
+from io import BytesIO
 from pathlib import Path
-from typing import Any, Dict, Iterable, Iterator, List, Mapping, Optional, Tuple, Union
+from typing import Any, Dict, Iterable, Iterator, List, Mapping, NamedTuple, Optional, Tuple, Union
 
 import yaml
-from mcap.exceptions import InvalidMagic, McapError
-from mcap.records import Channel, Chunk, DataEnd, Footer, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.exceptions import McapError
+from mcap.records import Channel, Chunk, Metadata, Schema
+from mcap import stream_reader as _sr
+from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer as McapWriter
 
 PARAMS_METADATA = "sea_control.parameters"
 _Dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
 _INF = {"sec": 9223372036, "nsec": 854775807}
+
+
+_U64 = struct.Struct("<Q")
+_MSG_HDR = struct.Struct("<HIQQ")  # MCAP Message record: channel_id, sequence, log_time, publish_time
+
+
+def _chunk(body: bytes) -> Chunk:
+    """A Chunk from the body of a chunk record (start, end, uncompressed size, crc, compression, records)."""
+    start, end, usize, crc = struct.unpack_from("<QQQI", body, 0)
+    (cl,) = struct.unpack_from("<I", body, 28)
+    comp = body[32:32 + cl].decode()
+    (dl,) = _U64.unpack_from(body, 32 + cl)
+    o = 40 + cl
+    if o + dl > len(body):
+        raise ValueError("chunk data exceeds its record")
+    return Chunk(compression=comp, data=body[o:o + dl], message_end_time=end, message_start_time=start,
+                 uncompressed_crc=crc, uncompressed_size=usize)
+
+
+def _record(raw: bytes) -> Any:
+    """Parse one schema/channel/metadata record (opcode + length + body) with the mcap library."""
+    return next(StreamReader(BytesIO(raw), skip_magic=True).records)
+
+
+def _decompress(chunk: Chunk) -> bytes:
+    """Uncompressed records of a chunk, CRC-checked (raises on damage)."""
+    if chunk.compression == "zstd":
+        data = _sr.zstandard.decompress(chunk.data, chunk.uncompressed_size)
+    elif chunk.compression == "lz4":
+        data = _sr.lz4.decompress(chunk.data)
+    elif chunk.compression == "":
+        data = chunk.data
+    else:
+        raise BagError(f"unsupported chunk compression {chunk.compression!r}")
+    if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
+        raise ValueError("chunk CRC mismatch")
+    return bytes(data)
 
 
 class BagError(Exception):
@@ -322,8 +362,9 @@ class Recovery:
                 "metadata_yaml_counts": self.metadata_counts}
 
 
-@dataclass(frozen=True)
-class BagMessage:
+class BagMessage(NamedTuple):
+    """One recorded message: topic, type, receive and source time [ns], DDS sequence number, CDR bytes."""
+
     topic: str
     msgtype: str
     log_time_ns: int
@@ -382,56 +423,86 @@ class BagReader:
     def _scan(self, wanted: Optional[set], count_only: bool = False) -> Iterator[BagMessage]:
         schemas: Dict[int, str] = {}
         rec = Recovery(bytes_total=self.recovery.bytes_total, metadata_counts=self.recovery.metadata_counts)
-        counts: Dict[str, int] = {}
+        counts: Dict[int, int] = {}
+        chans = self._channels
         with open(self.mcap_path, "rb") as f:
-            reader = StreamReader(f, emit_chunks=True, record_size_limit=1 << 31)
+            if f.read(8) != b"\x89MCAP0\r\n":
+                raise BagError(f"{self.mcap_path} is not a readable MCAP file (no MCAP magic at its start)")
+            footer = False
             try:
-                for record in reader.records:
-                    if isinstance(record, Chunk):
+                while True:
+                    hdr = f.read(9)
+                    if len(hdr) < 9:
+                        raise EOFError("file ends inside a record header")
+                    op = hdr[0]
+                    (ln,) = _U64.unpack_from(hdr, 1)
+                    if ln > (1 << 31):
+                        raise ValueError(f"record length {ln} is implausible")
+                    if op == 0x07:          # message index: not needed to stream
+                        f.seek(ln, 1)
+                        if f.tell() > rec.bytes_total:
+                            raise EOFError("file ends inside a message index")
+                        continue
+                    body = f.read(ln)
+                    if len(body) < ln:
+                        raise EOFError("file ends inside a record")
+                    if op == 0x06:
                         try:
-                            inner = breakup_chunk(record, validate_crc=True)
+                            data = _decompress(_chunk(body))
                         except Exception as e:  # CRC or decompression failure: damaged from here on
                             rec.complete, rec.reason = False, f"damaged chunk ({e})"
                             break
                         rec.chunks_read += 1
-                        records: Iterable[Any] = inner
-                    else:
-                        records = (record,)
-                    for r in records:
-                        if isinstance(r, Message):
-                            topic, mtype = self._channels.get(r.channel_id, ("", ""))
-                            rec.messages += 1
-                            rec.last_log_time_ns = max(rec.last_log_time_ns, r.log_time)
-                            counts[topic] = counts.get(topic, 0) + 1
-                            if not count_only and (wanted is None or topic in wanted):
-                                yield BagMessage(topic, mtype, r.log_time, r.publish_time, r.sequence, r.data)
-                        elif isinstance(r, Schema):
-                            schemas[r.id] = r.name
-                        elif isinstance(r, Channel):
-                            self._add_channel(r, schemas)
-                        elif isinstance(r, Metadata) and r.name == PARAMS_METADATA and count_only:
-                            for node, js in r.metadata.items():
-                                try:
-                                    self.parameters.setdefault(node, {}).update(json.loads(js))
-                                except json.JSONDecodeError:
-                                    pass
+                        o, n = 0, len(data)
+                        while o < n:
+                            op2 = data[o]
+                            (ln2,) = _U64.unpack_from(data, o + 1)
+                            bo = o + 9
+                            if op2 == 0x05:
+                                cid, seq, lt, pt = _MSG_HDR.unpack_from(data, bo)
+                                rec.messages += 1
+                                counts[cid] = counts.get(cid, 0) + 1
+                                if lt > rec.last_log_time_ns:
+                                    rec.last_log_time_ns = lt
+                                if not count_only:
+                                    topic, mtype = chans.get(cid, ("", ""))
+                                    if wanted is None or topic in wanted:
+                                        yield BagMessage(topic, mtype, lt, pt, seq, data[bo + 22: bo + ln2])
+                            elif op2 in (0x03, 0x04):
+                                self._meta_record(_record(data[o: bo + ln2]), schemas, count_only)
+                            o = bo + ln2
+                    elif op in (0x03, 0x04, 0x0C):
+                        self._meta_record(_record(hdr + body), schemas, count_only)
+                    elif op == 0x02:
+                        footer = True
+                        break
                     rec.bytes_read = f.tell()
-                    if isinstance(record, (DataEnd, Footer)):
-                        rec.bytes_read = rec.bytes_total
-            except InvalidMagic as e:
-                raise BagError(f"{self.mcap_path} is not a readable MCAP file ({e})") from None
-            except (McapError, struct.error, EOFError) as e:
+                if footer:
+                    rec.bytes_read = rec.bytes_total
+            except (McapError, struct.error, EOFError, StopIteration, ValueError, KeyError, UnicodeDecodeError) as e:
                 if rec.messages == 0 and rec.chunks_read == 0 and not self._channels:
                     raise BagError(f"{self.mcap_path} is not a readable MCAP file ({e})") from None
+                rec.reason = rec.reason or (f"file ends inside a record (no summary/footer)" if isinstance(e, EOFError)
+                                            else f"damaged record ({type(e).__name__}: {e})")
+            if not footer:
                 rec.complete = False
-                rec.reason = rec.reason or "file ends inside a record (no summary/footer)"
-            except (ValueError, KeyError, OSError, UnicodeDecodeError) as e:
-                rec.complete, rec.reason = False, f"damaged record ({type(e).__name__}: {e})"
+                rec.reason = rec.reason or "no footer"
         if count_only:
-            for name, n in counts.items():
-                if name in self.topics:
-                    self.topics[name].count = n
+            for t in self.topics.values():
+                t.count = sum(counts.get(c, 0) for c in t.channel_ids)
             self.recovery = rec
+
+    def _meta_record(self, r: Any, schemas: Dict[int, str], count_only: bool) -> None:
+        if isinstance(r, Schema):
+            schemas[r.id] = r.name
+        elif isinstance(r, Channel):
+            self._add_channel(r, schemas)
+        elif isinstance(r, Metadata) and r.name == PARAMS_METADATA and count_only:
+            for node, js in r.metadata.items():
+                try:
+                    self.parameters.setdefault(node, {}).update(json.loads(js))
+                except json.JSONDecodeError:
+                    pass
 
     def _add_channel(self, ch: Channel, schemas: Mapping[int, str]) -> None:
         mtype = schemas.get(ch.schema_id, "")

@@ -64,6 +64,55 @@ def decode_joint_state(data: bytes) -> Tuple[int, List[float], List[float], List
     return sec * 1_000_000_000 + nsec, out[0], out[1], out[2]
 
 
+def _layout(data: bytes) -> Optional[Tuple[int, bytes, int, struct.Struct, Tuple[int, int, int], List[Tuple[int, int]]]]:
+    """Fixed layout of a JointState message, for messages of the same length and names."""
+    o = 16 + _U32.unpack_from(data, 12)[0]
+    o = 4 + ((o - 4 + 3) & ~3)
+    (cnt,) = _U32.unpack_from(data, o)
+    o += 4
+    for _ in range(cnt):
+        o = 4 + ((o - 4 + 3) & ~3)
+        o += 4 + _U32.unpack_from(data, o)[0]
+    fmt, start, prev, counts, checks = "<", None, None, [], []
+    for _ in range(3):
+        o = 4 + ((o - 4 + 3) & ~3)
+        (n,) = _U32.unpack_from(data, o)
+        checks.append((o, n))
+        o += 4
+        counts.append(n)
+        if n:
+            o = 4 + ((o - 4 + 7) & ~7)
+            if start is None:
+                start = o
+            elif o > prev:
+                fmt += f"{o - prev}x"
+            fmt += f"{n}d"
+            o += 8 * n
+            prev = o
+    if start is None:
+        return None
+    return len(data), bytes(data[12:checks[0][0]]), start, struct.Struct(fmt), tuple(counts), checks
+
+
+class FastJointState:
+    """:func:`decode_joint_state` with the layout cached: one struct call per message of a known layout."""
+
+    def __init__(self) -> None:
+        self.lay: Any = None
+
+    def decode(self, data: bytes) -> Tuple[int, Tuple[int, int, int], Tuple[float, ...]]:
+        """``(stamp_ns, (n_position, n_velocity, n_effort), all floats in that order)``."""
+        L = self.lay
+        if L is not None and len(data) == L[0] and data[12:L[5][0][0]] == L[1] and \
+                all(_U32.unpack_from(data, o)[0] == n for o, n in L[5][1:]):
+            sec, nsec = _STAMP.unpack_from(data, 4)
+            return sec * 1_000_000_000 + nsec, L[4], L[3].unpack_from(data, L[2])
+        stamp, p, v, e = decode_joint_state(data)
+        if data[1] == 1:
+            self.lay = _layout(data)
+        return stamp, (len(p), len(v), len(e)), tuple(p) + tuple(v) + tuple(e)
+
+
 def deserialize(data: bytes, msgtype: str) -> Any:
     """A message object of ``msgtype`` (rclpy if importable, else rosbags' Jazzy typestore)."""
     try:
@@ -77,55 +126,45 @@ def deserialize(data: bytes, msgtype: str) -> Any:
         return md.deserialize_cdr_le(data[4:], 0, md.cls, ts)[0]
 
 
-@dataclass
 class TopicStats:
-    """Counts, drops and timing of one topic (times in s, k = sample index)."""
+    """Counts, drops and timing of one topic (times in s, k = sample index), summarised vectorised at the end."""
 
-    count: int = 0
-    dds_seq_gaps: int = 0
-    dds_seq_missing: int = 0
-    k_first: Optional[int] = None
-    k_last: Optional[int] = None
-    k_missing: int = 0
-    k_duplicates: int = 0
-    k_gaps: List[Tuple[int, int]] = field(default_factory=list)
-    _last_seq: int = 0
-    _last_k: Optional[int] = None
-    _recv: array = field(default_factory=lambda: array("q"))
+    def __init__(self) -> None:
+        self.seq = array("q")
+        self.k = array("q")
+        self.recv = array("q")
+        self.count = 0
 
     def add(self, seq: int, k: Optional[int], recv_ns: int) -> None:
-        self.count += 1
-        if seq and self._last_seq and seq > self._last_seq + 1:
-            self.dds_seq_gaps += 1
-            self.dds_seq_missing += seq - self._last_seq - 1
-        if seq:
-            self._last_seq = seq
-        self._recv.append(recv_ns)
-        if k is None:
-            return
-        if self.k_first is None:
-            self.k_first = k
-        if self._last_k is not None:
-            if k == self._last_k:
-                self.k_duplicates += 1
-            elif k > self._last_k + 1:
-                self.k_missing += k - self._last_k - 1
-                if len(self.k_gaps) < 20:
-                    self.k_gaps.append((self._last_k, k))
-        self._last_k = k if self._last_k is None else max(k, self._last_k)
-        self.k_last = self._last_k
-
-    def summary(self) -> Dict[str, Any]:
-        r = np.diff(np.frombuffer(self._recv, dtype=np.int64)) * 1e-9 if len(self._recv) > 1 else np.zeros(0)
-        q = (lambda p: float(np.percentile(r, p)) if r.size else float("nan"))
-        return {"count": self.count, "dds_sequence_gaps": self.dds_seq_gaps, "dds_sequence_missing": self.dds_seq_missing,
-                "k_first": self.k_first, "k_last": self.k_last, "k_missing": self.k_missing,
-                "k_duplicates": self.k_duplicates, "k_gaps_first": [list(g) for g in self.k_gaps],
-                "receive_interval_p50_s": q(50), "receive_interval_p99_s": q(99),
-                "receive_interval_max_s": float(r.max()) if r.size else float("nan")}
+        self.seq.append(seq)
+        self.recv.append(recv_ns)
+        if k is not None:
+            self.k.append(k)
 
     def intervals_s(self) -> np.ndarray:
-        return np.diff(np.frombuffer(self._recv, dtype=np.int64)) * 1e-9
+        return np.diff(np.frombuffer(self.recv, dtype=np.int64)) * 1e-9
+
+    def summary(self) -> Dict[str, Any]:
+        seq = np.frombuffer(self.seq, dtype=np.int64)
+        seq = seq[seq > 0]
+        ds = np.diff(seq)
+        gaps = ds[ds > 1]
+        k = np.frombuffer(self.k, dtype=np.int64)
+        out: Dict[str, Any] = {"count": len(self.recv), "dds_sequence_gaps": int(gaps.size),
+                               "dds_sequence_missing": int((gaps - 1).sum()),
+                               "k_first": None, "k_last": None, "k_missing": 0, "k_duplicates": 0, "k_gaps_first": []}
+        if k.size:
+            u = np.unique(k)
+            dk = np.diff(u)
+            g = np.flatnonzero(dk > 1)
+            out.update({"k_first": int(u[0]), "k_last": int(u[-1]), "k_missing": int((dk[g] - 1).sum()),
+                        "k_duplicates": int(k.size - u.size),
+                        "k_gaps_first": [[int(u[i]), int(u[i + 1])] for i in g[:20]]})
+        r = self.intervals_s()
+        q = (lambda p: float(np.percentile(r, p)) if r.size else None)
+        out.update({"receive_interval_p50_s": q(50), "receive_interval_p99_s": q(99),
+                    "receive_interval_max_s": float(r.max()) if r.size else None})
+        return out
 
 
 @dataclass
@@ -148,6 +187,27 @@ class _Columns:
         self.cols = {s: array("d") for s in topic.symbols()}
         self.bad = 0
         self.last_k: Optional[int] = None
+        self.fast = FastJointState()
+        by = {f: len(v.symbols) for f, v in topic.fields.items()}
+        self.want = tuple(by.get(f, 0) for f in ("position", "velocity", "effort"))
+        self.flat = [self.cols[sym] for f in ("position", "velocity", "effort") if f in topic.fields
+                     for sym in topic.fields[f].symbols]
+
+    def add_fast(self, data: bytes, recv: int, dt_ns: int) -> Optional[int]:
+        """Decode and append one message; returns its sample index k."""
+        stamp, counts, vals = self.fast.decode(data)
+        k = stamp // dt_ns if dt_ns > 0 else -1
+        if counts != self.want:
+            self.bad += 1
+            return k
+        if self.last_k is not None and k <= self.last_k:
+            return k
+        self.last_k = k
+        self.k.append(k)
+        self.recv.append(recv)
+        for col, v in zip(self.flat, vals):
+            col.append(v)
+        return k
 
     def add(self, k: int, recv: int, arrays: Tuple[List[float], List[float], List[float]]) -> None:
         if self.last_k is not None and k <= self.last_k:
@@ -212,15 +272,15 @@ def extract(reader: BagReader, contract: Contract, dt_ns: int, keep_other: Tuple
         t = contract.topics.get(m.topic)
         k = None
         if t is not None and t.per_sample and m.msgtype == "sensor_msgs/msg/JointState":
-            try:
-                stamp, pos, vel, eff = decode_joint_state(m.data)
-            except (struct.error, ValueError, IndexError) as e:
-                raise BagError(f"{m.topic}: a message is not a valid sensor_msgs/msg/JointState ({e})") from None
-            k = stamp // dt_ns if dt_ns > 0 else None
             c = cols.get(m.topic)
             if c is None:
                 c = cols[m.topic] = _Columns(t)
-            c.add(k if k is not None else -1, m.log_time_ns, (pos, vel, eff))
+            try:
+                k = c.add_fast(m.data, m.log_time_ns, dt_ns)
+            except (struct.error, ValueError, IndexError) as e:
+                raise BagError(f"{m.topic}: a message is not a valid sensor_msgs/msg/JointState ({e})") from None
+            if dt_ns <= 0:
+                k = None
         elif m.topic in other:
             other[m.topic].append((m.log_time_ns, deserialize(m.data, m.msgtype)))
         stats[m.topic].add(0 if m.topic in multi else m.sequence, k, m.log_time_ns)
