@@ -11,9 +11,11 @@ rho the paper never defines; with F_m as the input that factor is 1. Q is the
 second-order Butterworth (10), Q(s) = 1 / ((s/w_c)^2 + 1.4142 (s/w_c) + 1).
 Both Q and Q P_n^-1 are discretised once (bilinear, prewarped at w_c) and
 
-    d_hat_k = [Q P_n^-1](F_s)_k - [Q z^-d](F_m)_k,    F_m,k = F_c,k - d_hat_k
+    d_hat_k = [Q P_n^-1](F_s)_k - [Q](F_m)_{k-1-d},    F_m,k = F_c,k - d_hat_k
 
-with d the command latency of the drive (the DOB's model of the delay).
+with d the command latency of the drive: F_s at t_k is first affected by the
+command that acted over [t_{k-1}, t_k), i.e. F_m,{k-1-d} (the DOB's model of
+the delay).
 
 Arm position loop (Figs. 1, 7, 8): a PID on the arm angle gives a torque,
 converted to force by f(phi)^-1 (14), plus the gravity feedforward (31) with
