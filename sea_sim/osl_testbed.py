@@ -78,9 +78,9 @@ def plant_table() -> ParamTable:
     """
     S = ParamSpec
     specs = list(nominal_specs()) + [
-        S("mismatch.K_t", -0.03, "true K_t = nominal.K_t * (1 + mismatch.K_t)", "", -0.5, 0.5),
-        S("mismatch.R", 0.04, "true R = nominal.R * (1 + mismatch.R)", "", -0.5, 0.5),
-        S("mismatch.J", 0.05, "true J = nominal.J * (1 + mismatch.J)", "", -0.5, 0.5),
+        S("mismatch.K_t", -0.03, "true K_t = nominal.K_t * (1 + mismatch.K_t)", "", -0.9, 9.0),
+        S("mismatch.R", 0.04, "true R = nominal.R * (1 + mismatch.R)", "", -0.9, 9.0),
+        S("mismatch.J", 0.05, "true J = nominal.J * (1 + mismatch.J)", "", -0.9, 9.0),
         S("mismatch.b", 0.05, "true b = nominal.b * (1 + mismatch.b)", "", -0.5, 5.0),
         S("friction.coulomb_nm", 0.02, "gearbox Coulomb friction F_c, at the motor shaft (x N for joint frame)", "N m", 0.0, 5.0),
         S("friction.stiction_nm", 0.03, "gearbox breakaway friction F_s >= F_c, at the motor shaft", "N m", 0.0, 5.0),
@@ -90,8 +90,8 @@ def plant_table() -> ParamTable:
         S("encoder_resolution_deg", 0.022, "encoder quantisation step of phi_a, phi_j (motor frame)", "deg", 1e-6, 10.0),
         S("noise.phi_std_rad", 1.0e-4, "std of Gaussian noise on measured phi_a, phi_j (motor frame)", "rad", 0.0, 1.0),
         S("noise.phi_dot_std_rad_s", 0.05, "std of Gaussian noise on measured phi_a', phi_j' (motor frame)", "rad/s", 0.0, 100.0),
-        S("v_supply", 48.0, "driver supply: applied |V_a| <= v_supply (assumed 48 V: the gait's swing needs 42 V of back-EMF)", "V", 1.0, 1000.0),
-        S("i_max_a", 30.0, "driver current limit |I_a| (used only with enable.current_limit)", "A", 0.1, 1000.0),
+        S("v_supply", 48.0, "driver supply: applied abs(V_a) <= v_supply (assumed 48 V: the gait's swing needs 42 V of back-EMF)", "V", 1.0, 1000.0),
+        S("i_max_a", 30.0, "driver current limit on abs(I_a) (used only with enable.current_limit)", "A", 0.1, 1000.0),
         S("enable.current_limit", False, "switch for the driver current limit (off: no published figure)", ""),
         S("substeps", 10, "internal integration substeps per controller sample", "", 1, 1000, read_only=True),
         S("env.mode", "ideal", "environment motor: ideal (kinematic) or motor (servo with limits)", "", choices=("ideal", "motor")),

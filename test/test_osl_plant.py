@@ -78,7 +78,7 @@ def test_bad_parameters_and_inputs_rejected() -> None:
     with pytest.raises(ParamError, match="read-only"):
         pl.set_params({"latency_samples": 3})
     with pytest.raises(ParamError, match="mismatch.R"):
-        pl.set_params({"mismatch.R": 2.0, "friction.coulomb_nm": 0.1})
+        pl.set_params({"mismatch.R": 20.0, "friction.coulomb_nm": 0.1})
     assert pl.params["friction.coulomb_nm"] == 0.02
     with pytest.raises(ValueError, match="V_a = nan is not finite"):
         pl.step(float("nan"), 0.0)
