@@ -299,3 +299,21 @@ def main(argv: Optional[List[str]] = None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
+
+
+def launch_description(scenario: str, sets: Optional[List[str]] = None, out: Optional[str] = None) -> Any:
+    """A ``launch.LaunchDescription`` of a scenario for ``ros2 launch`` on a Jazzy install.
+
+    The same resolution as ``sea_run`` (the experiment's tables, params files, ``sets``):
+    the resolved parameters are written to ``out/params.yaml`` and every node gets them
+    as its params file. Used by ``launch/*.launch.py``; not testable here (no
+    ``launch`` package in the PyPI wheels), so it is kept this thin.
+    """
+    from launch import LaunchDescription
+    from launch_ros.actions import Node
+
+    outp = Path(out or Path("runs") / f"{Path(scenario).stem}_{time.strftime('%Y%m%dT%H%M%S')}")
+    run, nodes = resolve_run(scenario, list(sets or []), outp)
+    params = write_params(nodes, outp / "params.yaml")
+    return LaunchDescription([Node(package="sea_control", executable=n, name=n, output="screen", parameters=[str(params)])
+                              for n in run["nodes"]])
