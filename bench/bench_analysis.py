@@ -83,10 +83,15 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--minutes", type=float, default=10.0)
     ap.add_argument("--keep", default=None, help="write the bag here and keep it")
+    ap.add_argument("--bag", default=None, help="analyse this existing bench bag (written by --keep) instead")
     args = ap.parse_args(argv)
-    tmp = Path(args.keep) if args.keep else Path(tempfile.mkdtemp()) / "bench_bag"
+    tmp = Path(args.bag or args.keep or Path(tempfile.mkdtemp()) / "bench_bag")
     t0 = time.perf_counter()
-    n = make_bag(tmp, args.minutes)
+    if args.bag:
+        from sea_control.bagio import BagReader
+        n = BagReader(tmp).recovery.messages
+    else:
+        n = make_bag(tmp, args.minutes)
     t_write = time.perf_counter() - t0
     size = sum(f.stat().st_size for f in tmp.iterdir())
     r = subprocess.run([sys.executable, "-c", CHILD, str(tmp)], capture_output=True, text=True,
@@ -103,7 +108,9 @@ def main(argv=None) -> int:
            "realtime_factor": round(args.minutes * 60 / res["wall_s"], 1),
            "target": "a 10-minute 1 kHz bag in well under a minute"}
     print(json.dumps(out, indent=1))
-    if not args.keep:
+    if args.bag:
+        out.pop("write_s"), out.pop("write_messages_per_s")
+    if not (args.keep or args.bag):
         import shutil
         shutil.rmtree(tmp.parent, ignore_errors=True)
     return 0

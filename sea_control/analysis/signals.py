@@ -195,7 +195,13 @@ class _Columns:
 
     def add_fast(self, data: bytes, recv: int, dt_ns: int) -> Optional[int]:
         """Decode and append one message; returns its sample index k."""
-        stamp, counts, vals = self.fast.decode(data)
+        L = self.fast.lay
+        if L is not None and len(data) == L[0] and data[12:L[5][0][0]] == L[1] and \
+                _U32.unpack_from(data, L[5][1][0])[0] == L[5][1][1] and _U32.unpack_from(data, L[5][2][0])[0] == L[5][2][1]:
+            sec, nsec = _STAMP.unpack_from(data, 4)
+            stamp, counts, vals = sec * 1_000_000_000 + nsec, L[4], L[3].unpack_from(data, L[2])
+        else:
+            stamp, counts, vals = self.fast.decode(data)
         k = stamp // dt_ns if dt_ns > 0 else -1
         if counts != self.want:
             self.bad += 1
@@ -227,8 +233,9 @@ class _Columns:
             self.cols[s].append(v)
 
     def freeze(self) -> Signals:
-        return Signals(np.frombuffer(self.k, dtype=np.int64).copy(), np.frombuffer(self.recv, dtype=np.int64).copy(),
-                       {s: np.frombuffer(c, dtype=np.float64).copy() for s, c in self.cols.items()})
+        # views on the arrays (no copy: the peak memory is one copy of the signals)
+        return Signals(np.frombuffer(self.k, dtype=np.int64), np.frombuffer(self.recv, dtype=np.int64),
+                       {s: np.frombuffer(c, dtype=np.float64) for s, c in self.cols.items()})
 
 
 def _progress(total: int) -> Callable[[int], None]:
@@ -264,26 +271,38 @@ def extract(reader: BagReader, contract: Contract, dt_ns: int, keep_other: Tuple
     multi = {n for n, t in contract.topics.items() if t.publisher == "*"} | {n for n in reader.topics if n not in contract.topics}
     other: Dict[str, List[Any]] = {n: [] for n in keep_other}
     show = _progress(reader.recovery.messages if progress else 0)
+    per_sample = {n for n, t in contract.topics.items() if t.per_sample and t.type == "sensor_msgs/msg/JointState"}
+    handlers: Dict[str, Any] = {}
     i = 0
+    tick = 20000 if progress else 1 << 62
     for m in reader.messages():
         i += 1
-        if i % 5000 == 0:
+        if i % tick == 0:
             show(i)
-        t = contract.topics.get(m.topic)
-        k = None
-        if t is not None and t.per_sample and m.msgtype == "sensor_msgs/msg/JointState":
-            c = cols.get(m.topic)
-            if c is None:
-                c = cols[m.topic] = _Columns(t)
+        topic = m.topic
+        h = handlers.get(topic)
+        if h is None:
+            st = stats.setdefault(topic, TopicStats())
+            if topic in per_sample and m.msgtype == "sensor_msgs/msg/JointState":
+                c = cols[topic] = _Columns(contract.topics[topic])
+                h = (1, c, st, topic in multi)
+            else:
+                h = (2 if topic in other else 0, None, st, topic in multi)
+            handlers[topic] = h
+        kind, c, st, is_multi = h
+        if kind == 1:
             try:
                 k = c.add_fast(m.data, m.log_time_ns, dt_ns)
             except (struct.error, ValueError, IndexError) as e:
-                raise BagError(f"{m.topic}: a message is not a valid sensor_msgs/msg/JointState ({e})") from None
-            if dt_ns <= 0:
-                k = None
-        elif m.topic in other:
-            other[m.topic].append((m.log_time_ns, deserialize(m.data, m.msgtype)))
-        stats[m.topic].add(0 if m.topic in multi else m.sequence, k, m.log_time_ns)
+                raise BagError(f"{topic}: a message is not a valid sensor_msgs/msg/JointState ({e})") from None
+            st.seq.append(0 if is_multi else m.sequence)
+            st.recv.append(m.log_time_ns)
+            if dt_ns > 0:
+                st.k.append(k)
+            continue
+        if kind == 2:
+            other[topic].append((m.log_time_ns, deserialize(m.data, m.msgtype)))
+        st.add(0 if is_multi else m.sequence, None, m.log_time_ns)
     show(reader.recovery.messages)
     sig = {}
     for name, c in cols.items():
