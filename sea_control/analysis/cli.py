@@ -134,8 +134,21 @@ def _fmt(v: Any) -> str:
     return "-" if v is None else str(v)
 
 
+def run_name(s: Mapping[str, Any]) -> str:
+    """Short name of a run: the bag directory, or its parent when it is sea_run's ``bag``."""
+    p = Path(s["bag"])
+    return p.parent.name if p.name == "bag" and p.parent.name else p.name
+
+
+def _papers(summaries: List[Dict[str, Any]]) -> List[Tuple[str, Dict[str, Any]]]:
+    seen: Dict[str, Dict[str, Any]] = {}
+    for s in summaries:
+        seen.setdefault(s.get("configuration") or s["experiment"], _flat(s.get("paper", {})))
+    return list(seen.items())
+
+
 def metric_rows(summaries: List[Dict[str, Any]]) -> List[List[str]]:
-    """Rows ``[metric, value per bag..., paper]`` of the numeric metrics (points and frequencies left out)."""
+    """Rows ``[metric, value per bag..., paper per configuration]`` of the numeric metrics."""
     keys: List[str] = []
     flats = []
     for s in summaries:
@@ -143,18 +156,20 @@ def metric_rows(summaries: List[Dict[str, Any]]) -> List[List[str]]:
              if not k.startswith(("points.", "frequencies_hz")) and not isinstance(v, str)}
         flats.append(f)
         keys += [k for k in f if k not in keys]
-    paper = _flat(summaries[0].get("paper", {}))
-    return [[k] + [_fmt(f.get(k)) for f in flats] + [_fmt(paper.get(k))] for k in keys]
+    papers = _papers(summaries)
+    return [[k] + [_fmt(f.get(k)) for f in flats] + [_fmt(p.get(k)) for _, p in papers] for k in keys]
 
 
 def render(summaries: List[Dict[str, Any]], fmt: str = "table") -> str:
     """The results as a plain-text table or Markdown (one column per bag, then the paper)."""
-    heads = ["metric"] + [f"{Path(s['bag']).name} ({s['configuration'] or s['experiment']})" for s in summaries] + ["paper"]
+    papers = _papers(summaries)
+    heads = (["metric"] + [f"{run_name(s)} ({s['configuration'] or s['experiment']})" for s in summaries]
+             + (["paper"] if len(papers) == 1 else [f"paper ({c})" for c, _ in papers]))
     rows = metric_rows(summaries)
     trows = []
     for s in summaries:
         for n, t in s["topics"].items():
-            trows.append([Path(s["bag"]).name, n, str(t["count"]), str(t["k_missing"]), str(t["dds_sequence_missing"]),
+            trows.append([run_name(s), n, str(t["count"]), str(t["k_missing"]), str(t["dds_sequence_missing"]),
                           _fmt(t["receive_interval_p99_s"])])
     th = ["bag", "topic", "count", "missing (k)", "missing (DDS seq)", "recv interval p99 [s]"]
     lines: List[str] = []

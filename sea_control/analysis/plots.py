@@ -38,7 +38,9 @@ def _save(fig: Any, out: Path, name: str) -> List[Path]:
 
 
 def _label(s: Mapping[str, Any]) -> str:
-    return f"{Path(s['bag']).name}: {s.get('configuration') or s['experiment']}"
+    from sea_control.analysis.cli import run_name
+
+    return f"{run_name(s)}: {s.get('configuration') or s['experiment']}"
 
 
 def bode(series: Sequence[Mapping[str, Any]], summaries: Sequence[Mapping[str, Any]], out: Path) -> List[Path]:
