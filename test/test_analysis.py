@@ -133,6 +133,38 @@ def test_rfsea_bag_reproduces_offline_errors_and_compare(rf_bag: Path, tmp_path:
     assert len(c["runs"]) == 2 and (cmp_out / "mass.svg").exists()
 
 
+def test_walking_bag_reproduces_offline_impedance_rmse(tmp_path: Path) -> None:
+    from sea_control.experiments import osl_loop
+    from sea_control.experiments import osl_walking_perturbation as mod
+    from sea_control.experiments.cli import resolve_params
+    from sea_control.params import load_params_file, parse_set_args
+    from sea_control.share import config_path
+
+    sets = ["experiment.strides=2"]
+    bag = sea_run_bag("config/run_osl_walking_perturbation.yaml", sets, tmp_path)
+    out = tmp_path / "an"
+    r = _analyze(str(bag), "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    s = json.loads((out / "summary.json").read_text())
+    assert s["experiment"] == "osl_walking_perturbation" and s["paper"]["impedance_rmse_nm"] == 4.17
+    params = resolve_params(mod.tables(), load_params_file(config_path("osl_walking_perturbation")), parse_set_args(sets))
+    cfg = mod.configurations(params)["dob_on"]
+    run = osl_loop.OSLLoop.run
+
+    def run_reset(self, *a, **kw):  # the state the nodes start from (see _offline_fr)
+        self.reset()
+        return run(self, *a, **kw)
+
+    osl_loop.OSLLoop.run = run_reset
+    try:
+        off = mod.walking_run(cfg, seed=0)
+    finally:
+        osl_loop.OSLLoop.run = run
+    for k in ("impedance_rmse_nm", "angle_tracking_rmse_deg", "torque_tracking_rmse_nm"):
+        assert s["metrics"][k] == pytest.approx(off[k], rel=RTOL, abs=1e-12), k
+    assert (out / "time.png").exists()
+
+
 def _rewrite(src: Path, dst: Path, drop=(), retype=None) -> Path:
     """A real bag rewritten by the real writer without ``drop`` topics / with ``retype`` {topic: type}."""
     rd = BagReader(src)
