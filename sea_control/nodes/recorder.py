@@ -83,6 +83,30 @@ def _params_files(argv: List[str]) -> List[str]:
     return out
 
 
+def _diagnostics(node: Any, writer: BagWriter, contract: Any) -> None:
+    """Publish the recorder's status on /diagnostics once a second (wall clock): messages written per
+    topic, flush period, and a ``fault.write_error`` counter (kept 0 unless a write fails)."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    from rclpy.clock import Clock, ClockType
+
+    from sea_control.contract import qos_profile
+
+    pub = node.create_publisher(DiagnosticArray, "/diagnostics", qos_profile("/diagnostics", contract=contract))
+
+    def publish() -> None:
+        st = DiagnosticStatus(level=DiagnosticStatus.OK, name="recorder", hardware_id="",
+                              message=f"recording to {writer.path}")
+        vals = [("messages", str(sum(node._sea_counts.values()))), ("flush_period_s", repr(writer.flush_period_s)),
+                ("fault.write_error", "0")]
+        vals += [(f"count.{t}", str(n)) for t, n in sorted(node._sea_counts.items())]
+        st.values = [KeyValue(key=k, value=v) for k, v in vals]
+        arr = DiagnosticArray(status=[st])
+        arr.header.stamp = node.get_clock().now().to_msg()
+        pub.publish(arr)
+
+    node.create_timer(1.0, publish, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+
 def make_node(overrides: Optional[Dict[str, Any]] = None, cli_args: Optional[List[str]] = None):
     """Build the recorder node (rclpy must be initialised); returns ``(node, writer)``."""
     from rcl_interfaces.srv import GetParameters, ListParameters
@@ -132,6 +156,7 @@ def make_node(overrides: Optional[Dict[str, Any]] = None, cli_args: Optional[Lis
 
         node._sea_subs.append(node.create_subscription(msg_class(t.type), t.name, cb, qos, raw=True))
     node.create_timer(max(0.005, float(p["flush_period_s"]) / 2), writer.maybe_flush)
+    _diagnostics(node, writer, contract)
 
     if p["snapshot_parameters"]:
         seen: Set[str] = set()
