@@ -4,8 +4,9 @@ Thin adapter around :class:`sea_control.core.fsf.FSFController` (parameters:
 its table, section ``fsf_controller``). Per sample k, exactly as
 :class:`sea_control.experiments.osl_loop.OSLLoop` does:
 
-- if the d-step predictor is on, the previous total command V_a[k-1] (from
-  ``/osl/motor_command``) replaces the last buffered one (``replace_last``);
+- with ``dob_in_prediction`` (default false, as ``OSLLoop.run``), the previous total
+  command V_a[k-1] (from ``/osl/motor_command``) replaces the last one the d-step
+  predictor buffered (``replace_last``); by default the predictor keeps V_des;
 - ``V_c = fsf.update(y_k, phi_a_des, phi_j_des, phi_a_dot_des, phi_j_dot_des, V_ff)``;
 - publishes ``V_des = V_ff + V_c`` on ``/osl/voltage_desired``.
 
@@ -21,8 +22,12 @@ from typing import Any, Dict, List, Optional
 from sea_control.contract import sample_index
 from sea_control.nodes.base import run_node
 from sea_control.nodes.sampling import Input, SampleNode
-from sea_control.params import ParamTable
+from sea_control.params import ParamSpec, ParamTable
 from sea_sim.osl_testbed import OSLMeasurement as _OSLMeasurement
+
+
+DOB_IN_PREDICTION = ParamSpec("dob_in_prediction", False, "the predictor records V_cmd = V_des - V^_d (from "
+                              "/osl/motor_command) instead of V_des (OSLLoop.run's dob_in_prediction)", "", read_only=True)
 
 
 class FSFNode(SampleNode):
@@ -31,7 +36,8 @@ class FSFNode(SampleNode):
     def make_table(self) -> ParamTable:
         from sea_control.core.fsf import fsf_table
 
-        return fsf_table()
+        t = fsf_table()
+        return ParamTable(t.section, list(t.specs) + [DOB_IN_PREDICTION], t.checks)
 
     def configure(self, v: Dict[str, Any]) -> None:
         from sea_control.core.fsf import FSFController
@@ -42,6 +48,7 @@ class FSFNode(SampleNode):
                        Input("/osl/motor_command", lag=1, initial={"V_a": 0.0, "V_d_hat": 0.0})],
                       ["/osl/voltage_desired"])
         self._first = True
+        self._dob_in_pred = bool(v["dob_in_prediction"])
 
     def _core_values(self, v: Dict[str, Any]) -> Dict[str, Any]:
         from sea_control.core.fsf import fsf_table
@@ -56,7 +63,7 @@ class FSFNode(SampleNode):
 
     def compute(self, stamp_ns: int, x: Dict[str, float]) -> Dict[str, float]:
         k = sample_index(stamp_ns, self.T_s)
-        if self.core.predictor is not None and not self._first:
+        if self._dob_in_pred and self.core.predictor is not None and not self._first:
             self.core.predictor.replace_last(x["V_a"])
         self._first = False
         m = _OSLMeasurement(k * self.T_s, x["phi_a"], x["phi_j"], x["phi_a_dot"], x["phi_j_dot"])
