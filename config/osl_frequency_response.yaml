@@ -15,14 +15,13 @@ experiment:
     paper_f_q_hz: 10.0       # paper's DOB setting for dob_paper
     paper_zeta: 0.7
     design_for_plant_latency: true
-    compare_predictor: true  # also run our DOB with the FSF predictor on (dob_on_predictor)
+    compare_predictor: true  # also run our DOB with the FSF predictor toggled (dob_on_no_predictor)
 fsf_controller:
   ros__parameters:
-    # Our default: the FSF on the measured state. On the calibrated testbed the
-    # d-step predictor (Smith-predictor form) loses the velocity feedback against
-    # the large gearbox friction and makes the 0.5 Hz error ~8x worse (see
-    # docs/readme/osl_dob_experiments.md); dob_on_predictor shows it.
-    predictor.enable: false
+    # Our default: the FSF on its d-step prediction (latency compensation), fed with
+    # V_des = V_ff + V_c (the DOB makes the plant act like the nominal model driven by
+    # V_des). compare_predictor also runs it on the measured state (dob_on_no_predictor).
+    predictor.enable: true
 dob:
   ros__parameters:
     enabled: true

@@ -16,7 +16,7 @@ gait_trajectory:
     pulse.onset_pct: 0.0
 fsf_controller:
   ros__parameters:
-    predictor.enable: false  # as in osl_frequency_response.yaml (our default design)
+    predictor.enable: true   # as in osl_frequency_response.yaml (our default design)
 dob:
   ros__parameters:
     enabled: true

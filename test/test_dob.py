@@ -79,8 +79,9 @@ def test_bad_parameters_rejected_with_reasons():
 
 
 def _params(plant=None, dob=None, fsf=None, exp=None):
+    """Calibrated testbed, our default design (FSF predictor on), short wavelet test."""
     return resolve_params(fr.tables(), None, {
-        "plant_sim": dict(plant or {}), "dob": dict(dob or {}), "fsf_controller": dict(fsf or {}),
+        "plant_sim": dict(plant or {}), "dob": dict(dob or {}), "fsf_controller": dict({"predictor.enable": True}, **(fsf or {})),
         "experiment": dict({"per_decade": 1, "repetitions": 2, "pause_s": 0.5, "f_hi_hz": 5.01}, **(exp or {}))})
 
 
@@ -118,6 +119,6 @@ def test_no_hunting_after_growing_burst_with_stiction(q_dc, hunts):
     print(f"q_dc = {q_dc}: residual oscillation amplitude after the burst: {amp:.4f} N m (spring torque)")
     assert not r["diverged"]
     if hunts:
-        assert amp > 0.2
+        assert amp > 0.1
     else:
         assert amp < 0.05

@@ -12,7 +12,7 @@ import pytest
 from sea_control.experiments import osl_frequency_response as fr
 from sea_control.experiments.cli import run_experiment
 
-SHORT = {"per_decade": 2, "repetitions": 2, "pause_s": 1.0, "compare_predictor": False}
+SHORT = {"per_decade": 2, "repetitions": 2, "pause_s": 1.0, "compare_predictor": False}  # 0.5, 1.58, 5, 15.8, 50 Hz
 
 
 @pytest.fixture(scope="module")
@@ -50,12 +50,18 @@ def test_paper_dob_limits_and_validation(freq_summary):
 
 
 def test_default_design_targets(freq_summary):
-    """Targets of issue 2 sec. 8 that the default design reaches (the high band is a documented miss)."""
+    """Targets of issue 2 sec. 8 for our default design (full run: 1.8 %, 4.7 %, 24.9 %).
+
+    The short run here has 5 frequencies instead of 11, so the high-band combined RMSPE
+    gets a tolerance of 2 points above the 25 % target.
+    """
     m = freq_summary["metrics"]
+    assert freq_summary["parameters"]["fsf_controller"]["predictor.enable"]
     assert m["dob_max_stable_cutoff_hz"]["default"]["0.7"] >= 30.0
     assert m["dob_on_setting"]["f_q_hz"] >= 30.0 and not m["dob_on"]["diverged"]
     assert m["dob_on"]["0.5"]["magnitude_rmspe_pct"] <= 3.0
     assert m["dob_on"]["0.5-5"]["magnitude_rmspe_pct"] < 7.7
+    assert m["dob_on"]["0.5-50"]["combined_rmspe_pct"] < 27.0
 
 
 def test_walking_runs_and_reports(tmp_path):
@@ -63,8 +69,7 @@ def test_walking_runs_and_reports(tmp_path):
     m = s["metrics"]
     for k in ("impedance_rmse_nm", "angle_tracking_rmse_deg", "torque_tracking_rmse_nm"):
         assert m[k] == m[k] and m[k] >= 0.0
-    # below the paper's 4.17 Nm; the < 1 Nm target is a documented miss (stick-slip in mid-stance)
-    assert m["impedance_rmse_nm"] < 4.17
+    assert m["impedance_rmse_nm"] < 1.0                     # target (paper: 4.17 Nm)
     assert m["per_config"]["dob_paper"]["impedance_rmse_nm"] < 4.17
 
 

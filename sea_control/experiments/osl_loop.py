@@ -98,7 +98,9 @@ class OSLLoop:
             plant act like the nominal model driven by V_des, so the prediction
             on the nominal model must be driven by V_des; feeding it the friction
             compensation as well predicts motion that friction cancels (on the
-            calibrated testbed this multiplies the 0.5 Hz error by ~7).
+            calibrated testbed this raises the 0.5 Hz magnitude error from about
+            2 % to 26 %). The FSF records V_c + V_ff itself, so the default needs
+            no extra step and the ROS graph (fsf_controller -> dob) does the same.
 
         Returns
         -------
@@ -125,7 +127,7 @@ class OSLLoop:
             V_des = V_ff + V_c
             V_hat = dob.update(m.phi_a, m.phi_j, V_des)
             V_cmd = V_des - V_hat
-            if pred is not None and not dob_in_prediction:
+            if pred is not None and dob_in_prediction:
                 pred.replace_last(V_cmd)
             out["t"][k] = t
             out["theta_j"][k] = m.phi_j / N
