@@ -107,9 +107,9 @@ def main(argv=None) -> int:
            "analyse_peak_rss_mib": round(res["peak_rss_mib"], 1),
            "realtime_factor": round(args.minutes * 60 / res["wall_s"], 1),
            "target": "a 10-minute 1 kHz bag in well under a minute"}
-    print(json.dumps(out, indent=1))
     if args.bag:
         out.pop("write_s"), out.pop("write_messages_per_s")
+    print(json.dumps(out, indent=1))
     if not (args.keep or args.bag):
         import shutil
         shutil.rmtree(tmp.parent, ignore_errors=True)

@@ -67,7 +67,7 @@ def write_signal_bag(path: Path, topics: Dict[str, Dict[str, List[List[float]]]]
 
 
 def _publish_main(argv: List[str]) -> int:
-    """``python test/conftest_bags.py publish TOPIC[,TOPIC..] N RATE_HZ``: paced JointState publisher.
+    """``python test/conftest_bags.py publish TOPIC[,TOPIC..] N RATE_HZ [DEPTH]``: paced JointState publisher.
 
     Waits until every topic has a subscriber, publishes N messages per topic at
     RATE_HZ (header.stamp = wall time of publication, position = [k]), waits
@@ -81,9 +81,10 @@ def _publish_main(argv: List[str]) -> int:
     from sensor_msgs.msg import JointState
 
     topics, n, rate = argv[0].split(","), int(argv[1]), float(argv[2])
+    depth = int(argv[3]) if len(argv) > 3 else 100
     rclpy.init()
     node = Node("test_publisher")
-    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    qos = QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
     pubs = [node.create_publisher(JointState, t, qos) for t in topics]
     t0 = time.monotonic()
     while any(p.get_subscription_count() == 0 for p in pubs):

@@ -32,8 +32,8 @@ def _recorder(out: Path, env: dict, *extra: str) -> subprocess.Popen:
                             stderr=subprocess.STDOUT, text=True)
 
 
-def _publisher(env: dict, topics: str, n: int, rate: float) -> subprocess.Popen:
-    return subprocess.Popen([PY, str(HERE / "conftest_bags.py"), "publish", topics, str(n), str(rate)], env=env,
+def _publisher(env: dict, topics: str, n: int, rate: float, depth: int = 100) -> subprocess.Popen:
+    return subprocess.Popen([PY, str(HERE / "conftest_bags.py"), "publish", topics, str(n), str(rate), str(depth)], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
@@ -60,7 +60,10 @@ def test_count_equality_and_clean_stop(tmp_path: Path, sig: int, executor: str) 
     bag = tmp_path / "bag"
     rec = _recorder(bag, env, "-p", f"executor:={executor}")
     n = 3000
-    pub = _publisher(env, "/osl/measurement,/osl/motor_command,/osl/reference", n, 1500.0)
+    # publisher history 1000: a RELIABLE keep_last writer overwrites samples a starved reader has not
+    # acknowledged (measured here with depth 100 on a loaded 2-core machine: 2809 of 3000 delivered), so
+    # the writer's history must cover the recorder's worst scheduling gap; the recorder's own queue is 1000
+    pub = _publisher(env, "/osl/measurement,/osl/motor_command,/osl/reference", n, 1500.0, 1000)
     pout, _ = pub.communicate(timeout=60)
     assert f"published {n}" in pout, pout
     time.sleep(0.3)

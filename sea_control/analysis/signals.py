@@ -179,63 +179,108 @@ class Signals:
         return self.values[symbol]
 
 
+def _pad_mask(data: bytes, end: int) -> np.ndarray:
+    """True for the bytes of ``data[12:end]`` that carry content (frame_id, names), False for alignment padding."""
+    mask = np.ones(end - 12, bool)
+    o = 16 + _U32.unpack_from(data, 12)[0]
+    a = 4 + ((o - 4 + 3) & ~3)
+    mask[o - 12:a - 12] = False
+    o = a
+    (cnt,) = _U32.unpack_from(data, o)
+    o += 4
+    for _ in range(cnt):
+        a = 4 + ((o - 4 + 3) & ~3)
+        mask[o - 12:a - 12] = False
+        o = a + 4 + _U32.unpack_from(data, a)[0]
+    a = 4 + ((o - 4 + 3) & ~3)
+    mask[o - 12:a - 12] = False
+    return mask
+
+
 class _Columns:
-    def __init__(self, topic: Topic) -> None:
-        self.topic = topic
-        self.k = array("q")
-        self.recv = array("q")
-        self.cols = {s: array("d") for s in topic.symbols()}
-        self.bad = 0
-        self.last_k: Optional[int] = None
-        self.fast = FastJointState()
+    """Per-sample columns of one topic, decoded in batches with numpy (one layout per batch)."""
+
+    BATCH = 8192
+
+    def __init__(self, topic: Topic, stats: "TopicStats") -> None:
+        self.topic, self.stats = topic, stats
+        self.syms = [sym for f in ("position", "velocity", "effort") if f in topic.fields for sym in topic.fields[f].symbols]
         by = {f: len(v.symbols) for f, v in topic.fields.items()}
         self.want = tuple(by.get(f, 0) for f in ("position", "velocity", "effort"))
-        self.flat = [self.cols[sym] for f in ("position", "velocity", "effort") if f in topic.fields
-                     for sym in topic.fields[f].symbols]
+        self.pending: List[bytes] = []
+        self.pending_recv: List[int] = []
+        self.k: List[np.ndarray] = []
+        self.recv: List[np.ndarray] = []
+        self.vals: List[np.ndarray] = []
+        self.bad = 0
+        self.lay: Any = None
 
-    def add_fast(self, data: bytes, recv: int, dt_ns: int) -> Optional[int]:
-        """Decode and append one message; returns its sample index k."""
-        L = self.fast.lay
-        if L is not None and len(data) == L[0] and data[12:L[5][0][0]] == L[1] and \
-                _U32.unpack_from(data, L[5][1][0])[0] == L[5][1][1] and _U32.unpack_from(data, L[5][2][0])[0] == L[5][2][1]:
-            sec, nsec = _STAMP.unpack_from(data, 4)
-            stamp, counts, vals = sec * 1_000_000_000 + nsec, L[4], L[3].unpack_from(data, L[2])
-        else:
-            stamp, counts, vals = self.fast.decode(data)
-        k = stamp // dt_ns if dt_ns > 0 else -1
-        if counts != self.want:
-            self.bad += 1
-            return k
-        if self.last_k is not None and k <= self.last_k:
-            return k
-        self.last_k = k
-        self.k.append(k)
-        self.recv.append(recv)
-        for col, v in zip(self.flat, vals):
-            col.append(v)
-        return k
+    def push(self, data: bytes, recv: int, dt_ns: int) -> None:
+        self.pending.append(data)
+        self.pending_recv.append(recv)
+        if len(self.pending) >= self.BATCH:
+            self.flush(dt_ns)
 
-    def add(self, k: int, recv: int, arrays: Tuple[List[float], List[float], List[float]]) -> None:
-        if self.last_k is not None and k <= self.last_k:
-            return  # a re-sent or out-of-order sample: kept once (counted in TopicStats.k_duplicates)
-        by = dict(zip(("position", "velocity", "effort"), arrays))
-        vals = []
-        for fname, f in self.topic.fields.items():
-            a = by.get(fname, [])
-            if len(a) != len(f.symbols):
-                self.bad += 1
-                return
-            vals.extend(zip(f.symbols, a))
-        self.last_k = k
-        self.k.append(k)
-        self.recv.append(recv)
-        for s, v in vals:
-            self.cols[s].append(v)
+    def _set_layout(self, data: bytes) -> None:
+        lay = _layout(data) if data[1] == 1 else None
+        if lay is None:
+            self.lay = None
+            return
+        L, _, _, _, counts, checks = lay
+        prefix = np.frombuffer(data[12:checks[0][0]], np.uint8)
+        mask = _pad_mask(data, checks[0][0])
+        offs = [4 + ((o + 4 - 4 + 7) & ~7) + 8 * i for o, n in checks for i in range(n)]
+        self.lay = (L, prefix, mask, checks, counts, offs)
+
+    def flush(self, dt_ns: int) -> None:
+        batch, recv = self.pending, np.asarray(self.pending_recv, dtype=np.int64)
+        self.pending, self.pending_recv = [], []
+        if not batch:
+            return
+        if self.lay is None or self.lay[0] != len(batch[0]):
+            self._set_layout(batch[0])
+        stamps = np.zeros(len(batch), np.int64)
+        vals = np.full((len(batch), len(self.syms)), np.nan)
+        ok = np.zeros(len(batch), bool)
+        if self.lay is not None and self.lay[4] == self.want:
+            L, prefix, mask, checks, counts, offs = self.lay
+            same = np.fromiter((len(b) == L for b in batch), bool, len(batch))
+            idx = np.flatnonzero(same)
+            if idx.size:
+                arr = np.frombuffer(b"".join(batch[i] for i in idx), np.uint8).reshape(-1, L)
+                good = ((arr[:, 12:checks[0][0]] == prefix) | ~mask).all(axis=1)
+                for o, n in checks:
+                    good &= arr[:, o:o + 4].copy().view("<u4").ravel() == n
+                sec = arr[:, 4:8].copy().view("<i4").ravel().astype(np.int64)
+                nsec = arr[:, 8:12].copy().view("<u4").ravel().astype(np.int64)
+                stamps[idx] = sec * 1_000_000_000 + nsec
+                if offs:
+                    cols = np.stack([arr[:, o:o + 8].copy().view("<f8").ravel() for o in offs], axis=1)
+                    vals[idx] = cols
+                ok[idx] = good
+        for i in np.flatnonzero(~ok):                      # anything else: the general decoder
+            st, p, v, e = decode_joint_state(batch[i])
+            stamps[i] = st
+            if (len(p), len(v), len(e)) == self.want:
+                vals[i] = p + v + e
+                ok[i] = True
+        self.bad += int((~ok).sum())
+        k = stamps // dt_ns if dt_ns > 0 else np.full(len(batch), -1, np.int64)
+        if dt_ns > 0:
+            self.stats.k.frombytes(k.astype(np.int64).tobytes())
+        self.k.append(k[ok])
+        self.recv.append(recv[ok])
+        self.vals.append(vals[ok])
 
     def freeze(self) -> Signals:
-        # views on the arrays (no copy: the peak memory is one copy of the signals)
-        return Signals(np.frombuffer(self.k, dtype=np.int64), np.frombuffer(self.recv, dtype=np.int64),
-                       {s: np.frombuffer(c, dtype=np.float64) for s, c in self.cols.items()})
+        k = np.concatenate(self.k) if self.k else np.zeros(0, np.int64)
+        recv = np.concatenate(self.recv) if self.recv else np.zeros(0, np.int64)
+        vals = np.concatenate(self.vals) if self.vals else np.zeros((0, len(self.syms)))
+        if k.size:   # a re-sent or out-of-order sample is kept once (counted in TopicStats.k_duplicates)
+            prev = np.maximum.accumulate(np.concatenate(([np.iinfo(np.int64).min], k[:-1])))
+            keep = k > prev
+            k, recv, vals = k[keep], recv[keep], vals[keep]
+        return Signals(k, recv, {s: np.ascontiguousarray(vals[:, i]) for i, s in enumerate(self.syms)})
 
 
 def _progress(total: int) -> Callable[[int], None]:
@@ -284,7 +329,7 @@ def extract(reader: BagReader, contract: Contract, dt_ns: int, keep_other: Tuple
         if h is None:
             st = stats.setdefault(topic, TopicStats())
             if topic in per_sample and m.msgtype == "sensor_msgs/msg/JointState":
-                c = cols[topic] = _Columns(contract.topics[topic])
+                c = cols[topic] = _Columns(contract.topics[topic], st)
                 h = (1, c, st, topic in multi)
             else:
                 h = (2 if topic in other else 0, None, st, topic in multi)
@@ -292,13 +337,11 @@ def extract(reader: BagReader, contract: Contract, dt_ns: int, keep_other: Tuple
         kind, c, st, is_multi = h
         if kind == 1:
             try:
-                k = c.add_fast(m.data, m.log_time_ns, dt_ns)
+                c.push(m.data, m.log_time_ns, dt_ns)
             except (struct.error, ValueError, IndexError) as e:
                 raise BagError(f"{topic}: a message is not a valid sensor_msgs/msg/JointState ({e})") from None
             st.seq.append(0 if is_multi else m.sequence)
             st.recv.append(m.log_time_ns)
-            if dt_ns > 0:
-                st.k.append(k)
             continue
         if kind == 2:
             other[topic].append((m.log_time_ns, deserialize(m.data, m.msgtype)))
@@ -306,7 +349,11 @@ def extract(reader: BagReader, contract: Contract, dt_ns: int, keep_other: Tuple
     show(reader.recovery.messages)
     sig = {}
     for name, c in cols.items():
-        if c.bad and not len(c.k):
+        try:
+            c.flush(dt_ns)
+        except (struct.error, ValueError, IndexError) as e:
+            raise BagError(f"{name}: a message is not a valid sensor_msgs/msg/JointState ({e})") from None
+        if c.bad and not sum(len(x) for x in c.k):
             exp = "; ".join(f"{f}: {len(v.symbols)} ({', '.join(v.symbols)})" for f, v in c.topic.fields.items())
             raise BagError(f"{name}: no message matches the contract's layout (expected {exp})")
         sig[name] = c.freeze()
