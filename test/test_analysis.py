@@ -226,3 +226,34 @@ def test_missing_topic_wrong_type_foreign_and_junk_bags(rf_bag: Path, tmp_path: 
     (tmp_path / "junk.mcap").write_bytes(b"\x89MCAP0\r\n" + bytes(100))
     _clean_error(_analyze(str(tmp_path / "junk.mcap")))
     _clean_error(_analyze(str(tmp_path / "nothing_here")), "does not exist")
+
+
+def test_extract_decodes_rclpy_bytes_counts_gaps_and_duplicates(tmp_path: Path) -> None:
+    """The batch decoder on rclpy-serialised messages (uninitialised padding bytes), a layout change,
+    a re-sent sample and a dropped one: values, k, missing and duplicate counts."""
+    from sea_control.analysis.signals import extract
+    from sea_control.contract import load_contract
+
+    c = load_contract()
+    t = c.topic("/osl/measurement")
+    names = list(t.joints)
+    dt = 2_222_222
+    rng = np.random.default_rng(0)
+    vals = rng.normal(size=(20000, 4))
+    w = BagWriter(tmp_path / "b", chunk_size=8 * 1024).open()
+    try:
+        cid = w.add_topic(t.name, t.type)
+        ks = [k for k in range(20000) if k != 777] + [5000]   # 777 dropped, 5000 re-sent at the end
+        for j, k in enumerate(ks):
+            nm = names if k % 3000 else [n + "_x" for n in names]  # another name length now and then
+            w.write(cid, joint_state_bytes(k * dt, nm, vals[k, :2], vals[k, 2:]), j)
+    finally:
+        w.close()
+    sig, stats, _ = extract(BagReader(tmp_path / "b"), c, dt, progress=False)
+    s = sig[t.name]
+    expect = [k for k in range(20000) if k != 777]
+    assert s.k.tolist() == expect
+    np.testing.assert_array_equal(s.values["phi_a"], vals[expect, 0])
+    np.testing.assert_array_equal(s.values["phi_j_dot"], vals[expect, 3])
+    st = stats[t.name].summary()
+    assert st["count"] == 20000 and st["k_missing"] == 1 and st["k_duplicates"] == 1 and st["k_gaps_first"] == [[776, 778]]
