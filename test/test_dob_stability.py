@@ -74,3 +74,12 @@ def test_analysis_leaves_running_components_untouched():
     dob.x[:] = 0.5
     spectral_radius(TRUE, 3, fsf, dob)
     assert list(fsf.predictor.buffer)[-1] == 1.25 and np.all(dob.x == 0.5)
+
+
+def test_analysis_independent_of_the_running_state():
+    """The predicted poles of a running loop (phi_j history in the predictor) equal those at rest."""
+    params = resolve_params(fr.tables(), None, {"fsf_controller": {"predictor.enable": True}})
+    loop = OSLLoop.build({k: params[k] for k in ("plant_sim", "fsf_controller", "dob")})
+    rho0 = loop.spectral_radius()
+    loop.run(0.5, lambda t: 0.05 * np.sin(2 * np.pi * 3.0 * t))
+    assert loop.spectral_radius() == pytest.approx(rho0, abs=1e-12)

@@ -30,6 +30,7 @@ True
 """
 from __future__ import annotations
 
+import copy
 import math
 from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
 
@@ -95,53 +96,46 @@ def loop_matrix(p_true: OSLParams, latency_samples: int, fsf: Any, dob: Any = No
 
     Notes
     -----
-    The components' internal states are saved and restored, so a running
-    loop can be analysed without disturbing it.
+    The components are probed as deep copies (the predictor's history reset,
+    the DOB's saturation removed), so a running loop can be analysed without
+    disturbing it, and stale history (e.g. of phi_j) cannot add an affine term.
     """
     d = int(latency_samples)
     Ap, Bp = knee_zoh(p_true, b_extra)
-    filt = _dob_filter(dob)
+    fsf = copy.deepcopy(fsf)
+    filt = copy.deepcopy(_dob_filter(dob))
     nq = filt.order if filt is not None else 0
-    pred = getattr(fsf, "predictor", None)
-    nb = pred.d if pred is not None else 0
-    n = 2 + d + nq + nb
-    saved_q = filt.x.copy() if filt is not None else None
-    saved_lim = filt.v_limit if filt is not None else None
     if filt is not None:
         filt.v_limit = math.inf                            # the linear loop: no saturation
-    saved_b = list(pred.buffer) if pred is not None else None
+    pred = getattr(fsf, "predictor", None)
+    if pred is not None:
+        pred.reset()                                       # phi_j history 0: the loop with the environment held
+    nb = pred.d if pred is not None else 0
+    n = 2 + d + nq + nb
     M = np.zeros((n, n))
-    try:
-        for i in range(n):
-            s = np.zeros(n)
-            s[i] = 1.0
-            x = s[:2]
-            fifo = s[2:2 + d]
-            if filt is not None:
-                filt.x = s[2 + d:2 + d + nq].copy()
-            if pred is not None:
-                pred.buffer.clear()
-                pred.buffer.extend(float(v) for v in s[2 + d + nq:])
-            V_c = fsf.update(_Meas(float(x[0]), float(x[1])), 0.0, 0.0)
-            V_hat = filt.update(float(x[0]), 0.0, V_c) if filt is not None else 0.0
-            V_cmd = V_c - V_hat
-            if pred is not None and dob_in_prediction:
-                pred.replace_last(V_cmd)
-            out = np.zeros(n)
-            out[:2] = Ap @ x + Bp[:, 0] * fifo[0]          # applies V_{k-d}
-            out[2:2 + d] = np.r_[fifo[1:], V_cmd]
-            if filt is not None:
-                out[2 + d:2 + d + nq] = filt.x
-            if pred is not None:
-                out[2 + d + nq:] = np.fromiter(pred.buffer, float, nb)
-            M[:, i] = out
-    finally:
+    for i in range(n):
+        s = np.zeros(n)
+        s[i] = 1.0
+        x = s[:2]
+        fifo = s[2:2 + d]
         if filt is not None:
-            filt.x = saved_q
-            filt.v_limit = saved_lim
+            filt.x = s[2 + d:2 + d + nq].copy()
         if pred is not None:
             pred.buffer.clear()
-            pred.buffer.extend(saved_b)
+            pred.buffer.extend(float(v) for v in s[2 + d + nq:])
+        V_c = fsf.update(_Meas(float(x[0]), float(x[1])), 0.0, 0.0)
+        V_hat = filt.update(float(x[0]), 0.0, V_c) if filt is not None else 0.0
+        V_cmd = V_c - V_hat
+        if pred is not None and dob_in_prediction:
+            pred.replace_last(V_cmd)
+        out = np.zeros(n)
+        out[:2] = Ap @ x + Bp[:, 0] * fifo[0]              # applies V_{k-d}
+        out[2:2 + d] = np.r_[fifo[1:], V_cmd]
+        if filt is not None:
+            out[2 + d:2 + d + nq] = filt.x
+        if pred is not None:
+            out[2 + d + nq:] = np.fromiter(pred.buffer, float, nb)
+        M[:, i] = out
     return M
 
 
