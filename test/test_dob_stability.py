@@ -79,7 +79,7 @@ def test_analysis_leaves_running_components_untouched():
 def test_analysis_independent_of_the_running_state():
     """The predicted poles of a running loop (phi_j history in the predictor) equal those at rest."""
     params = resolve_params(fr.tables(), None, {"fsf_controller": {"predictor.enable": True}})
-    loop = OSLLoop.build({k: params[k] for k in ("plant_sim", "fsf_controller", "dob")})
+    loop = OSLLoop.build(fr.configurations(params)["dob_on"])     # designed for the plant's latency
     rho0 = loop.spectral_radius()
     loop.run(0.5, lambda t: 0.05 * np.sin(2 * np.pi * 3.0 * t))
     assert loop.spectral_radius() == pytest.approx(rho0, abs=1e-12)
