@@ -6,9 +6,8 @@ reference topics, computing exactly the floats the offline loop computes
 
 OSL (``/osl/reference`` + ``/osl/environment_command``), as
 :meth:`sea_control.experiments.osl_loop.OSLLoop.run` evaluates them:
-``reference(t + d T)`` for the desired state (d = the FSF predictor's latency,
-0 without predictor), ``reference(t)[4]`` for V_ff, ``theta_j_fn(t + T)`` for
-the environment motor.
+``reference(t)`` (desired state already led by ``fsf.reference_lead_samples``,
+V_ff to issue at t) and ``theta_j_fn(t + T)`` for the environment motor.
 """
 from __future__ import annotations
 
@@ -41,9 +40,7 @@ class OSLSource:
         if self.reference is None:
             V_ff, pa, pad, pj, pjd = 0.0, 0.0, 0.0, 0.0, 0.0
         else:
-            th, thd, pa, pad, V_ff = self.reference(t + self.d * T)
-            pj, pjd = self.N * th, self.N * thd
-            V_ff = self.reference(t)[4]
+            pj, pjd, pa, pad, V_ff = self.reference(t)      # already led by fsf.reference_lead_samples
         return {"phi_a_des": pa, "phi_j_des": pj, "phi_a_dot_des": pad, "phi_j_dot_des": pjd, "V_ff": V_ff,
                 "theta_j_cmd": self.theta_j_fn(t + T)}
 
@@ -110,8 +107,16 @@ def _osl_walk_table():
                       + [s for s in e.specs if s.name not in g] + [lat], tuple(g.checks) + tuple(e.checks))
 
 
+def _osl_fsf(section: Callable[[str], Dict[str, Any]]) -> Any:
+    from sea_control.core.fsf import FSFController, fsf_table
+
+    t = fsf_table()
+    return FSFController(t.resolve(base={k: v for k, v in section("fsf_controller").items() if k in t}))
+
+
 def _osl_walk(values: Mapping[str, Any], section: Callable[[str], Dict[str, Any]]) -> OSLSource:
-    """The references of :func:`sea_control.experiments.osl_walking_perturbation.walking_run`, built the same way."""
+    """The references of :func:`sea_control.experiments.osl_walking_perturbation.walking_run`, built the same way
+    (the FSF's reference lead from the ``fsf_controller`` section of the same params files)."""
     import numpy as np
 
     from sea_control.core.feedforward import ModelInversionFF
@@ -129,26 +134,32 @@ def _osl_walk(values: Mapping[str, Any], section: Callable[[str], Dict[str, Any]
     n = int(round(int(values["strides"]) * Tst / T))
     d = int(values["plant_latency_samples"])
     tk = np.arange(n + d + 3) * T
-    ref = gait.sample(tk)
-    w = np.array([_fade(t, values["fade_in_s"]) for t in tk])
-    th = w[:, 0] * ref["theta_j"]
-    thd = w[:, 0] * ref["theta_j_dot"] + w[:, 1] * ref["theta_j"]
-    tau = w[:, 0] * ref["tau_k"]
-    taud = w[:, 0] * ref["tau_k_dot"] + w[:, 1] * ref["tau_k"]
+    lead = float(_osl_fsf(section).reference_lead_samples) * T
+
+    def desired(times: Any) -> Tuple[Any, ...]:
+        ref = gait.sample(times)
+        w = np.array([_fade(t, values["fade_in_s"]) for t in times])
+        th = w[:, 0] * ref["theta_j"]
+        thd = w[:, 0] * ref["theta_j_dot"] + w[:, 1] * ref["theta_j"]
+        tau = w[:, 0] * ref["tau_k"]
+        taud = w[:, 0] * ref["tau_k_dot"] + w[:, 1] * ref["tau_k"]
+        return th, thd, tau, taud, ref["pulse"]
+
+    th, thd, tau, taud, pulse = desired(tk)
     V_ff, _ = ModelInversionFF(p).trajectory(tau, taud, th, thd)
-    th_a = th - tau / K_s
-    th_a_dot = thd - taud / K_s
-    env = th + ref["pulse"]
+    thL, thdL, tauL, taudL, _ = desired(tk + lead) if lead > 0 else (th, thd, tau, taud, pulse)
+    phi_j_des, phi_j_dot_des = N * thL, N * thdL
+    phi_a_des = N * (thL - tauL / K_s)
+    phi_a_dot_des = N * (thdL - taudL / K_s)
+    env = th + pulse
     dT = 1.0 / T
 
     def reference(t: float) -> Tuple[float, float, float, float, float]:
         k = min(int(round(t * dT)), len(tk) - 1)
         kv = min(k + d, len(tk) - 1)
-        return th[k], thd[k], N * th_a[k], N * th_a_dot[k], V_ff[kv]
+        return phi_j_des[k], phi_j_dot_des[k], phi_a_des[k], phi_a_dot_des[k], V_ff[kv]
 
-    src = OSLSource(T, N, _osl_lead(section("fsf_controller")), lambda t: env[min(int(round(t * dT)), len(env) - 1)],
-                    reference, n * T)
-    return src
+    return OSLSource(T, N, 0, lambda t: env[min(int(round(t * dT)), len(env) - 1)], reference, n * T)
 
 
 RFSEA_RUNS = ("increasing", "decreasing", "unloaded", "calibration")
