@@ -2,7 +2,7 @@
 
     .venv/bin/python bench/bench_osl_dob.py
 
-Reports, measured in the same run: the DOB update [us/sample] per variant, the
+Reports (best of several repetitions, since the machine may be shared), measured in the same run: the DOB update [us/sample] per variant, the
 offline closed loop (plant + FSF + DOB, calibrated testbed) as a multiple of
 real time, and the cost of one closed-loop stability evaluation [ms].
 """
@@ -20,11 +20,15 @@ from sea_control.params import load_params_file
 from sea_control.share import config_path
 
 
-def per_call_us(fn, n):
-    t0 = time.perf_counter()
-    for i in range(n):
-        fn(i)
-    return 1e6 * (time.perf_counter() - t0) / n
+def per_call_us(fn, n, repeats=5):
+    """Best of ``repeats`` timings [us/call] (the machine may be shared)."""
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for i in range(n):
+            fn(i)
+        best = min(best, 1e6 * (time.perf_counter() - t0) / n)
+    return best
 
 
 def main():
@@ -35,14 +39,17 @@ def main():
     d = int(cfg["plant_sim"]["latency_samples"])
     out = {"latency_samples": d, "dob_update_us": {}}
     rng = np.random.default_rng(0)
-    u = rng.standard_normal((20000, 3)) * 1e-3
+    u = rng.standard_normal((5000, 3)) * 1e-3
     for v in VARIANTS:
         f = DOBFilter(p, 30.0, 0.7, v, d)
         out["dob_update_us"][v] = round(per_call_us(lambda i: f.update(u[i, 0], u[i, 1], u[i, 2]), len(u)), 2)
-    T_sim = 10.0
-    t0 = time.perf_counter()
-    r = loop.run(T_sim, lambda t: 0.1 * np.sin(2 * np.pi * 2.0 * t))
-    wall = time.perf_counter() - t0
+    T_sim = 4.0
+    wall = float("inf")
+    for _ in range(3):
+        loop.reset()
+        t0 = time.perf_counter()
+        r = loop.run(T_sim, lambda t: 0.1 * np.sin(2 * np.pi * 2.0 * t))
+        wall = min(wall, time.perf_counter() - t0)
     out["offline_loop_us_per_sample"] = round(1e6 * wall / len(r["t"]), 1)
     out["offline_loop_x_real_time"] = round(T_sim / wall, 1)
     t0 = time.perf_counter()
