@@ -79,7 +79,8 @@ def test_count_equality_and_clean_stop(tmp_path: Path, sig: int, executor: str) 
             assert [m.sequence for m in msgs] == list(range(1, n + 1))
     import yaml
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-    assert meta["message_count"] == 3 * n
+    counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
+    assert [counts[t] for t in ("/osl/measurement", "/osl/motor_command", "/osl/reference")] == [n, n, n]
     assert r.topics["/osl/measurement"].qos[0]["reliability"] == "reliable"
     assert r.topics["/osl/measurement"].qos[0]["depth"] >= 100  # never depth 1
     assert r.parameters["recorder"]["queue_depth"] == 1000
