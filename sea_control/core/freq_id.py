@@ -156,6 +156,30 @@ def wavelet_signal(t: float, schedule: Sequence[Wavelet], amplitude: float = 0.1
     return 0.0
 
 
+def wavelet_rate(t: float, schedule: Sequence[Wavelet], amplitude: float = 0.1, taper_cycles: float = 1.0) -> float:
+    """Time derivative of :func:`wavelet_signal` [rad/s] (the environment motor's commanded rate).
+
+    >>> s = [Wavelet(1.0, 0.0, 4.0)]
+    >>> round(wavelet_rate(2.0, s), 6), round(2 * np.pi * 0.1, 6)
+    (0.628319, 0.628319)
+    """
+    for w in schedule:
+        if w.t0 <= t < w.t1:
+            tau = t - w.t0
+            dur = w.t1 - w.t0
+            tw = min(taper_cycles / w.f_hz, dur / 2.0)
+            env, denv = 1.0, 0.0
+            if tau < tw:
+                env = 0.5 * (1.0 - np.cos(np.pi * tau / tw))
+                denv = 0.5 * np.pi / tw * np.sin(np.pi * tau / tw)
+            elif tau > dur - tw:
+                env = 0.5 * (1.0 - np.cos(np.pi * (dur - tau) / tw))
+                denv = -0.5 * np.pi / tw * np.sin(np.pi * (dur - tau) / tw)
+            wf = 2.0 * np.pi * w.f_hz
+            return float(amplitude * (denv * np.sin(wf * tau) + env * wf * np.cos(wf * tau)))
+    return 0.0
+
+
 def identify(
     t: Array,
     theta_j: Array,

@@ -79,7 +79,8 @@ class OSLLoop:
         self.dob.reset()
 
     def run(self, t_end: float, theta_j_fn: Callable[[float], float], reference: Optional[Reference] = None,
-            diverge_rad: float = 500.0, dob_in_prediction: bool = False) -> Dict[str, Array]:
+            diverge_rad: float = 500.0, dob_in_prediction: bool = False,
+            theta_j_dot_fn: Optional[Callable[[float], float]] = None) -> Dict[str, Array]:
         """Simulate [0, t_end) and return the sampled signals.
 
         Parameters
@@ -92,6 +93,9 @@ class OSLLoop:
             regulate about zero (frequency-response test).
         diverge_rad : float
             Stop early (``diverged`` = 1) if |phi_a| exceeds this [rad, motor frame].
+        theta_j_dot_fn : callable, optional
+            The imposed joint rate theta_j'(t) [rad/s], passed to the environment
+            motor with its position command (default: the plant estimates it).
         dob_in_prediction : bool
             Record V_cmd = V_des - V^_d (the voltage issued) in the FSF predictor
             instead of V_des = V_ff + V_c. Default False: the DOB makes the true
@@ -136,7 +140,7 @@ class OSLLoop:
             out["V_cmd"][k] = V_cmd
             out["V_hat"][k] = V_hat
             out["tau_s_true"][k] = plant.truth()["tau_s"]
-            plant.step(V_cmd, theta_j_fn(t + T))
+            plant.step(V_cmd, theta_j_fn(t + T), None if theta_j_dot_fn is None else theta_j_dot_fn(t + T))
             if not abs(m.phi_a) < diverge_rad:
                 diverged = 1
                 for key in out:
