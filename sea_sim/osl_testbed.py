@@ -28,7 +28,13 @@ Unmodelled effects, each switchable (``enable.*``), all ON by default:
   figure and the calibration is done without it) a driver current limit
   |I_a| <= ``i_max_a``, applied per substep as
   V in [K_t phi_a' - R I_max, K_t phi_a' + R I_max];
-- K_t, R, J, b mismatch.
+- K_t, R, J, b mismatch;
+- optionally (``enable.transmission_hysteresis``, OFF by default) a massless
+  hysteretic output stage between the motor encoder and the spring
+  (:mod:`sea_sim.transmission`: stage stiffness, Maxwell-slip friction,
+  backlash; joint frame). Its twist is not seen by the encoders; the knee
+  motor carries the true spring torque, ``truth()['tau_s']`` is the true
+  spring torque and ``truth()['stage_twist']`` the twist.
 
 Between samples the voltage is held (ZOH, (11)-(12)); the knee motor is
 integrated over ``substeps`` substeps with the exact ZOH of its linear part
@@ -56,6 +62,7 @@ from sea_control.core.osl_model import OSLParams, nominal_specs, params_from, zo
 from sea_control.params import ParamError, ParamSpec, ParamTable
 from sea_sim.friction import GearboxFriction
 from sea_sim.osl_env import EnvMotor
+from sea_sim.transmission import TransmissionStage
 
 SECTION = "plant_sim"
 EFFECTS = ("mismatch", "coulomb", "stiction", "viscous", "quantisation", "saturation", "noise")
@@ -100,7 +107,14 @@ def plant_table() -> ParamTable:
         S("env.bandwidth_hz", 30.0, "environment position-servo natural frequency", "Hz", 0.1, 1000.0),
         S("env.damping_ratio", 1.0, "environment position-servo damping ratio", "", 0.05, 10.0),
         S("seed", 0, "noise seed (added to the constructor's seed)", "", 0, 2**31 - 1, read_only=True),
-    ] + [S(f"enable.{e}", True, f"switch for the unmodelled effect '{e}'", "") for e in EFFECTS]
+    ] + [S(f"enable.{e}", True, f"switch for the unmodelled effect '{e}'", "") for e in EFFECTS] + [
+        S("enable.transmission_hysteresis", False, "switch for the hysteretic output stage between motor encoder and spring (sea_sim/transmission.py)", ""),
+        S("transmission.stiffness_nm_rad", 5000.0, "output-stage torsional stiffness K_g (all elements sticking), joint frame", "N m/rad", 1.0, 1e7),
+        S("transmission.breakaway_nm", 3.0, "total breakaway torque F_b of the Maxwell-slip elements, joint frame", "N m", 0.0, 500.0),
+        S("transmission.elements", 3, "number of Maxwell-slip elements (1 = elasto-plastic)", "", 1, 20),
+        S("transmission.slip_fraction", 0.5, "share of K_g in the slip elements (rest: purely elastic, e.g. tooth/belt stiffness)", "", 0.0, 1.0),
+        S("transmission.backlash_rad", 0.0, "total backlash of the output stage, joint frame", "rad", 0.0, 0.2),
+    ]
     return ParamTable(SECTION, specs, checks=(_friction_order,))
 
 
@@ -182,6 +196,10 @@ class OSLTestbed:
         self._vmax = p["v_supply"] if on["saturation"] else math.inf
         self._ilim = (tp.R * p["i_max_a"], tp.K_t) if p["enable.current_limit"] else None
         self._d = int(p["latency_samples"])
+        self._stage = (TransmissionStage(tp.K_s, p["transmission.stiffness_nm_rad"], p["transmission.breakaway_nm"],
+                                         int(p["transmission.elements"]), p["transmission.slip_fraction"],
+                                         p["transmission.backlash_rad"])
+                       if p["enable.transmission_hysteresis"] else None)
         env = getattr(self, "_env", None)
         self._env = EnvMotor(self.T_s, self._n, p["env.mode"], p["env.max_speed_rad_s"], p["env.max_accel_rad_s2"],
                              p["env.bandwidth_hz"], p["env.damping_ratio"])
@@ -220,6 +238,8 @@ class OSLTestbed:
         self._V_applied = 0.0
         self._tau_f = 0.0
         self._tau_f_mean = 0.0
+        if self._stage is not None:
+            self._stage.reset()
         self._rng = np.random.default_rng(self._seed)
         self._draw_noise()
 
@@ -241,6 +261,9 @@ class OSLTestbed:
         self._env.theta_dot = self._env._ref_dot = float(theta_j_dot)
         if commands_in_flight is not None:
             self._fifo = deque([float(v) for v in commands_in_flight], maxlen=self._d)
+        if self._stage is not None:                      # loaded from rest onto the initial spring torque
+            self._stage.reset()
+            self._stage.solve(self._env.theta - self._phi_a / self.true.N)
 
     def _draw_noise(self) -> None:
         if self._on["noise"]:
@@ -298,6 +321,8 @@ class OSLTestbed:
         tf_sum = 0.0
         tau_f = 0.0
         V_hold, V_sum, ilim = V, 0.0, self._ilim
+        if self._stage is not None:
+            return self._step_stage(V, theta_j_cmd, theta_j_dot_cmd)
         for th1, _ in self._env.advance(theta_j_cmd, theta_j_dot_cmd):
             if ilim is not None:                       # |V - K_t phi_a'| <= R I_max
                 emf = ilim[1] * v
@@ -317,16 +342,63 @@ class OSLTestbed:
         self._k += 1
         self._draw_noise()
 
+    def _step_stage(self, V: float, theta_j_cmd: float, theta_j_dot_cmd: Optional[float]) -> None:
+        """:meth:`step` with the hysteretic output stage (``enable.transmission_hysteresis``).
+
+        The stage twist delta of the previous substep adds K_s delta / N to the
+        knee motor's load torque over the substep (the linear part already holds
+        K_s (theta_j - theta_a) / N); after the substep the stage is solved
+        exactly for the new theta_j - theta_a (:meth:`TransmissionStage.solve`).
+        """
+        (a00, a01, a02), (a10, a11, a12) = self._Ad
+        (b00, b01, b02), (b10, b11, b12) = self._Bd
+        fr, st = self._friction, self._stage
+        N, Ks_N = self.true.N, self.true.K_s / self.true.N
+        h = self.T_s / self._n
+        phi, v = self._phi_a, self._phi_a_dot
+        th0 = self._env.theta
+        tf_sum, tau_f = 0.0, 0.0
+        V_hold, V_sum, ilim = V, 0.0, self._ilim
+        for th1, _ in self._env.advance(theta_j_cmd, theta_j_dot_cmd):
+            if ilim is not None:
+                emf = ilim[1] * v
+                V = min(max(V_hold, emf - ilim[0]), emf + ilim[0])
+            V_sum += V
+            r = (th1 - th0) / h
+            tau_x = Ks_N * st.delta                              # load torque the encoders do not see
+            phi_free = a00 * phi + a01 * v + a02 * th0 + b00 * V + b02 * r + b01 * tau_x
+            v_free = a10 * phi + a11 * v + a12 * th0 + b10 * V + b12 * r + b11 * tau_x
+            tau_f, stuck = fr.resolve_stick(v_free, v, b11)
+            phi = phi_free + b01 * tau_f
+            v = 0.0 if stuck else v_free + b11 * tau_f
+            st.solve(th1 - phi / N)
+            tf_sum += tau_f
+            th0 = th1
+        self._phi_a, self._phi_a_dot = phi, v
+        self._V_applied = V_sum / self._n
+        self._tau_f, self._tau_f_mean = tau_f, tf_sum / self._n
+        self._k += 1
+        self._draw_noise()
+
     def truth(self) -> Dict[str, float]:
         """True state at t_k (motor frame phi, joint frame theta/tau) and last-interval inputs.
 
         Keys: t, phi_a, phi_a_dot, phi_j, phi_j_dot [rad, rad/s motor frame], theta_a,
         theta_j, theta_j_dot [rad, rad/s joint frame], tau_s [N m], V_applied [V, after
         saturation and current limit, mean over the last interval], tau_friction [N m motor frame, last
-        substep], tau_friction_mean [N m, mean over the last interval], latency_samples.
+        substep], tau_friction_mean [N m, mean over the last interval], latency_samples. With
+        ``enable.transmission_hysteresis``: tau_s is the true spring torque K_s (theta_j - theta_g)
+        and ``stage_twist`` = theta_a - theta_g [rad] is added.
         """
         N = self.true.N
         th_a = self._phi_a / N
+        out = self._truth(N, th_a)
+        if self._stage is not None:
+            out["tau_s"] = self._stage.tau
+            out["stage_twist"] = self._stage.delta
+        return out
+
+    def _truth(self, N: float, th_a: float) -> Dict[str, float]:
         return {
             "t": self._k * self.T_s,
             "phi_a": self._phi_a,

@@ -1,0 +1,222 @@
+"""Test the transmission-hysteresis hypothesis against Table III (DOB off) of paper 001.
+
+Harris et al. (RA-L 2024), Table III and Sec. IV. Hypothesis (issue 2, sec. 7):
+the DOB-off error comes from a hysteretic stage between the knee motor encoder
+and the spring (:mod:`sea_sim.transmission`), not from motor-side friction.
+
+This script reuses the helper-B experiment code by import
+(:mod:`sea_control.experiments.osl_frequency_response`, which runs
+:class:`~sea_control.experiments.osl_loop.OSLLoop` and the stability scan of
+:mod:`sea_control.core.dob_stability`): it only sets plant overrides.
+
+1. ``bound``: the analytic DC sensitivity of the encoder-based tau_s to a
+   motor-node torque X (joint frame), K_s / (K_s + K1 + K2), and the largest
+   magnitude change any element between encoder and spring can cause
+   (X bounded by the spring torque: K_eff in [0, K_s] at the motor node).
+2. ``scan``: DOB-off Table III cells on a grid of stage stiffness K_g and
+   breakaway F_b (plausible and deliberately implausible values), motor-side
+   friction at plausible values, latency 4 samples.
+3. ``view``: at 0.5 Hz, the compliance error from the encoders (the paper's
+   metric) beside the one from the true spring torque (a sensor behind the stage).
+4. ``fit``: Nelder-Mead over log K_g, log F_b on the 9 DOB-off cells (cost of
+   :mod:`sea_control.experiments.osl_calibrate`: sum of squared relative errors).
+
+Usage::
+
+    python -m sea_sim.osl_hysteresis_fit bound
+    python -m sea_sim.osl_hysteresis_fit scan [--per-decade 2] [--out runs/hysteresis_scan.json]
+    python -m sea_sim.osl_hysteresis_fit fit  [--maxiter 20]
+    python -m sea_sim.osl_hysteresis_fit view [--K-g 3000] [--F-b 3]   # encoder vs true torque at 0.5 Hz
+
+Examples
+--------
+>>> b = dc_bound()
+>>> round(b["sensitivity"], 5), round(b["max_mag_change_pct"], 2)
+(0.01012, 1.03)
+"""
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import math
+from pathlib import Path
+from typing import Any, Dict, List, Mapping, Optional, Sequence
+
+import numpy as np
+
+from sea_control.experiments import osl_frequency_response as fr
+from sea_control.experiments.cli import resolve_params
+from sea_control.experiments.osl_loop import OSLLoop
+
+#: Motor-side friction at plausible values for an ActPack-class motor (motor frame, N m, N m s/rad).
+PLAUSIBLE_MOTOR_FRICTION: Dict[str, float] = {
+    "friction.coulomb_nm": 0.02, "friction.stiction_nm": 0.03, "friction.viscous_nms": 4.7e-3}
+#: Short wavelet test for scanning/fitting (all three Table III bands covered, 1 repetition).
+FIT_EXPERIMENT: Dict[str, Any] = {"per_decade": 2, "repetitions": 1, "pause_s": 1.0, "cycles": 6.0,
+                                  "run_paper_configs": True, "compare_predictor": False}
+#: Plausible OSL-class output stage (joint frame; assumptions in docs/readme/osl_transmission.md).
+#: Not a fit: no stage value moves the encoder-based DOB-off error near Table III (see :func:`dc_bound`).
+PLAUSIBLE_STAGE: Dict[str, Any] = {"enable.transmission_hysteresis": True, "transmission.stiffness_nm_rad": 3000.0,
+                                   "transmission.breakaway_nm": 3.0, "transmission.elements": 3,
+                                   "transmission.slip_fraction": 0.5, "transmission.backlash_rad": 0.0}
+
+
+def params_for(plant: Mapping[str, Any], experiment: Optional[Mapping[str, Any]] = None, d: int = 4) -> Dict[str, Dict[str, Any]]:
+    """Resolved sections: testbed defaults + latency d + plausible motor friction + ``plant``."""
+    pl = {"latency_samples": d, **PLAUSIBLE_MOTOR_FRICTION, **plant}
+    return resolve_params(fr.tables(), None, {"plant_sim": pl, "experiment": dict(FIT_EXPERIMENT, **(experiment or {}))})
+
+
+def dc_bound(d: int = 4) -> Dict[str, float]:
+    """DC sensitivity of the encoder tau_s to a motor-node torque, and the largest stage effect.
+
+    At DC the FSF (22) gives -(K1 + K2) theta_a + K2 theta_j + tau_load + X = 0 at the
+    motor node (joint frame). With tau_s = K_s (theta_j - theta_a) from the encoders,
+    d tau_s / d X = -K_s / (K_s + K1 + K2). An element between the encoder and the
+    spring changes the motor's load stiffness from K_s to K_eff in [0, K_s]
+    (K_eff = K_s K_g / (K_s + K_g) elastic, ~0 when it slips), so the rendered DC
+    stiffness K_s K1 / (K1 + K2 + K_eff) changes by at most the K_eff = 0 value.
+    """
+    loop = OSLLoop.build(fr.configurations(params_for({}, d=d))["dob_off"], check=False)
+    g = loop.fsf.design
+    Ks = loop.plant.true.K_s
+    K1, K2 = g.K1, g.K2
+    k_design = Ks * K1 / (K1 + K2 + Ks)
+    k_slip = Ks * K1 / (K1 + K2)
+    return {"K1": K1, "K2": K2, "K_s": Ks, "sensitivity": Ks / (Ks + K1 + K2),
+            "X_needed_for_28pct_nm": 0.28 * k_design * 0.1 * (Ks + K1 + K2) / Ks,
+            "max_mag_change_pct": 100.0 * (1.0 - k_design / k_slip)}
+
+
+def evaluate(plant: Mapping[str, Any], experiment: Optional[Mapping[str, Any]] = None, d: int = 4,
+             limits: bool = False, seed: int = 0) -> Dict[str, Any]:
+    """DOB-off Table III cells (and optionally the paper-DOB stability limits) for plant overrides."""
+    cfgs = fr.configurations(params_for(plant, experiment, d))
+    off = fr.frequency_response(cfgs["dob_off"], seed=seed, check=False)
+    out: Dict[str, Any] = {"plant": dict(plant), "d": d, "dob_off": off}
+    if limits:
+        out["limits"] = fr.stability_limits(cfgs)["paper"]
+    return out
+
+
+def encoder_vs_true(plant: Mapping[str, Any], f_hz: float = 0.5, d: int = 4, seed: int = 0) -> Dict[str, float]:
+    """0.5 Hz DOB-off compliance error seen from the encoders (the paper's tau_s) and from the true spring torque.
+
+    Runs the DOB-off loop on one frequency (2 wavelets) and identifies theta_j / tau_s twice:
+    with tau_s = K_s (phi_j - phi_a) / N (what the paper and the controller see) and with the
+    true spring torque behind the stage (what a torque sensor at the spring would see).
+    Returns magnitude ratio - 1 [%] and phase error [deg] of each against (26).
+    """
+    from sea_control.core.freq_id import identify, wavelet_schedule, wavelet_signal
+    cfg = fr.configurations(params_for(plant, d=d))["dob_off"]
+    ex = cfg["experiment"]
+    loop = OSLLoop.build(cfg, seed=seed, check=False)
+    sched = wavelet_schedule(np.array([f_hz]), 2, ex["cycles"], ex["min_wavelet_s"], ex["pause_s"])
+    r = loop.run(sched[-1].t1 + 0.1, lambda t: wavelet_signal(t, sched, ex["amplitude_rad"]))
+    num, den = loop.fsf.design.compliance_tf()
+    Hd = np.polyval(num, 2j * np.pi * f_hz) / np.polyval(den, 2j * np.pi * f_hz)
+    out: Dict[str, float] = {}
+    for name, key in (("encoder", "tau_s"), ("true", "tau_s_true")):
+        idf = identify(r["t"], r["theta_j"], r[key], sched)[f_hz]
+        ratio = complex(idf["H_re"], idf["H_im"]) / Hd
+        out[f"{name}_mag_err_pct"] = 100.0 * (abs(ratio) - 1.0)
+        out[f"{name}_phase_err_deg"] = math.degrees(math.atan2(ratio.imag, ratio.real))
+    out["tau_true_peak_nm"] = float(np.max(np.abs(r["tau_s_true"])))
+    out["tau_encoder_peak_nm"] = float(np.max(np.abs(r["tau_s"])))
+    return out
+
+
+def cost(ev: Mapping[str, Any]) -> float:
+    """Sum over the 9 DOB-off cells of ((ours - paper) / paper)^2 (inf if diverged)."""
+    off = ev["dob_off"]
+    if off.get("diverged"):
+        return math.inf
+    return float(sum(((off[b][m] - fr.PAPER["dob_off"][b][m]) / fr.PAPER["dob_off"][b][m]) ** 2
+                     for b in fr.BANDS for m in fr.METRICS))
+
+
+def cells(ev: Mapping[str, Any]) -> List[float]:
+    """The 9 DOB-off cells in Table III order (metric-major)."""
+    return [ev["dob_off"][b][m] for m in fr.METRICS for b in fr.BANDS]
+
+
+def stage(K_g: float, F_b: float, n: int = 3, alpha: float = 1.0, backlash: float = 0.0) -> Dict[str, Any]:
+    """Plant overrides that switch the stage on with these values (joint frame)."""
+    return {"enable.transmission_hysteresis": True, "transmission.stiffness_nm_rad": K_g,
+            "transmission.breakaway_nm": F_b, "transmission.elements": n,
+            "transmission.slip_fraction": alpha, "transmission.backlash_rad": backlash}
+
+
+def scan(K_g: Sequence[float], F_b: Sequence[float], backlash: Sequence[float] = (0.0,),
+         experiment: Optional[Mapping[str, Any]] = None) -> List[Dict[str, Any]]:
+    """Evaluate the grid (plus the stage-off reference first); prints one line each."""
+    rows = []
+    grid = [({}, "stage off")] + [(stage(k, f, backlash=b), f"K_g={k:g} F_b={f:g} b={b:g}")
+                                  for k, f, b in itertools.product(K_g, F_b, backlash)]
+    for pl, name in grid:
+        ev = evaluate(pl, experiment)
+        ev["cost"] = cost(ev)
+        rows.append(ev)
+        c = cells(ev) if not ev["dob_off"].get("diverged") else [float("nan")] * 9
+        print(f"{name:28s} cost={ev['cost']:.3f} | " + " ".join(f"{x:5.1f}" for x in c), flush=True)
+    return rows
+
+
+def fit(x0: Sequence[float] = (2000.0, 5.0), maxiter: int = 20,
+        experiment: Optional[Mapping[str, Any]] = None) -> Dict[str, Any]:
+    """Nelder-Mead on log K_g, log F_b (3 elements, no backlash), plausible motor friction, d = 4."""
+    from scipy.optimize import minimize
+    memo: Dict[tuple, float] = {}
+
+    def f(z: np.ndarray) -> float:
+        K_g, F_b = float(np.exp(z[0])), float(np.exp(z[1]))
+        key = (round(K_g, 3), round(F_b, 4))
+        if key not in memo:
+            memo[key] = cost(evaluate(stage(K_g, F_b), experiment)) if (1.0 <= K_g <= 1e7 and F_b <= 500) else 1e3
+        return memo[key]
+
+    res = minimize(f, np.log(np.asarray(x0, float)), method="Nelder-Mead",
+                   options={"maxiter": maxiter, "xatol": 0.05, "fatol": 1e-3})
+    K_g, F_b = (float(v) for v in np.exp(res.x))
+    best = evaluate(stage(K_g, F_b), experiment, limits=True)
+    best["cost"] = cost(best)
+    best["n_evaluations"] = len(memo)
+    return best
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("mode", choices=("bound", "scan", "fit", "view"))
+    ap.add_argument("--per-decade", type=int, default=FIT_EXPERIMENT["per_decade"])
+    ap.add_argument("--K-g", type=float, nargs="+", default=[191.0, 1000.0, 3000.0, 10000.0])
+    ap.add_argument("--F-b", type=float, nargs="+", default=[1.0, 5.0, 20.0])
+    ap.add_argument("--backlash", type=float, nargs="+", default=[0.0])
+    ap.add_argument("--maxiter", type=int, default=20)
+    ap.add_argument("--out", default=None)
+    a = ap.parse_args(argv)
+    ex = {"per_decade": a.per_decade}
+    if a.mode == "bound":
+        res: Any = dc_bound()
+        print(json.dumps(res, indent=2))
+    elif a.mode == "view":
+        res = {f"K_g={k:g} F_b={f:g} b={b:g}": encoder_vs_true(stage(k, f, backlash=b))
+               for k, f, b in itertools.product(a.K_g, a.F_b, a.backlash)}
+        for name, v in res.items():
+            print(f"{name:28s} " + " ".join(f"{kk}={vv:.2f}" for kk, vv in v.items()), flush=True)
+    elif a.mode == "scan":
+        print("cells: mag 0.5 [0.5,5] (0.5,50] | phase ... | combined ...; paper: "
+              + " ".join(f"{x:5.1f}" for x in [fr.PAPER['dob_off'][b][m] for m in fr.METRICS for b in fr.BANDS]))
+        res = scan(a.K_g, a.F_b, a.backlash, ex)
+    else:
+        res = fit(maxiter=a.maxiter, experiment=ex)
+        print(json.dumps({k: res[k] for k in ("plant", "cost", "limits", "n_evaluations")}, indent=2, default=float))
+        print(" ".join(f"{x:5.1f}" for x in cells(res)))
+    if a.out:
+        Path(a.out).parent.mkdir(parents=True, exist_ok=True)
+        Path(a.out).write_text(json.dumps(res, indent=2, default=float))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
