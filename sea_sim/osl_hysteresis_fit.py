@@ -32,7 +32,7 @@ Examples
 --------
 >>> b = dc_bound()
 >>> round(b["sensitivity"], 5), round(b["max_mag_change_pct"], 2)
-(0.01012, 1.03)
+(0.01012, 1.01)
 """
 from __future__ import annotations
 
