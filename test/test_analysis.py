@@ -257,3 +257,28 @@ def test_extract_decodes_rclpy_bytes_counts_gaps_and_duplicates(tmp_path: Path) 
     np.testing.assert_array_equal(s.values["phi_j_dot"], vals[expect, 3])
     st = stats[t.name].summary()
     assert st["count"] == 20000 and st["k_missing"] == 1 and st["k_duplicates"] == 1 and st["k_gaps_first"] == [[776, 778]]
+
+
+def test_progress_bar_on_a_terminal_only(rf_bag: Path, tmp_path: Path) -> None:
+    import os
+    import pty
+
+    cmd = [PY, "-m", "sea_control.analysis.cli", str(rf_bag), "--out", str(tmp_path / "a"), "--no-plots"]
+    master, slave = pty.openpty()
+    p = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.DEVNULL, stderr=slave)
+    os.close(slave)
+    chunks = []
+    while True:
+        try:
+            b = os.read(master, 4096)
+        except OSError:
+            break
+        if not b:
+            break
+        chunks.append(b)
+    p.wait(timeout=120)
+    os.close(master)
+    tty_err = b"".join(chunks).decode(errors="replace")
+    assert p.returncode == 0 and "100.0%" in tty_err and "messages" in tty_err
+    r = _analyze(str(rf_bag), "--out", str(tmp_path / "b"), "--no-plots")
+    assert r.returncode == 0 and "%" not in r.stderr  # not a terminal: no bar
