@@ -12,7 +12,7 @@ COMPAT_STAMP := $(COMPAT_VENV)/.installed
 ROS_TESTS_RE := nodes|contract|bringup|colcon|equivalence|recorder|bagio|analysis|replay
 CORE_TESTS = $(shell ls test/test_*.py | grep -vE '$(ROS_TESTS_RE)')
 
-.PHONY: setup demo demo-all test test-main test-compat bench clean
+.PHONY: setup demo demo-all readme test test-main test-compat bench clean
 
 $(STAMP): constraints.txt setup.py package.xml
 	$(PY) -m venv $(VENV)
@@ -48,6 +48,10 @@ test-main: $(STAMP)
 
 test-compat: $(COMPAT_STAMP)
 	$(COMPAT_VENV)/bin/python -m pytest -q -p no:cacheprovider $(CORE_TESTS)
+
+## Regenerate the results blocks of README.md from the code.
+readme: $(STAMP)
+	$(BIN)/python tools/update_readme.py
 
 bench: $(STAMP)
 	$(BIN)/python bench/run_all.py

@@ -1,0 +1,45 @@
+"""Regenerate the results blocks of README.md from the code.
+
+Runs each offline experiment through ``sea_experiment`` (same seed as the
+README states) and replaces the text between
+``<!-- BEGIN results:NAME -->`` and ``<!-- END results:NAME -->`` with its
+printed table. Nothing in those blocks is edited by hand: ``make readme``.
+"""
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+
+
+def run(name: str) -> str:
+    exe = Path(sys.executable).with_name("sea_experiment")
+    out = subprocess.run(
+        [str(exe), name, "--seed", "0", "--out", str(ROOT / "runs" / name)],
+        check=True, capture_output=True, text=True, cwd=ROOT,
+    ).stdout
+    table = out.split("\nsummary: ")[0].rstrip()
+    return f"```text\n$ sea_experiment {name} --seed 0\n{table}\n```"
+
+
+def main() -> int:
+    text = README.read_text()
+    names = re.findall(r"<!-- BEGIN results:(\w+) -->", text)
+    for name in names:
+        block = run(name)
+        text = re.sub(
+            rf"(<!-- BEGIN results:{name} -->\n).*?(<!-- END results:{name} -->)",
+            lambda m: m.group(1) + block + "\n" + m.group(2),
+            text, flags=re.S,
+        )
+        print(f"updated results:{name}")
+    README.write_text(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
