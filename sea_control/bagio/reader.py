@@ -1,0 +1,229 @@
+"""Streaming, recovering reader of rosbag2 MCAP bags: see :mod:`sea_control.bagio`."""
+from __future__ import annotations
+
+import json
+import struct
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Dict, Iterable, Iterator, List, Mapping, NamedTuple, Optional, Tuple, Union
+
+import yaml
+from mcap.exceptions import McapError
+from mcap.records import Channel, Metadata, Schema
+
+from sea_control.bagio.common import PARAMS_METADATA, BagError, _MSG_HDR, _U64, _chunk, _decompress, _record
+
+@dataclass
+class TopicInfo:
+    """One topic of a bag as found in the MCAP file."""
+
+    name: str
+    msgtype: str
+    channel_ids: List[int]
+    qos: List[Dict[str, Any]]
+    count: int = 0
+
+
+@dataclass
+class Recovery:
+    """What a read recovered: ``complete`` False for a truncated or damaged file."""
+
+    complete: bool = True
+    chunks_read: int = 0
+    messages: int = 0
+    bytes_total: int = 0
+    bytes_read: int = 0
+    last_log_time_ns: int = 0
+    reason: str = ""
+    metadata_counts: Dict[str, int] = field(default_factory=dict)
+
+    @property
+    def bytes_lost(self) -> int:
+        return max(0, self.bytes_total - self.bytes_read)
+
+    def describe(self) -> str:
+        if self.complete:
+            return f"complete: {self.messages} messages in {self.chunks_read} chunks"
+        return (f"TRUNCATED ({self.reason}): recovered {self.messages} messages in {self.chunks_read} complete "
+                f"chunks ({self.bytes_read} of {self.bytes_total} bytes); {self.bytes_lost} bytes after the last "
+                f"complete chunk were lost")
+
+    def as_dict(self) -> Dict[str, Any]:
+        return {"complete": self.complete, "chunks_read": self.chunks_read, "messages_recovered": self.messages,
+                "bytes_total": self.bytes_total, "bytes_read": self.bytes_read, "bytes_lost": self.bytes_lost,
+                "last_log_time_ns": self.last_log_time_ns, "reason": self.reason,
+                "metadata_yaml_counts": self.metadata_counts}
+
+
+class BagMessage(NamedTuple):
+    """One recorded message: topic, type, receive and source time [ns], DDS sequence number, CDR bytes."""
+
+    topic: str
+    msgtype: str
+    log_time_ns: int
+    publish_time_ns: int
+    sequence: int
+    data: bytes
+
+
+def _find_mcap(path: Path) -> Tuple[Path, Optional[Dict[str, Any]]]:
+    if not path.exists():
+        raise BagError(f"bag {path} does not exist: expected a rosbag2 directory or a .mcap file")
+    if path.is_file():
+        if path.suffix != ".mcap":
+            raise BagError(f"{path} is not a bag: expected a rosbag2 directory or a .mcap file")
+        meta_file = path.parent / "metadata.yaml"
+    else:
+        meta_file = path / "metadata.yaml"
+    meta = None
+    if meta_file.exists():
+        try:
+            meta = (yaml.safe_load(meta_file.read_text()) or {}).get("rosbag2_bagfile_information")
+        except yaml.YAMLError as e:
+            raise BagError(f"{meta_file} is not valid YAML: {e}") from None
+    if path.is_file():
+        return path, meta
+    if meta is not None and meta.get("storage_identifier") not in (None, "mcap"):
+        raise BagError(f"bag {path} uses storage {meta.get('storage_identifier')!r}: expected mcap")
+    files = [path / f for f in (meta or {}).get("relative_file_paths", [])] or sorted(path.glob("*.mcap"))
+    files = [f for f in files if f.exists()]
+    if not files:
+        raise BagError(f"bag {path} holds no .mcap file: expected a rosbag2 MCAP bag")
+    return files[0], meta
+
+
+class BagReader:
+    """Stream a rosbag2 MCAP bag (directory or bare ``.mcap``), recovering a truncated file.
+
+    Opening scans the file once for schemas, channels and parameter metadata
+    (decompressing nothing it does not need); :meth:`messages` streams again.
+    ``recovery`` reports whether the file was complete, and if not, how much
+    was recovered (every complete chunk) and lost.
+    """
+
+    def __init__(self, path: Union[str, Path]) -> None:
+        self.path = Path(path)
+        self.mcap_path, self.metadata = _find_mcap(self.path)
+        self.topics: Dict[str, TopicInfo] = {}
+        self.parameters: Dict[str, Dict[str, Any]] = {}
+        self.recovery = Recovery(bytes_total=self.mcap_path.stat().st_size)
+        for t in (self.metadata or {}).get("topics_with_message_count", []) or []:
+            self.recovery.metadata_counts[t["topic_metadata"]["name"]] = int(t.get("message_count", 0))
+        self._channels: Dict[int, Tuple[str, str]] = {}
+        for _ in self._scan(None, count_only=True):
+            pass
+
+    def _scan(self, wanted: Optional[set], count_only: bool = False) -> Iterator[BagMessage]:
+        schemas: Dict[int, str] = {}
+        rec = Recovery(bytes_total=self.recovery.bytes_total, metadata_counts=self.recovery.metadata_counts)
+        counts: Dict[int, int] = {}
+        chans = self._channels
+        with open(self.mcap_path, "rb") as f:
+            if f.read(8) != b"\x89MCAP0\r\n":
+                raise BagError(f"{self.mcap_path} is not a readable MCAP file (no MCAP magic at its start)")
+            footer = False
+            try:
+                while True:
+                    hdr = f.read(9)
+                    if len(hdr) < 9:
+                        raise EOFError("file ends inside a record header")
+                    op = hdr[0]
+                    (ln,) = _U64.unpack_from(hdr, 1)
+                    if ln > (1 << 31):
+                        raise ValueError(f"record length {ln} is implausible")
+                    if op == 0x07:          # message index: not needed to stream
+                        f.seek(ln, 1)
+                        if f.tell() > rec.bytes_total:
+                            raise EOFError("file ends inside a message index")
+                        continue
+                    body = f.read(ln)
+                    if len(body) < ln:
+                        raise EOFError("file ends inside a record")
+                    if op == 0x06:
+                        try:
+                            data = _decompress(_chunk(body))
+                        except Exception as e:  # CRC or decompression failure: damaged from here on
+                            rec.complete, rec.reason = False, f"damaged chunk ({e})"
+                            break
+                        rec.chunks_read += 1
+                        o, n = 0, len(data)
+                        while o < n:
+                            op2 = data[o]
+                            (ln2,) = _U64.unpack_from(data, o + 1)
+                            bo = o + 9
+                            if op2 == 0x05:
+                                cid, seq, lt, pt = _MSG_HDR.unpack_from(data, bo)
+                                rec.messages += 1
+                                counts[cid] = counts.get(cid, 0) + 1
+                                if lt > rec.last_log_time_ns:
+                                    rec.last_log_time_ns = lt
+                                if not count_only:
+                                    topic, mtype = chans.get(cid, ("", ""))
+                                    if wanted is None or topic in wanted:
+                                        yield BagMessage(topic, mtype, lt, pt, seq, data[bo + 22: bo + ln2])
+                            elif op2 in (0x03, 0x04):
+                                self._meta_record(_record(data[o: bo + ln2]), schemas, count_only)
+                            o = bo + ln2
+                    elif op in (0x03, 0x04, 0x0C):
+                        self._meta_record(_record(hdr + body), schemas, count_only)
+                    elif op == 0x02:
+                        footer = True
+                        break
+                    rec.bytes_read = f.tell()
+                if footer:
+                    rec.bytes_read = rec.bytes_total
+            except (McapError, struct.error, EOFError, StopIteration, ValueError, KeyError, UnicodeDecodeError) as e:
+                if rec.messages == 0 and rec.chunks_read == 0 and not self._channels:
+                    raise BagError(f"{self.mcap_path} is not a readable MCAP file ({e})") from None
+                rec.reason = rec.reason or (f"file ends inside a record (no summary/footer)" if isinstance(e, EOFError)
+                                            else f"damaged record ({type(e).__name__}: {e})")
+            if not footer:
+                rec.complete = False
+                rec.reason = rec.reason or "no footer"
+        if count_only:
+            for t in self.topics.values():
+                t.count = sum(counts.get(c, 0) for c in t.channel_ids)
+            self.recovery = rec
+
+    def _meta_record(self, r: Any, schemas: Dict[int, str], count_only: bool) -> None:
+        if isinstance(r, Schema):
+            schemas[r.id] = r.name
+        elif isinstance(r, Channel):
+            self._add_channel(r, schemas)
+        elif isinstance(r, Metadata) and r.name == PARAMS_METADATA and count_only:
+            for node, js in r.metadata.items():
+                try:
+                    self.parameters.setdefault(node, {}).update(json.loads(js))
+                except json.JSONDecodeError:
+                    pass
+
+    def _add_channel(self, ch: Channel, schemas: Mapping[int, str]) -> None:
+        mtype = schemas.get(ch.schema_id, "")
+        self._channels[ch.id] = (ch.topic, mtype)
+        try:
+            qos = yaml.safe_load(ch.metadata.get("offered_qos_profiles", "") or "[]") or []
+        except yaml.YAMLError:
+            qos = []
+        t = self.topics.get(ch.topic)
+        if t is None:
+            self.topics[ch.topic] = TopicInfo(ch.topic, mtype, [ch.id], qos if isinstance(qos, list) else [])
+        elif ch.id not in t.channel_ids:
+            t.channel_ids.append(ch.id)
+
+    def messages(self, topics: Optional[Iterable[str]] = None) -> Iterator[BagMessage]:
+        """Stream the messages (of ``topics`` if given) in file order, stopping at the last complete chunk."""
+        return self._scan(set(topics) if topics is not None else None)
+
+    def require(self, expected: Mapping[str, str], what: str = "this analysis") -> None:
+        """Raise BagError naming every topic of ``expected`` ({name: type}) that is missing or has another type."""
+        missing = [n for n in expected if n not in self.topics or self.topics[n].count == 0]
+        wrong = [f"{n} is {self.topics[n].msgtype}, expected {t}" for n, t in expected.items()
+                 if n in self.topics and self.topics[n].msgtype != t]
+        parts = []
+        if missing:
+            parts.append("missing topics: " + ", ".join(missing))
+        if wrong:
+            parts.append("wrong message types: " + "; ".join(wrong))
+        if parts:
+            have = ", ".join(f"{n} ({t.msgtype})" for n, t in sorted(self.topics.items())) or "none"
+            raise BagError(f"bag {self.path} cannot be used for {what}: " + "; ".join(parts) + f". The bag has: {have}")

@@ -1,0 +1,222 @@
+"""rosbag2 (v9, MCAP) writer of serialised messages: see :mod:`sea_control.bagio`."""
+from __future__ import annotations
+
+import json
+import os
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Dict, Mapping, Optional, Tuple, Union
+
+import yaml
+from mcap.writer import CompressionType, Writer as McapWriter
+
+from sea_control.bagio.common import PARAMS_METADATA, BagError, _Dumper, _INF
+
+def qos_v9(qos: Mapping[str, Any]) -> Dict[str, Any]:
+    """A rosbag2 v9 ``offered_qos_profiles`` entry from a partial dict (history, depth, reliability, durability)."""
+    return {
+        "history": str(qos.get("history", "keep_last")),
+        "depth": int(qos.get("depth", 10)),
+        "reliability": str(qos.get("reliability", "reliable")),
+        "durability": str(qos.get("durability", "volatile")),
+        "deadline": dict(_INF), "lifespan": dict(_INF), "liveliness": "automatic",
+        "liveliness_lease_duration": dict(_INF), "avoid_ros_namespace_conventions": False,
+    }
+
+
+_TYPESTORE = None
+
+
+def _msgdef(msgtype: str) -> Tuple[str, str]:
+    """(ros2msg definition text, RIHS01 hash) of a common_interfaces type, from rosbags' Jazzy typestore."""
+    global _TYPESTORE
+    from rosbags.typesys import Stores, get_typestore
+    if _TYPESTORE is None:
+        _TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+    try:
+        text, _ = _TYPESTORE.generate_msgdef(msgtype, ros_version=2)
+        return text, _TYPESTORE.hash_rihs01(msgtype)
+    except Exception as e:  # rosbags raises several types for unknown names
+        raise BagError(f"message type {msgtype!r} is unknown: expected a ROS 2 Jazzy common_interfaces type ({e})") from None
+
+
+@dataclass
+class _Topic:
+    name: str
+    msgtype: str
+    qos: Dict[str, Any]
+    channel_id: int
+    digest: str
+    count: int = 0
+
+
+class BagWriter:
+    """rosbag2 (v9, MCAP) writer of serialised messages, flushed on a timer, never lost on an exception.
+
+    Use ``open()`` then ``try: ... finally: close()``: :meth:`close` always
+    finishes the file (unlike ``with rosbags.Writer(...)``, which aborts it on
+    any exception or Ctrl-C).
+
+    Parameters
+    ----------
+    path : str or Path
+        Bag directory to create (must not exist).
+    chunk_size : int
+        MCAP chunk size in bytes (a SIGKILL loses at most the open chunk).
+    flush_period_s : float
+        Longest time in seconds that written data may stay in memory.
+    compression : {"zstd", "lz4", "none"}
+        Per-chunk compression.
+    """
+
+    def __init__(self, path: Union[str, Path], *, chunk_size: int = 64 * 1024, flush_period_s: float = 0.05,
+                 compression: str = "zstd") -> None:
+        self.path = Path(path)
+        self.mcap_path = self.path / f"{self.path.name}.mcap"
+        self.chunk_size = int(chunk_size)
+        self.flush_period_s = float(flush_period_s)
+        comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
+        if compression not in comp:
+            raise BagError(f"compression {compression!r} is not supported: expected one of zstd, lz4, none")
+        self._compression = comp[compression]
+        self._topics: Dict[str, _Topic] = {}
+        self._schemas: Dict[str, int] = {}
+        self._params: Dict[str, Dict[str, Any]] = {}
+        self._mcap: Optional[McapWriter] = None
+        self._file: Any = None
+        self._lock = threading.Lock()
+        self._t_first: Optional[int] = None
+        self._t_last = 0
+        self._last_flush = time.monotonic()
+        self._last_meta = self._last_flush
+        #: metadata.yaml is rewritten with the counts so far at most this often [s] (it costs ~10 ms)
+        self.metadata_period_s = 2.0
+        self.custom_data: Dict[str, str] = {}
+
+    # -- life cycle -------------------------------------------------------
+    def open(self) -> "BagWriter":
+        """Create the bag directory and start the MCAP file; raises BagError if it exists."""
+        try:
+            self.path.mkdir(parents=True, exist_ok=False)
+        except FileExistsError:
+            raise BagError(f"bag {self.path} exists already: expected a new directory (not overwriting)") from None
+        self._file = open(self.mcap_path, "wb")
+        self._mcap = McapWriter(self._file, chunk_size=self.chunk_size, compression=self._compression)
+        self._mcap.start(profile="ros2", library="sea_control.bagio")
+        self._write_metadata_yaml()
+        return self
+
+    @property
+    def is_open(self) -> bool:
+        return self._mcap is not None
+
+    def close(self) -> None:
+        """Finish the MCAP summary and write the final metadata.yaml. Idempotent."""
+        with self._lock:
+            if self._mcap is None:
+                return
+            meta = self._metadata()
+            if self._params:
+                self.custom_data[PARAMS_METADATA] = json.dumps(self._params, sort_keys=True)
+                meta["custom_data"] = dict(self.custom_data)
+            self._mcap.add_metadata("rosbag2", {"serialized_metadata": yaml.safe_dump(meta, sort_keys=False)})
+            self._mcap.finish()
+            self._file.close()
+            self._mcap = None
+            self._write_metadata_yaml(meta)
+
+    # -- content ----------------------------------------------------------
+    def add_topic(self, name: str, msgtype: str, qos: Optional[Mapping[str, Any]] = None,
+                  serialization_format: str = "cdr") -> int:
+        """Register a topic (a rosbag2 connection) and return its channel id."""
+        with self._lock:
+            self._require_open()
+            if name in self._topics:
+                t = self._topics[name]
+                if t.msgtype != msgtype:
+                    raise BagError(f"topic {name} already registered as {t.msgtype}, not {msgtype}")
+                return t.channel_id
+            text, digest = _msgdef(msgtype)
+            if msgtype not in self._schemas:
+                self._schemas[msgtype] = self._mcap.register_schema(msgtype, "ros2msg", text.encode())
+            q = [qos_v9(qos or {})]
+            cid = self._mcap.register_channel(name, serialization_format, self._schemas[msgtype],
+                                              {"offered_qos_profiles": yaml.safe_dump(q, sort_keys=False).strip()})
+            self._topics[name] = _Topic(name, msgtype, q[0], cid, digest)
+            return cid
+
+    def write(self, channel_id: int, data: bytes, log_time_ns: int, publish_time_ns: Optional[int] = None,
+              sequence: int = 0) -> None:
+        """Append one serialised message (stored byte for byte)."""
+        with self._lock:
+            self._require_open()
+            self._mcap.add_message(channel_id, log_time_ns, bytes(data),
+                                   publish_time_ns if publish_time_ns is not None else log_time_ns,
+                                   sequence=int(sequence) & 0xFFFFFFFF)
+            self._by_id(channel_id).count += 1
+            if self._t_first is None:
+                self._t_first = log_time_ns
+            self._t_last = max(self._t_last, log_time_ns)
+        self.maybe_flush()
+
+    def record_parameters(self, node: str, params: Mapping[str, Any]) -> None:
+        """Record the parameters in effect of ``node`` (merged into earlier records) and flush."""
+        with self._lock:
+            self._require_open()
+            self._params.setdefault(node, {}).update(params)
+            self._mcap.add_metadata(PARAMS_METADATA, {node: json.dumps(dict(params), sort_keys=True, default=str)})
+        self.flush()
+
+    def maybe_flush(self) -> None:
+        """Flush if the last flush is older than ``flush_period_s``."""
+        if time.monotonic() - self._last_flush >= self.flush_period_s:
+            self.flush()
+
+    def flush(self) -> None:
+        """Close the open chunk, push it to the OS and refresh metadata.yaml's counts."""
+        with self._lock:
+            self._last_flush = time.monotonic()
+            if self._mcap is None:
+                return
+            self._mcap.flush()
+            if self._last_flush - self._last_meta >= self.metadata_period_s:
+                self._write_metadata_yaml()
+
+    # -- helpers ----------------------------------------------------------
+    def _require_open(self) -> None:
+        if self._mcap is None:
+            raise BagError(f"bag {self.path} is not open: call open() first (or it was closed)")
+
+    def _by_id(self, cid: int) -> _Topic:
+        for t in self._topics.values():
+            if t.channel_id == cid:
+                return t
+        raise BagError(f"channel id {cid} is not registered in bag {self.path}")
+
+    def _metadata(self) -> Dict[str, Any]:
+        start = self._t_first or 0
+        dur = max(0, self._t_last - start)
+        n = sum(t.count for t in self._topics.values())
+        return {
+            "version": 9, "storage_identifier": "mcap",
+            "duration": {"nanoseconds": dur}, "starting_time": {"nanoseconds_since_epoch": start},
+            "message_count": n,
+            "topics_with_message_count": [
+                {"topic_metadata": {"name": t.name, "type": t.msgtype, "serialization_format": "cdr",
+                                    "offered_qos_profiles": [t.qos], "type_description_hash": t.digest},
+                 "message_count": t.count} for t in self._topics.values()],
+            "compression_format": "", "compression_mode": "",
+            "relative_file_paths": [self.mcap_path.name],
+            "files": [{"path": self.mcap_path.name, "starting_time": {"nanoseconds_since_epoch": start},
+                       "duration": {"nanoseconds": dur}, "message_count": n}],
+            "custom_data": dict(self.custom_data) or None, "ros_distro": "jazzy",
+        }
+
+    def _write_metadata_yaml(self, meta: Optional[Dict[str, Any]] = None) -> None:
+        self._last_meta = time.monotonic()
+        tmp = self.path / "metadata.yaml.tmp"
+        tmp.write_text(yaml.dump({"rosbag2_bagfile_information": meta or self._metadata()}, Dumper=_Dumper,
+                                 sort_keys=False))
+        os.replace(tmp, self.path / "metadata.yaml")
