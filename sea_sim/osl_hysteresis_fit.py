@@ -149,10 +149,10 @@ def stage(K_g: float, F_b: float, n: int = 3, alpha: float = 1.0, backlash: floa
 
 
 def scan(K_g: Sequence[float], F_b: Sequence[float], backlash: Sequence[float] = (0.0,),
-         experiment: Optional[Mapping[str, Any]] = None) -> List[Dict[str, Any]]:
+         experiment: Optional[Mapping[str, Any]] = None, alpha: float = 1.0) -> List[Dict[str, Any]]:
     """Evaluate the grid (plus the stage-off reference first); prints one line each."""
     rows = []
-    grid = [({}, "stage off")] + [(stage(k, f, backlash=b), f"K_g={k:g} F_b={f:g} b={b:g}")
+    grid = [({}, "stage off")] + [(stage(k, f, alpha=alpha, backlash=b), f"K_g={k:g} F_b={f:g} b={b:g}")
                                   for k, f, b in itertools.product(K_g, F_b, backlash)]
     for pl, name in grid:
         ev = evaluate(pl, experiment)
@@ -192,6 +192,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     ap.add_argument("--K-g", type=float, nargs="+", default=[191.0, 1000.0, 3000.0, 10000.0])
     ap.add_argument("--F-b", type=float, nargs="+", default=[1.0, 5.0, 20.0])
     ap.add_argument("--backlash", type=float, nargs="+", default=[0.0])
+    ap.add_argument("--alpha", type=float, default=1.0, help="slip_fraction of the stage")
     ap.add_argument("--maxiter", type=int, default=20)
     ap.add_argument("--out", default=None)
     a = ap.parse_args(argv)
@@ -200,14 +201,14 @@ def main(argv: Optional[List[str]] = None) -> int:
         res: Any = dc_bound()
         print(json.dumps(res, indent=2))
     elif a.mode == "view":
-        res = {f"K_g={k:g} F_b={f:g} b={b:g}": encoder_vs_true(stage(k, f, backlash=b))
+        res = {f"K_g={k:g} F_b={f:g} b={b:g}": encoder_vs_true(stage(k, f, alpha=a.alpha, backlash=b))
                for k, f, b in itertools.product(a.K_g, a.F_b, a.backlash)}
         for name, v in res.items():
             print(f"{name:28s} " + " ".join(f"{kk}={vv:.2f}" for kk, vv in v.items()), flush=True)
     elif a.mode == "scan":
         print("cells: mag 0.5 [0.5,5] (0.5,50] | phase ... | combined ...; paper: "
               + " ".join(f"{x:5.1f}" for x in [fr.PAPER['dob_off'][b][m] for m in fr.METRICS for b in fr.BANDS]))
-        res = scan(a.K_g, a.F_b, a.backlash, ex)
+        res = scan(a.K_g, a.F_b, a.backlash, ex, a.alpha)
     else:
         res = fit(maxiter=a.maxiter, experiment=ex)
         print(json.dumps({k: res[k] for k in ("plant", "cost", "limits", "n_evaluations")}, indent=2, default=float))
