@@ -1,7 +1,7 @@
 """sea_analyze on bags recorded from real (shortened) lockstep runs of the node graph, and on damaged bags.
 
-- the frequency-response bag reproduces the offline experiment's Table III numbers (1e-9 relative
-  against the offline loop started from the state the nodes start from; see _offline_fr);
+- the frequency-response bag reproduces the offline experiment's Table III numbers (1e-9 relative);
+- the walking bag reproduces the offline impedance RMSE (34)-(37) and tracking RMSE (1e-9);
 - the RFSEA bag reproduces the offline run's window-end RLS error;
 - report.html / summary.json / PNG+SVG are produced; --compare works;
 - bad bags: truncated (analysed, with the loss reported), missing topics, wrong types, foreign, junk:
@@ -55,28 +55,14 @@ def _analyze(*args: str) -> subprocess.CompletedProcess:
 
 
 def _offline_fr():
-    """The offline experiment's dob_on configuration, its loop reset before run() (the state the nodes start
-    from: OSLLoop.build's stability check leaves the predictor history changed, reported by the node-suite
-    owner; without the reset the offline numbers differ from the graph's by ~1e-5 relative)."""
+    """The offline experiment's own dob_on configuration, run by its own ``frequency_response``."""
     from sea_control.experiments import osl_frequency_response as mod
-    from sea_control.experiments import osl_loop
     from sea_control.experiments.cli import resolve_params
     from sea_control.params import load_params_file, parse_set_args
     from sea_control.share import config_path
 
-    params = resolve_params(mod.tables(), load_params_file(config_path(mod.__name__.split(".")[-1])), parse_set_args(SHORT_FR))
-    cfg = mod.configurations(params)["dob_on"]
-    run = osl_loop.OSLLoop.run
-
-    def run_reset(self, *a, **kw):
-        self.reset()
-        return run(self, *a, **kw)
-
-    osl_loop.OSLLoop.run = run_reset
-    try:
-        return mod.frequency_response(cfg, seed=0)
-    finally:
-        osl_loop.OSLLoop.run = run
+    params = resolve_params(mod.tables(), load_params_file(config_path("osl_frequency_response")), parse_set_args(SHORT_FR))
+    return mod.frequency_response(mod.configurations(params)["dob_on"], seed=0)
 
 
 def test_frequency_response_bag_reproduces_offline_table3(fr_bag: Path, tmp_path: Path) -> None:
@@ -134,7 +120,6 @@ def test_rfsea_bag_reproduces_offline_errors_and_compare(rf_bag: Path, tmp_path:
 
 
 def test_walking_bag_reproduces_offline_impedance_rmse(tmp_path: Path) -> None:
-    from sea_control.experiments import osl_loop
     from sea_control.experiments import osl_walking_perturbation as mod
     from sea_control.experiments.cli import resolve_params
     from sea_control.params import load_params_file, parse_set_args
@@ -148,18 +133,7 @@ def test_walking_bag_reproduces_offline_impedance_rmse(tmp_path: Path) -> None:
     s = json.loads((out / "summary.json").read_text())
     assert s["experiment"] == "osl_walking_perturbation" and s["paper"]["impedance_rmse_nm"] == 4.17
     params = resolve_params(mod.tables(), load_params_file(config_path("osl_walking_perturbation")), parse_set_args(sets))
-    cfg = mod.configurations(params)["dob_on"]
-    run = osl_loop.OSLLoop.run
-
-    def run_reset(self, *a, **kw):  # the state the nodes start from (see _offline_fr)
-        self.reset()
-        return run(self, *a, **kw)
-
-    osl_loop.OSLLoop.run = run_reset
-    try:
-        off = mod.walking_run(cfg, seed=0)
-    finally:
-        osl_loop.OSLLoop.run = run
+    off = mod.walking_run(mod.configurations(params)["dob_on"], seed=0)
     for k in ("impedance_rmse_nm", "angle_tracking_rmse_deg", "torque_tracking_rmse_nm"):
         assert s["metrics"][k] == pytest.approx(off[k], rel=RTOL, abs=1e-12), k
     assert (out / "time.png").exists()
