@@ -105,3 +105,5 @@ def test_plant_reports_stage_twist() -> None:
     tr = pl.truth()
     assert tr["stage_twist"] != 0.0
     assert tr["tau_s"] == pytest.approx(pl.true.K_s * (tr["theta_j"] - tr["theta_a"] + tr["stage_twist"]), rel=1e-9)
+    pl.set_params({"v_supply": 40.0})                  # a runtime change keeps the stage's state
+    assert pl.truth()["stage_twist"] == tr["stage_twist"]
