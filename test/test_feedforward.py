@@ -89,7 +89,7 @@ def _ff_plus_fsf(gait_ref, lead: float, latency: int = 3) -> float:
         s = g.at((k + lead) * T)
         V_ff = Va[k + latency]
         V_c = fsf.update(plant.measure(), N * (s.theta_j - s.tau_k / K_s), N * s.theta_j,
-                         N * (s.theta_j_dot - s.tau_k_dot / K_s), N * s.theta_j_dot, V_other=V_ff)
+                         N * (s.theta_j_dot - s.tau_k_dot / K_s), N * s.theta_j_dot, V_ff=V_ff)
         err.append(plant.truth()["tau_s"] - r["tau_k"][k])
         plant.step(V_ff + V_c, r["theta_j"][k + 1], r["theta_j_dot"][k + 1])
     return math.sqrt(np.mean(np.square(err)))

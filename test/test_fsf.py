@@ -163,7 +163,7 @@ def test_set_params_toggles_predictor_and_keeps_commands_in_flight() -> None:
     fsf = FSFController(fsf_table().resolve({"latency_samples": 3, "predictor.enable": True}))
     m = OSLTestbed(plant_table().resolve(OFF)).measure()
     for v in (1.0, 2.0, 3.0):
-        fsf.update(m, 0.0, 0.0, V_other=v)
+        fsf.update(m, 0.0, 0.0, V_ff=v)
     before = list(fsf.predictor.buffer)
     fsf.set_params({"predictor.env_order": 2})
     assert list(fsf.predictor.buffer) == before and fsf.predictor.order == 2

@@ -281,15 +281,20 @@ class FSFController:
             self.predictor.reset()
 
     def update(self, meas: Any, phi_a_des: float, phi_j_des: float, phi_a_dot_des: float = 0.0,
-               phi_j_dot_des: float = 0.0, V_other: float = 0.0) -> float:
+               phi_j_dot_des: float = 0.0, V_ff: float = 0.0) -> float:
         """V_c [V] from y_k (an :class:`~sea_sim.osl_testbed.OSLMeasurement`) and the references (motor frame).
 
         With the predictor on, the FSF acts on the predicted state at
         t_k + h T_s (h = latency_samples + offset_samples), so the references
-        should be those at that time, and ``V_other`` (feedforward - DOB issued
-        with this sample) completes the total command V_k = V_c + V_other the
-        prediction depends on (use ``predictor.replace_last`` if it is only known
-        later). Call once per sample.
+        should be those at that time. ``V_ff`` is the model-inversion
+        feedforward (16) issued with this sample. The predictor's command
+        history records V_des = V_ff + V_c, the command of the *nominal* model,
+        and nothing else: do NOT subtract the DOB estimate V^_d (21) from it.
+        The DOB makes the true plant act like the nominal model driven by
+        V_des, so predicting with V_cmd = V_des - V^_d predicts motion that
+        friction cancels (calibrated testbed: 0.5 Hz magnitude RMSPE 1.8 % ->
+        26 %). ``OSLLoop.run`` and the ``fsf_controller`` node both rely on
+        this. Call once per sample.
         """
         x = (meas.phi_a, meas.phi_a_dot, meas.phi_j, meas.phi_j_dot)
         if self.predictor is not None:
@@ -298,6 +303,6 @@ class FSFController:
         V_c = (g0 * (x[0] - phi_a_des) + g1 * (x[1] - phi_a_dot_des)     # -(K1+K2) dphi_a - (B1+B2) dphi_a'
                + g2 * (x[2] - phi_j_des) + g3 * (x[3] - phi_j_dot_des))  # + K2 dphi_j + B2 dphi_j'
         if self.predictor is not None:
-            V_c = (V_c + self._Gw * V_other) / (1.0 - self._Gw)           # V_c = G(x0 + w (V_c + V_other) - x_des)
-            self.predictor.push(V_c + V_other)
+            V_c = (V_c + self._Gw * V_ff) / (1.0 - self._Gw)              # V_c = G(x0 + w (V_c + V_ff) - x_des)
+            self.predictor.push(V_c + V_ff)                               # history: V_des = V_ff + V_c (not - V^_d)
         return float(V_c)

@@ -178,11 +178,19 @@ class StatePredictor:
         return np.array([xa[0], xa[1], xj[0], xj[1]])
 
     def push(self, V_a: float) -> None:
-        """Record the total command V_k issued at this sample (after :meth:`predict`)."""
+        """Record the command V_k that drives the nominal model at this sample (after :meth:`predict`).
+
+        With a DOB this is V_des = V_ff + V_c, not the issued V_des - V^_d
+        (see :meth:`sea_control.core.fsf.FSFController.update`)."""
         if not math.isfinite(V_a):
             raise ValueError(f"StatePredictor.push: V_a = {V_a!r} is not finite")
         self.buffer.append(float(V_a))
 
     def replace_last(self, V_a: float) -> None:
-        """Overwrite the last recorded command (when a DOB or saturation changed it after the FSF)."""
+        """Overwrite the last recorded command V_k.
+
+        Not needed in the default loop (the FSF records V_des itself); used by
+        ``OSLLoop.run(dob_in_prediction=True)`` and the node's
+        ``dob_in_prediction`` option, which record V_des - V^_d instead (worse,
+        kept for comparison)."""
         self.buffer[-1] = float(V_a)
