@@ -255,16 +255,46 @@ def run_single(run: Mapping[str, Any], names: List[str], params: Path, nodes: Ma
         from sea_control.nodes import recorder
 
         def make() -> Any:
-            node, writer = recorder.make_node({k: v for k, v in nodes["recorder"].items() if k in recorder.TABLE})
+            node, writer = _recorder_on_events(recorder, {k: v for k, v in nodes["recorder"].items() if k in recorder.TABLE})
             return node, writer.close
 
         extra.append(make)
     from sea_control.nodes.base import run_nodes
 
-    # the recorder's callbacks fail under rclpy 7.1's EventsExecutor (see resolve_run): with it
-    # in the process, the one executor is the SingleThreadedExecutor
-    ex = "single_threaded" if extra else str(run["executor"])
-    return run_nodes(classes, ["sea_run", "--ros-args", "--params-file", str(params)], executor=ex, extra=extra)
+    return run_nodes(classes, ["sea_run", "--ros-args", "--params-file", str(params)], executor=str(run["executor"]), extra=extra)
+
+
+def _recorder_on_events(recorder: Any, overrides: Dict[str, Any]) -> Any:
+    """The recorder node, with its subscription callbacks made EventsExecutor-safe.
+
+    rclpy 7.1's EventsExecutor fails (``SystemError: null argument to internal
+    routine``) on a subscription callback that takes the MessageInfo argument,
+    which the recorder's do. In one process every node shares one executor, so
+    the recorder's ``(data, info)`` callbacks are wrapped to take ``data`` only;
+    the recorder then stamps each record with its receive time and no DDS
+    sequence number (drops are counted from the header stamps anyway, see
+    msg_configs/topics.yaml). Separate processes run the recorder unchanged on the
+    SingleThreadedExecutor.
+    """
+    import inspect
+
+    from rclpy.node import Node
+
+    orig = Node.create_subscription
+
+    def create_subscription(self: Any, msg_type: Any, topic: str, callback: Any, qos: Any, **kw: Any) -> Any:
+        try:
+            two = len(inspect.signature(callback).parameters) >= 2
+        except (TypeError, ValueError):
+            two = False
+        cb = (lambda data, _cb=callback: _cb(data, {})) if two else callback
+        return orig(self, msg_type, topic, cb, qos, **kw)
+
+    Node.create_subscription = create_subscription  # type: ignore[method-assign]
+    try:
+        return recorder.make_node(overrides)
+    finally:
+        Node.create_subscription = orig  # type: ignore[method-assign]
 
 
 def main(argv: Optional[List[str]] = None) -> int:

@@ -106,17 +106,11 @@ def test_osl_equivalence(tmp_path: Path, ros_domain: int, monkeypatch, name, set
     mod, cfg = _osl_params(name, sets)
     off, r = _summary(monkeypatch, mod, cfg)
     assert off.get("diverged") is False
-    # one process runs on the SingleThreadedExecutor (the recorder needs it), about 3x slower:
-    # the frequency-response schedule (>= 7 s of samples) is compared over its first 2 s there
-    part = single and name == "osl_frequency_response"
-    bag = _sea_run(f"config/run_{name}.yaml", sets + (["sea_run.duration_s=2.0"] if part else []), tmp_path / "run", single)
+    bag = _sea_run(f"config/run_{name}.yaml", sets, tmp_path / "run", single)
     sig = _graph_signals(bag, cfg)
-    n = len(sig["V_cmd"])
-    assert n == (900 if part else len(r["t"]))
+    assert len(sig["V_cmd"]) == len(r["t"])
     for k in ("theta_j", "theta_a", "tau_s", "V_cmd", "V_hat"):
-        np.testing.assert_allclose(sig[k], r[k][:n], rtol=RTOL, atol=1e-12, err_msg=k)
-    if part:
-        return
+        np.testing.assert_allclose(sig[k], r[k], rtol=RTOL, atol=1e-12, err_msg=k)
     on_graph, _ = _summary(monkeypatch, mod, cfg, sig)
     _compare({k: v for k, v in off.items() if k not in ("spectral_radius",)}, on_graph)
 

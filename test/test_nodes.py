@@ -138,3 +138,32 @@ def test_bad_params_files(tmp_path: Path, ros_domain: int):
     for n, p, r in procs:
         out = p.communicate(timeout=30)[0]
         assert p.returncode == 2 and r in out, (n, out)
+
+
+def test_lockstep_timeout_names_the_silent_node(tmp_path: Path, ros_domain: int):
+    """fsf_controller is not started: the plant stops (status 3) naming it."""
+    params = _resolved_params("config/run_osl_frequency_response.yaml", tmp_path)
+    others = {n: _start(n, ["--params-file", str(params)]) for n in ("gait_trajectory", "dob")}
+    plant = _start("plant_sim", ["--params-file", str(params), "-p", "lockstep.expect_nodes:=[gait_trajectory,dob]",
+                                 "-p", "lockstep.timeout_s:=2.0"])
+    try:
+        out = plant.communicate(timeout=60)[0]
+    finally:
+        for p in others.values():
+            p.send_signal(signal.SIGINT)
+            p.communicate(timeout=15)
+    assert plant.returncode == 3, out
+    assert "silent node fsf_controller (no /osl/voltage_desired for sample 0)" in out, out
+
+
+def test_realtime_watchdog_without_controller(ros_domain: int):
+    """Real time, no controller: every step after the first is a watchdog step (zero voltage), run ends."""
+    import json
+    import re
+
+    p = _start("plant_sim", ["-p", "mode:=realtime", "-p", "n_steps:=200", "-p", "watchdog.timeout_s:=0.005"])
+    out = p.communicate(timeout=60)[0]
+    assert p.returncode == 0, out
+    s = json.loads(re.search(r"summary: (\{.*\})", out).group(1))
+    assert s["samples"] == 200 and s["fresh_fraction"] == 0.0
+    assert s["watchdog_steps"] == 200 and s["faults"]["stale_input"] >= 199, s

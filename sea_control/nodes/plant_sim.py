@@ -200,11 +200,14 @@ class PlantSim(SeaNode):
         have = {t.name for t in c.for_model(self.model) if self.seen.get(t.name, -1) >= stamp}
         have.add(self.meas_topic.name)
         have |= {t.name for i, t in enumerate(self.cmd_topics) if stamp in self.cmd[i]}
+        # a node that takes a command topic takes it one sample late (the FSF predictor's V_a[k-1]):
+        # for the dependency check those count as available
+        avail = have | {t.name for t in self.cmd_topics}
         for t in c.for_model(self.model):
             if not t.per_sample or t.name in have or t.publisher == self.NODE_NAME:
                 continue
             inputs = [u.name for u in c.subscribed_by(t.publisher, self.model) if u.per_sample]
-            if all(n in have for n in inputs):
+            if all(n in avail for n in inputs):
                 return f"{t.publisher} (no {t.name} for sample {self.k})"
         missing = [t.name for t in self.cmd_topics if stamp not in self.cmd[self.cmd_topics.index(t)]]
         return f"{', '.join(c.topic(m).publisher for m in missing)} (no {', '.join(missing)} for sample {self.k})"

@@ -69,6 +69,9 @@ class SampleNode(SeaNode):
         self._cache: Optional[List[Any]] = None
         self._last_wall: Optional[float] = None
         self.samples_done = 0
+        if self.mode == "realtime":  # a sample slower than the sample time misses its deadline
+            T_s = getattr(self, "T_s", None) or self.values.get("nominal.T_s")
+            self.stats.deadline_s = float(T_s or 0.0)
         for idx, t in enumerate(self._in_topics):
             self.create_subscription(msg_class(t.type), t.name, lambda m, i=idx: self._on_msg(i, m), self.qos(t.name), raw=True)
 
