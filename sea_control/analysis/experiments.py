@@ -13,9 +13,9 @@ that model. The metrics call the same functions as the offline experiments
   with the wavelet schedule rebuilt from the recorded ``gait_trajectory``
   parameters; only wavelets that end inside the bag are used;
 - ``osl_walking_perturbation``: :func:`sea_control.core.walking_metrics.impedance_rmse`
-  (34)-(37) and ``tracking_rmse`` of the last unperturbed/perturbed stride pair, split as
-  ``walking_run`` splits them (that selection glue is repeated here: the experiment has no function
-  taking recorded signals);
+  (34)-(37) and ``tracking_rmse`` of the last unperturbed/perturbed stride pair, through
+  :func:`sea_control.experiments.osl_walking_perturbation.walking_metrics` (the function
+  ``walking_run`` itself uses on its signals);
 - ``rfsea_mass_estimation``: :func:`sea_control.experiments.rfsea_scenario.window_end_errors`,
   :func:`~sea_control.experiments.rfsea_scenario.error_at` and
   :func:`~sea_control.experiments.rfsea_scenario.lowest_points` on ``m_hat`` of
@@ -136,52 +136,31 @@ def osl_frequency_response(sig: Mapping[str, Any], P: Mapping[str, Mapping[str, 
 def osl_walking_perturbation(sig: Mapping[str, Any], P: Mapping[str, Mapping[str, Any]]) -> Tuple[Dict[str, Any], Dict[str, Any]]:
     """Impedance RMSE (34)-(37) and tracking RMSE of the last unperturbed/perturbed stride pair.
 
-    The stride split, the pulse window and the desired trajectory (gait + fade-in, sampled at t_k) are
-    taken as :func:`sea_control.experiments.osl_walking_perturbation.walking_run` takes them; the metrics
-    are :func:`~sea_control.core.walking_metrics.impedance_rmse` and ``tracking_rmse``.
+    The gait, the desired trajectory (gait + fade-in, sampled at t_k), the stride split and the
+    pulse window are :func:`sea_control.experiments.osl_walking_perturbation.walking_gait`,
+    ``desired_trajectory`` and ``walking_metrics``, the functions ``walking_run`` uses.
     """
-    from sea_control.core.gait import GaitTrajectory, gait_table
-    from sea_control.core.walking_metrics import impedance_rmse, tracking_rmse
-    from sea_control.experiments.osl_walking_perturbation import _fade
+    from sea_control.core.gait import gait_table
+    from sea_control.experiments.osl_walking_perturbation import desired_trajectory, walking_gait, walking_metrics
 
     g = _section(P, "gait_trajectory", "the gait trajectory")
     fsf = _section(P, "fsf_controller", "K_k and B_k")
     s = _osl_common(sig, P)
     gp = {k: v for k, v in g.items() if k in gait_table()}
-    gp["pulse.every_n_strides"] = 2
-    gp["pulse.first_stride"] = 1
-    gait = GaitTrajectory(gp)
+    gait = walking_gait(gp)
     T, K_s = s["T_s"], s["K_s"]
-    Tst = float(gp["stride_period_s"])
-    spn = int(round(Tst / T))
+    spn = int(round(float(gp["stride_period_s"]) / T))
     n_done = int(s["k"].size // spn)                      # complete strides in the bag
     n_str = min(int(g["strides"]), n_done)
     if n_str < 2 or np.any(np.diff(s["k"]) != 1) or s["k"][0] != 0:
         raise BagError(f"the walking bag holds {n_done} complete strides with every sample: expected at least 2 "
                        f"(one unperturbed, one perturbed)")
-    ku, kp = (n_str - 2) * spn, (n_str - 1) * spn
-    if (n_str - 1) % 2 != 1:
-        ku, kp = (n_str - 3) * spn, (n_str - 2) * spn
-    if ku < 0:
-        raise BagError(f"the walking bag holds {n_done} complete strides: expected an unperturbed and a perturbed one")
-    su, sp = slice(ku, ku + spn), slice(kp, kp + spn)
     tk = s["t"]
-    ref = gait.sample(tk)
-    w = np.array([_fade(t, g["fade_in_s"]) for t in tk])
-    th, tau = w[:, 0] * ref["theta_j"], w[:, 0] * ref["tau_k"]
-    t = tk[su] - tk[ku]
-    th_s = s["theta_j"] - s["theta_a"]
-    window = None
-    if g.get("rmse_window") == "pulse":
-        pd = gp["pulse.rise_s"] + gp["pulse.hold_s"] + gp["pulse.fall_s"] + 0.2
-        t0 = gp["pulse.onset_pct"] / 100.0 * Tst
-        window = (t >= t0) & (t < t0 + pd)
-    metrics: Dict[str, Any] = dict(impedance_rmse(t, th_s[sp], th_s[su], s["theta_j"][sp], s["theta_j"][su],
-                                                  K_s, fsf["K_k"], fsf["B_k"], window))
-    metrics.update(tracking_rmse(s["theta_j"][su], th[su], s["tau_s"][su], tau[su]))
-    metrics["strides_used"] = [int(ku // spn), int(kp // spn)]
+    th, _, tau, _, pulse = desired_trajectory(gait, tk, g["fade_in_s"])
+    metrics: Dict[str, Any] = walking_metrics(tk, s["theta_j"], s["theta_a"], s["tau_s"], th, tau, n_str, gp,
+                                              K_s, fsf["K_k"], fsf["B_k"], str(g.get("rmse_window", "stride")))
     series = {"time": {"t": tk, "theta_j": s["theta_j"], "tau_s": s["tau_s"], "theta_ref": th, "tau_ref": tau,
-                       "perturbation": ref["pulse"]}}
+                       "perturbation": pulse}}
     return metrics, series
 
 

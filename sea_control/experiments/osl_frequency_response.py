@@ -32,7 +32,7 @@ import numpy as np
 
 from sea_control.core.dob_stability import max_stable_cutoff
 from sea_control.core.freq_id import identify, log_frequencies, table3_metrics, wavelet_schedule, wavelet_signal
-from sea_control.experiments.osl_loop import OSLLoop, osl_tables
+from sea_control.experiments.osl_loop import OSLLoop, osl_configurations, osl_tables
 from sea_control.params import ParamError, ParamSpec, ParamTable
 
 BANDS = ("0.5", "0.5-5", "0.5-50")
@@ -88,21 +88,8 @@ def tables() -> Dict[str, ParamTable]:
 
 def configurations(params: Mapping[str, Mapping[str, Any]]) -> Dict[str, Dict[str, Dict[str, Any]]]:
     """The three controller configurations (resolved section dicts) of this experiment."""
-    base = copy.deepcopy({k: dict(v) for k, v in params.items()})
-    ex = base["experiment"]
-    d = base["plant_sim"]["latency_samples"]
-    if ex["design_for_plant_latency"]:
-        base["dob"]["latency_samples"] = d
-        base["fsf_controller"]["latency_samples"] = d
-        base["dob"]["v_supply"] = base["plant_sim"]["v_supply"]
-    cfgs = {"dob_on": base}
-    if ex["run_paper_configs"]:
-        off = copy.deepcopy(base)
-        off["fsf_controller"]["predictor.enable"] = False
-        off["dob"]["enabled"] = False
-        pap = copy.deepcopy(off)
-        pap["dob"].update({"enabled": True, "variant": "paper", "f_q_hz": ex["paper_f_q_hz"], "zeta": ex["paper_zeta"]})
-        cfgs = {"dob_off": off, "dob_paper": pap, "dob_on": base}
+    cfgs = osl_configurations(params)
+    base, ex = cfgs["dob_on"], cfgs["dob_on"]["experiment"]
     if ex["compare_predictor"]:
         pr = copy.deepcopy(base)
         pr["fsf_controller"]["predictor.enable"] = not base["fsf_controller"]["predictor.enable"]

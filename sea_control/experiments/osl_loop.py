@@ -15,6 +15,7 @@ encoders: tau_s = K_s (phi_j - phi_a) / N, theta_j = phi_j / N.
 """
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, replace
 from typing import Any, Callable, Dict, Mapping, Optional, Tuple
 
@@ -176,3 +177,30 @@ def osl_tables(extra: Optional[Mapping[str, ParamTable]] = None) -> Dict[str, Pa
         out[name] = _with_defaults(t, vals)
     out.update(extra or {})
     return out
+
+
+def osl_configurations(params: Mapping[str, Mapping[str, Any]]) -> Dict[str, Dict[str, Dict[str, Any]]]:
+    """``dob_off``, ``dob_paper`` and ``dob_on`` (resolved section dicts) of an OSL experiment.
+
+    ``dob_on`` is ``params`` as given (our design), with ``dob``/``fsf_controller``
+    ``latency_samples`` and ``dob.v_supply`` set to the plant's when
+    ``experiment.design_for_plant_latency``; ``dob_off`` is the paper's FSF on the
+    measured state without a DOB; ``dob_paper`` adds the paper's DOB (21) at
+    ``experiment.paper_f_q_hz`` / ``paper_zeta``. Only ``dob_on`` unless
+    ``experiment.run_paper_configs``.
+    """
+    base = copy.deepcopy({k: dict(v) for k, v in params.items()})
+    ex = base["experiment"]
+    d = base["plant_sim"]["latency_samples"]
+    if ex["design_for_plant_latency"]:
+        base["dob"]["latency_samples"] = d
+        base["fsf_controller"]["latency_samples"] = d
+        base["dob"]["v_supply"] = base["plant_sim"]["v_supply"]
+    if not ex["run_paper_configs"]:
+        return {"dob_on": base}
+    off = copy.deepcopy(base)
+    off["fsf_controller"]["predictor.enable"] = False
+    off["dob"]["enabled"] = False
+    pap = copy.deepcopy(off)
+    pap["dob"].update({"enabled": True, "variant": "paper", "f_q_hz": ex["paper_f_q_hz"], "zeta": ex["paper_zeta"]})
+    return {"dob_off": off, "dob_paper": pap, "dob_on": base}

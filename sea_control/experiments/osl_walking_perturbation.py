@@ -20,7 +20,6 @@ not evaluated.
 """
 from __future__ import annotations
 
-import copy
 import math
 from typing import Any, Dict, Mapping, Tuple
 
@@ -29,7 +28,7 @@ import numpy as np
 from sea_control.core.feedforward import ModelInversionFF
 from sea_control.core.gait import GaitTrajectory, gait_table
 from sea_control.core.walking_metrics import impedance_rmse, tracking_rmse
-from sea_control.experiments.osl_loop import OSLLoop, osl_tables
+from sea_control.experiments.osl_loop import OSLLoop, osl_configurations, osl_tables
 from sea_control.params import ParamSpec, ParamTable
 
 PAPER: Dict[str, Any] = {
@@ -60,21 +59,8 @@ def tables() -> Dict[str, ParamTable]:
 
 
 def configurations(params: Mapping[str, Mapping[str, Any]]) -> Dict[str, Dict[str, Dict[str, Any]]]:
-    base = copy.deepcopy({k: dict(v) for k, v in params.items()})
-    ex = base["experiment"]
-    d = base["plant_sim"]["latency_samples"]
-    if ex["design_for_plant_latency"]:
-        base["dob"]["latency_samples"] = d
-        base["fsf_controller"]["latency_samples"] = d
-        base["dob"]["v_supply"] = base["plant_sim"]["v_supply"]
-    if not ex["run_paper_configs"]:
-        return {"dob_on": base}
-    off = copy.deepcopy(base)
-    off["fsf_controller"]["predictor.enable"] = False
-    off["dob"]["enabled"] = False
-    pap = copy.deepcopy(off)
-    pap["dob"].update({"enabled": True, "variant": "paper", "f_q_hz": ex["paper_f_q_hz"], "zeta": ex["paper_zeta"]})
-    return {"dob_off": off, "dob_paper": pap, "dob_on": base}
+    """``dob_off``, ``dob_paper``, ``dob_on`` (:func:`~sea_control.experiments.osl_loop.osl_configurations`)."""
+    return osl_configurations(params)
 
 
 def _fade(t: float, T: float) -> Tuple[float, float]:
@@ -84,12 +70,92 @@ def _fade(t: float, T: float) -> Tuple[float, float]:
     return 0.5 * (1.0 - math.cos(math.pi * x)), 0.5 * math.pi / T * math.sin(math.pi * x)
 
 
+def walking_gait(gait_params: Mapping[str, Any]) -> GaitTrajectory:
+    """The walking test's gait: pulses on the odd strides (1, 3, ...), even strides unperturbed (34)."""
+    gp = dict(gait_params)
+    gp["pulse.every_n_strides"] = 2
+    gp["pulse.first_stride"] = 1
+    return GaitTrajectory(gp)
+
+
+def desired_trajectory(gait: GaitTrajectory, times: np.ndarray, fade_in_s: float) -> Tuple[np.ndarray, ...]:
+    """(theta_j, theta_j', tau_s, tau_s', pulse) desired at ``times`` [rad, rad/s, N m, N m/s, rad], faded in from rest."""
+    ref = gait.sample(times)
+    w = np.array([_fade(t, fade_in_s) for t in times]).reshape(-1, 2)
+    th = w[:, 0] * ref["theta_j"]
+    thd = w[:, 0] * ref["theta_j_dot"] + w[:, 1] * ref["theta_j"]
+    tau = w[:, 0] * ref["tau_k"]
+    taud = w[:, 0] * ref["tau_k_dot"] + w[:, 1] * ref["tau_k"]
+    return th, thd, tau, taud, ref["pulse"]
+
+
+def compared_strides(strides: int) -> Tuple[int, int]:
+    """(unperturbed, perturbed) stride indices compared by (34): the last even/odd pair of ``strides``."""
+    if strides < 2:
+        raise ValueError(f"the walking test needs at least 2 strides (one unperturbed, one perturbed), got {strides}")
+    return (strides - 2, strides - 1) if (strides - 1) % 2 == 1 else (strides - 3, strides - 2)
+
+
+def walking_metrics(t: np.ndarray, theta_j: np.ndarray, theta_a: np.ndarray, tau_s: np.ndarray,
+                    theta_j_des: np.ndarray, tau_s_des: np.ndarray, strides: int,
+                    gait_params: Mapping[str, Any], K_s: float, K_k: float, B_k: float,
+                    rmse_window: str = "stride") -> Dict[str, Any]:
+    """Impedance RMSE (34)-(37) and tracking RMSE from recorded signals (one sample per T_s from t = 0).
+
+    Parameters
+    ----------
+    t : array
+        Sample times t_k = k T_s [s], starting at 0.
+    theta_j, theta_a, tau_s : array
+        Joint angle, knee-side angle [rad] and spring torque [N m], from the encoders.
+    theta_j_des, tau_s_des : array
+        Desired joint angle [rad] and spring torque [N m] at t_k (:func:`desired_trajectory`).
+    strides : int
+        Strides simulated or recorded; the last unperturbed/perturbed pair is compared.
+    gait_params : mapping
+        ``gait_trajectory`` values (stride period, pulse timing).
+    K_s, K_k, B_k : float
+        Spring stiffness and target impedance (29) [N m/rad, N m/rad, N m s/rad].
+    rmse_window : str
+        ``"stride"`` (whole stride) or ``"pulse"`` (pulse + 0.2 s).
+
+    Returns
+    -------
+    dict
+        :func:`~sea_control.core.walking_metrics.impedance_rmse` and ``tracking_rmse`` keys,
+        plus ``strides_used`` [unperturbed, perturbed].
+
+    Examples
+    --------
+    >>> compared_strides(4), compared_strides(5)
+    ((2, 3), (3, 4))
+    """
+    gp = gait_params
+    iu, ip = compared_strides(int(strides))
+    Tst = float(gp["stride_period_s"])
+    T = float(t[1] - t[0])
+    spn = int(round(Tst / T))
+    ku, kp = iu * spn, ip * spn
+    if kp + spn > len(t):
+        raise ValueError(f"stride {ip} ends at sample {kp + spn}, beyond the {len(t)} samples given")
+    su, sp = slice(ku, ku + spn), slice(kp, kp + spn)
+    tt = t[su] - t[ku]
+    th_s = theta_j - theta_a                                # spring deflection from the encoders
+    window = None
+    if rmse_window == "pulse":
+        pd = gp["pulse.rise_s"] + gp["pulse.hold_s"] + gp["pulse.fall_s"] + 0.2
+        t0 = gp["pulse.onset_pct"] / 100.0 * Tst
+        window = (tt >= t0) & (tt < t0 + pd)
+    out: Dict[str, Any] = dict(impedance_rmse(tt, th_s[sp], th_s[su], theta_j[sp], theta_j[su], K_s, K_k, B_k, window))
+    out.update(tracking_rmse(theta_j[su], theta_j_des[su], tau_s[su], tau_s_des[su]))
+    out["strides_used"] = [iu, ip]
+    return out
+
+
 def walking_run(cfg: Mapping[str, Mapping[str, Any]], seed: int = 0, check: bool = True) -> Dict[str, Any]:
     """Simulate the strides of one configuration; metrics of the last unperturbed/perturbed pair."""
     ex, gp = cfg["experiment"], dict(cfg["gait_trajectory"])
-    gp["pulse.every_n_strides"] = 2
-    gp["pulse.first_stride"] = 1
-    gait = GaitTrajectory(gp)
+    gait = walking_gait(gp)
     loop = OSLLoop.build(cfg, seed=seed, check=check)
     p = loop.plant.nominal
     T, N, K_s = p.T_s, p.N, p.K_s
@@ -99,20 +165,12 @@ def walking_run(cfg: Mapping[str, Mapping[str, Any]], seed: int = 0, check: bool
     d = int(cfg["plant_sim"]["latency_samples"])
     tk = np.arange(n + d + 3) * T
     lead = float(loop.fsf.reference_lead_samples) * T            # the FSF acts on x^(t_k + lead)
+    fade = float(ex["fade_in_s"])
 
-    def desired(times: np.ndarray) -> Tuple[np.ndarray, ...]:
-        ref = gait.sample(times)
-        w = np.array([_fade(t, ex["fade_in_s"]) for t in times])
-        th = w[:, 0] * ref["theta_j"]
-        thd = w[:, 0] * ref["theta_j_dot"] + w[:, 1] * ref["theta_j"]
-        tau = w[:, 0] * ref["tau_k"]
-        taud = w[:, 0] * ref["tau_k_dot"] + w[:, 1] * ref["tau_k"]
-        return th, thd, tau, taud, ref["pulse"]
-
-    th, thd, tau, taud, pulse = desired(tk)
+    th, thd, tau, taud, pulse = desired_trajectory(gait, tk, fade)
     ff = ModelInversionFF(p)
     V_ff, _ = ff.trajectory(tau, taud, th, thd)                    # (16): V[k] held over [t_k, t_k+1)
-    thL, thdL, tauL, taudL, _ = desired(tk + lead) if lead > 0 else (th, thd, tau, taud, pulse)
+    thL, thdL, tauL, taudL, _ = desired_trajectory(gait, tk + lead, fade) if lead > 0 else (th, thd, tau, taud, pulse)
     phi_j_des, phi_j_dot_des = N * thL, N * thdL
     phi_a_des = N * (thL - tauL / K_s)                            # (3): theta_a,des = theta_j,des - tau_s,des / K_s
     phi_a_dot_des = N * (thdL - taudL / K_s)
@@ -128,24 +186,11 @@ def walking_run(cfg: Mapping[str, Mapping[str, Any]], seed: int = 0, check: bool
     out: Dict[str, Any] = {"spectral_radius": loop.spectral_radius(), "diverged": bool(r["diverged"])}
     if r["diverged"]:
         return out
-    spn = int(round(Tst / T))
-    ku, kp = (n_str - 2) * spn, (n_str - 1) * spn          # strides n-2 (unperturbed, even) and n-1 (perturbed, odd)
-    if (n_str - 1) % 2 != 1:
-        ku, kp = (n_str - 3) * spn, (n_str - 2) * spn
-    su, sp = slice(ku, ku + spn), slice(kp, kp + spn)
-    t = r["t"][su] - r["t"][ku]
-    th_s = r["theta_j"] - r["theta_a"]                     # spring deflection from the encoders
-    window = None
-    if ex["rmse_window"] == "pulse":
-        pd = (gp["pulse.rise_s"] + gp["pulse.hold_s"] + gp["pulse.fall_s"] + 0.2)
-        t0 = gp["pulse.onset_pct"] / 100.0 * Tst
-        window = (t >= t0) & (t < t0 + pd)
-    imp = impedance_rmse(t, th_s[sp], th_s[su], r["theta_j"][sp], r["theta_j"][su],
-                         K_s, cfg["fsf_controller"]["K_k"], cfg["fsf_controller"]["B_k"], window)
-    trk = tracking_rmse(r["theta_j"][su], th[su], r["tau_s"][su], tau[su])
-    out.update(imp)
-    out.update(trk)
+    m = len(r["t"])
+    out.update(walking_metrics(r["t"], r["theta_j"], r["theta_a"], r["tau_s"], th[:m], tau[:m], n_str, gp,
+                               K_s, cfg["fsf_controller"]["K_k"], cfg["fsf_controller"]["B_k"], ex["rmse_window"]))
     out["peak_V_cmd"] = float(np.max(np.abs(r["V_cmd"])))
+    su = slice(out["strides_used"][0] * int(round(Tst / T)), (out["strides_used"][0] + 1) * int(round(Tst / T)))
     out["peak_tau_ref_nm"] = float(np.max(np.abs(tau[su])))
     return out
 
