@@ -4,9 +4,11 @@ The full experiments (5 repetitions, 11 frequencies) run in `make demo` / `sea_e
 here fewer frequencies and repetitions keep each check meaningful and the file < ~1.5 min.
 """
 import json
+import math
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from sea_control.experiments import osl_frequency_response as fr
@@ -26,6 +28,8 @@ def test_summary_keys_are_the_contract(freq_summary):
     assert m["latency_samples"] == 4                     # the calibrated testbed is the default
     for k in ("default", "paper"):
         assert set(m["dob_max_stable_cutoff_hz"][k]) == {"0.7", "1.5"}
+    for sec in ("fsf_controller", "dob"):              # the effective values, not the overridden defaults
+        assert freq_summary["parameters"][sec]["latency_samples"] == 4, sec
     for c in ("dob_off", "dob_paper", "dob_on"):
         for b in ("0.5", "0.5-5", "0.5-50"):
             assert set(m[c][b]) >= {"magnitude_rmspe_pct", "phase_rmse_deg", "combined_rmspe_pct"}
@@ -66,17 +70,47 @@ def test_default_design_targets(freq_summary):
 
 def test_walking_runs_and_reports(tmp_path):
     s = run_experiment("osl_walking_perturbation", {"experiment": {"strides": 4}})
-    m = s["metrics"]
+    m, per = s["metrics"], s["metrics"]["per_config"]
     for k in ("impedance_rmse_nm", "angle_tracking_rmse_deg", "torque_tracking_rmse_nm"):
-        assert m[k] == m[k] and m[k] >= 0.0
+        assert math.isfinite(m[k]) and m[k] > 0.0, k
+    # measured (4 strides, seed 0): 0.79 Nm, 1.7e-4 deg, 1.24 Nm; paper's DOB 1.02, DOB off 1.10 Nm
     assert m["impedance_rmse_nm"] < 1.0                     # target (paper: 4.17 Nm)
-    assert m["per_config"]["dob_paper"]["impedance_rmse_nm"] < 4.17
+    assert m["angle_tracking_rmse_deg"] < 1e-3              # ideal environment motor: theta_j imposed
+    assert m["torque_tracking_rmse_nm"] < 1.5
+    assert per["dob_paper"]["impedance_rmse_nm"] < 1.25     # paper 4.17 on hardware
+    assert m["impedance_rmse_nm"] < per["dob_paper"]["impedance_rmse_nm"] < per["dob_off"]["impedance_rmse_nm"]
+    assert per["dob_on"]["strides_used"] == [2, 3]
+
+
+def test_walking_metrics_from_signals_picks_the_last_stride_pair():
+    """walking_metrics (signals in, (34)-(37) out): stride 3 vs stride 2 of 4; stride 1 is ignored."""
+    from sea_control.experiments.osl_walking_perturbation import walking_metrics
+    from sea_control.core.gait import gait_table
+    gp = gait_table().resolve()
+    T, spn, K_s, K_k = 1.0 / 450.0, 540, 191.0, 50.0
+    t = np.arange(4 * spn) * T
+    theta_j = np.zeros_like(t)
+    theta_j[3 * spn:] = 0.01                                # perturbed stride: Delta theta_j = 0.01 rad, constant
+    theta_j[spn:2 * spn] = 0.3                              # stride 1: must not enter
+    theta_a = theta_j.copy()                                # no spring deflection: eps = K_k * 0.01 = 0.5 N m
+    r = walking_metrics(t, theta_j, theta_a, K_s * (theta_j - theta_a), theta_j, np.zeros_like(t), 4, gp,
+                        K_s, K_k, 1.59)
+    assert r["strides_used"] == [2, 3]
+    assert r["impedance_rmse_nm"] == pytest.approx(0.5, rel=1e-12)
+    assert r["angle_tracking_rmse_deg"] == 0.0 and r["torque_tracking_rmse_nm"] == 0.0
+    with pytest.raises(ValueError, match="beyond the"):
+        walking_metrics(t, theta_j, theta_a, theta_j, theta_j, theta_j, 6, gp, K_s, K_k, 1.59)
+    with pytest.raises(ValueError, match="at least 2 strides"):
+        walking_metrics(t, theta_j, theta_a, theta_j, theta_j, theta_j, 1, gp, K_s, K_k, 1.59)
 
 
 @pytest.mark.parametrize("arg,reason", [
     ("dob.nonsense=1", "not a parameter of dob"),
+    ("nosuch.x=1", "unknown section 'nosuch'"),
     ("dob.f_q_hz=-3", "out of range"),
-    ("dob.zeta=abc", "wrong type"),
+    ("dob.f_q_hz=abc", "wrong type"),
+    ("fsf_controller.p2_hz=80", "pole p2 at 80.00 Hz is above limit_hz"),
+    ("fsf_controller.latency_samples=6", "conflicts with experiment.design_for_plant_latency"),
     ("experiment.paper_f_q_hz=40", "predicted unstable"),
 ])
 def test_invalid_set_exits_nonzero_without_summary(tmp_path, arg, reason):

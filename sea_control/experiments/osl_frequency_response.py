@@ -32,7 +32,7 @@ import numpy as np
 
 from sea_control.core.dob_stability import max_stable_cutoff
 from sea_control.core.freq_id import identify, log_frequencies, table3_metrics, wavelet_schedule, wavelet_signal
-from sea_control.experiments.osl_loop import OSLLoop, osl_configurations, osl_tables
+from sea_control.experiments.osl_loop import OSLLoop, osl_configurations, osl_tables, record_effective
 from sea_control.params import ParamError, ParamSpec, ParamTable
 
 BANDS = ("0.5", "0.5-5", "0.5-50")
@@ -148,6 +148,7 @@ def stability_limits(cfgs: Mapping[str, Mapping[str, Mapping[str, Any]]]) -> Dic
 def run(params: Mapping[str, Mapping[str, Any]], seed: int = 0) -> Dict[str, Any]:
     """Metrics of the experiment (see module docstring); ParamError for a predicted-unstable DOB."""
     cfgs = configurations(params)
+    record_effective(params, cfgs)                      # summary.json: the values the run uses
     for name, cfg in cfgs.items():                      # reject before simulating anything
         OSLLoop.build(cfg, seed=seed, check=True)
     on = OSLLoop.build(cfgs["dob_on"], check=False)

@@ -187,12 +187,20 @@ def osl_configurations(params: Mapping[str, Mapping[str, Any]]) -> Dict[str, Dic
     ``experiment.design_for_plant_latency``; ``dob_off`` is the paper's FSF on the
     measured state without a DOB; ``dob_paper`` adds the paper's DOB (21) at
     ``experiment.paper_f_q_hz`` / ``paper_zeta``. Only ``dob_on`` unless
-    ``experiment.run_paper_configs``.
+    ``experiment.run_paper_configs``. A ``latency_samples`` set away from its
+    default and from the plant's while ``design_for_plant_latency`` is on would
+    be overridden silently, so it is rejected (ParamError with the reason).
     """
     base = copy.deepcopy({k: dict(v) for k, v in params.items()})
     ex = base["experiment"]
     d = base["plant_sim"]["latency_samples"]
     if ex["design_for_plant_latency"]:
+        for sec, table in (("fsf_controller", fsf_table()), ("dob", dob_table())):
+            got = base[sec]["latency_samples"]
+            if got not in (table["latency_samples"].default, d):
+                raise ParamError(f"{sec}.latency_samples = {got} conflicts with experiment.design_for_plant_latency = "
+                                 f"true, which designs for the plant's latency_samples = {d}: set "
+                                 f"experiment.design_for_plant_latency=false to design for another latency")
         base["dob"]["latency_samples"] = d
         base["fsf_controller"]["latency_samples"] = d
         base["dob"]["v_supply"] = base["plant_sim"]["v_supply"]
@@ -204,3 +212,14 @@ def osl_configurations(params: Mapping[str, Mapping[str, Any]]) -> Dict[str, Dic
     pap = copy.deepcopy(off)
     pap["dob"].update({"enabled": True, "variant": "paper", "f_q_hz": ex["paper_f_q_hz"], "zeta": ex["paper_zeta"]})
     return {"dob_off": off, "dob_paper": pap, "dob_on": base}
+
+
+def record_effective(params: Mapping[str, Dict[str, Any]], cfgs: Mapping[str, Mapping[str, Mapping[str, Any]]]) -> None:
+    """Write the values ``osl_configurations`` set for ``dob_on`` back into ``params`` (in place).
+
+    So the ``parameters`` of ``summary.json`` are the effective ones (e.g. the
+    plant's latency_samples, not the table default the design was overridden from).
+    """
+    on = cfgs["dob_on"]
+    for sec in ("fsf_controller", "dob"):
+        params[sec].update({k: v for k, v in on[sec].items() if params[sec].get(k) != v})

@@ -28,7 +28,7 @@ import numpy as np
 from sea_control.core.feedforward import ModelInversionFF
 from sea_control.core.gait import GaitTrajectory, gait_table
 from sea_control.core.walking_metrics import impedance_rmse, tracking_rmse
-from sea_control.experiments.osl_loop import OSLLoop, osl_configurations, osl_tables
+from sea_control.experiments.osl_loop import OSLLoop, osl_configurations, osl_tables, record_effective
 from sea_control.params import ParamSpec, ParamTable
 
 PAPER: Dict[str, Any] = {
@@ -90,7 +90,13 @@ def desired_trajectory(gait: GaitTrajectory, times: np.ndarray, fade_in_s: float
 
 
 def compared_strides(strides: int) -> Tuple[int, int]:
-    """(unperturbed, perturbed) stride indices compared by (34): the last even/odd pair of ``strides``."""
+    """(unperturbed, perturbed) stride indices compared by (34): the last even/odd pair of ``strides``.
+
+    Perturbed strides are the odd ones (:func:`walking_gait`).
+
+    >>> compared_strides(4), compared_strides(5)
+    ((2, 3), (2, 3))
+    """
     if strides < 2:
         raise ValueError(f"the walking test needs at least 2 strides (one unperturbed, one perturbed), got {strides}")
     return (strides - 2, strides - 1) if (strides - 1) % 2 == 1 else (strides - 3, strides - 2)
@@ -123,12 +129,7 @@ def walking_metrics(t: np.ndarray, theta_j: np.ndarray, theta_a: np.ndarray, tau
     -------
     dict
         :func:`~sea_control.core.walking_metrics.impedance_rmse` and ``tracking_rmse`` keys,
-        plus ``strides_used`` [unperturbed, perturbed].
-
-    Examples
-    --------
-    >>> compared_strides(4), compared_strides(5)
-    ((2, 3), (3, 4))
+        plus ``strides_used`` [unperturbed, perturbed]. ValueError when the signals are too short.
     """
     gp = gait_params
     iu, ip = compared_strides(int(strides))
@@ -198,6 +199,7 @@ def walking_run(cfg: Mapping[str, Mapping[str, Any]], seed: int = 0, check: bool
 def run(params: Mapping[str, Mapping[str, Any]], seed: int = 0) -> Dict[str, Any]:
     """Metrics (see module docstring); ParamError for a predicted-unstable DOB, before simulating."""
     cfgs = configurations(params)
+    record_effective(params, cfgs)                      # summary.json: the values the run uses
     for cfg in cfgs.values():
         OSLLoop.build(cfg, seed=seed, check=True)
     per = {name: walking_run(cfg, seed=seed, check=False) for name, cfg in cfgs.items()}
