@@ -76,30 +76,10 @@ OFF = {f"enable.{e}": False for e in EFFECTS}
 FREQS = (0.5, 1.0, 2.0, 5.0, 10.0, 15.0, 20.0)
 
 
-def _phasor(t: np.ndarray, x: np.ndarray, w: float) -> complex:
-    """Least-squares phasor of x(t) at w rad/s (sin, cos and offset regressors)."""
-    X = np.column_stack([np.sin(w * t), np.cos(w * t), np.ones_like(t)])
-    c = np.linalg.lstsq(X, x, rcond=None)[0]
-    return complex(c[0], c[1])
-
-
 def closed_loop_compliance(latency: int, predictor: bool, f: float, amp: float = 0.02, plant_set: dict = None) -> complex:
-    """theta_j / tau_s of the simulated loop at f Hz, divided by the designed (26)."""
-    plant = OSLTestbed(plant_table().resolve({**OFF, "latency_samples": latency, **(plant_set or {})}))
-    fsf = FSFController(fsf_table().resolve({"latency_samples": latency, "predictor.enable": predictor}))
-    T, w = plant.T_s, 2 * math.pi * f
-    n_settle, n = int(round(0.5 / T)), int(round(max(3, int(f)) / f / T))
-    t, th, tau = [], [], []
-    for k in range(n_settle + n):
-        V = fsf.update(plant.measure(), 0.0, 0.0)
-        tn = (k + 1) * T
-        plant.step(V, amp * math.sin(w * tn), amp * w * math.cos(w * tn))
-        if k >= n_settle:
-            tr = plant.truth()
-            t.append(tr["t"]); th.append(tr["theta_j"]); tau.append(tr["tau_s"])
-    H = _phasor(np.array(t), np.array(th), w) / _phasor(np.array(t), np.array(tau), w)
-    num, den = fsf.design.compliance_tf()
-    return H / (np.polyval(num, 1j * w) / np.polyval(den, 1j * w))
+    """theta_j / tau_s of the simulated loop at f Hz, divided by the designed (26) (the report's own function)."""
+    from sea_sim.osl_report import compliance_error
+    return compliance_error(latency, {"predictor.enable": predictor}, f, plant_set, amp)
 
 
 def test_closed_loop_compliance_matches_26_within_2pct_latency_1() -> None:
