@@ -19,8 +19,11 @@ time: loop period/latency p50/p99/max, missed deadlines and fault counts
 :func:`run_node` / :func:`run_nodes` are the ``main()`` of every executable:
 they install SIGINT/SIGTERM handlers (clean stop: the node's ``shutdown()``
 runs, status 0), and spin with the executor named by the ``executor``
-parameter: ``events`` (``rclpy.experimental.EventsExecutor``, the default, see
-``bench/bench_ros.py``) or ``single_threaded``. Both are spun as a loop of
+parameter: ``events`` (``rclpy.experimental.EventsExecutor``, the default) or
+``single_threaded``. Measured here (``bench/bench_ros.py``, OSL graph at 450 Hz,
+separate processes): lockstep 1.5-1.8x real time with events vs 0.6-0.7x
+single-threaded; real time 90-96 % fresh commands with events vs 31-57 %
+single-threaded (two runs, load average 4-8 from other jobs). Both are spun as a loop of
 ``spin_until_future_complete(stop, timeout_sec=0.1)``, which avoids the
 EventsExecutor's busy ``spin()`` that ignores SIGINT.
 """
