@@ -71,6 +71,19 @@ def test_runtime_parameter_change_and_rejection(tmp_path: Path, ros_domain: int)
     events = [deserialize_message(m.data, ParameterEvent) for m in BagReader(bag).messages(["/parameter_events"])]
     dob_changes = [(p.name, p.value) for e in events if e.node == "/dob" for p in e.changed_parameters]
     assert [n for n, _ in dob_changes] == ["enabled"] and dob_changes[0][1].bool_value is False, dob_changes
+    # /diagnostics: the dob counted both rejections, the plant reports its loop timing
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    diags = [deserialize_message(m.data, DiagnosticArray) for m in BagReader(bag).messages(["/diagnostics"])]
+    status = {}
+    for a in diags:
+        for st in a.status:
+            status[st.name] = {kv.key: kv.value for kv in st.values}
+    assert int(status["dob"]["fault.rejected_parameter"]) == 2, status["dob"]
+    for node in ("plant_sim", "gait_trajectory", "fsf_controller", "dob"):
+        for key in ("latency_p50_s", "latency_p99_s", "latency_max_s", "period_p99_s", "missed_deadlines",
+                    "fault.stale_input", "fault.non_finite_input", "fault.saturation"):
+            assert key in status[node], (node, key)
     # and took effect at a sample boundary: V^_d nonzero before, exactly 0 from some sample on
     v = np.array(read_signals(bag, ["/osl/motor_command"])["/osl/motor_command"]["V_d_hat"])
     assert len(v) == int(round(8.0 * 450))

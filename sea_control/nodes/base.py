@@ -153,6 +153,8 @@ class SeaNode(Node):
             self.configure(dict(self.values))
         except ParamError as e:
             raise StartupError(str(e)) from None
+        self._precounted = False
+        self.add_pre_set_parameters_callback(self._pre_set)
         self.add_on_set_parameters_callback(self._on_set)
         from diagnostic_msgs.msg import DiagnosticArray
 
@@ -217,6 +219,19 @@ class SeaNode(Node):
                 if r:
                     raise StartupError(f"{src}: {r}")
 
+    def _pre_set(self, params: List[Parameter]) -> List[Parameter]:
+        """Runs before rclpy's descriptor checks: count (and log) a rejection those would make too."""
+        reasons = [r for p in params if p.name in self.table
+                   and (r := self.table.validate_one(p.name, list(p.value) if isinstance(p.value, (list, tuple)) else p.value))]
+        ro = [p.name for p in params if p.name in self.table and self.table[p.name].read_only]
+        reasons += [f"{self.NODE_NAME}.{n} is read-only: set it in the params file before start" for n in ro]
+        self._precounted = bool(reasons)
+        if reasons:
+            reason = "; ".join(reasons)
+            self.faults.raise_("rejected_parameter", reason)
+            self.get_logger().warning(f"rejected parameter change: {reason}")
+        return params
+
     def _on_set(self, params: List[Parameter]) -> SetParametersResult:
         changes = {p.name: (list(p.value) if isinstance(p.value, (list, tuple)) else p.value) for p in params if p.name in self.table}
         if not changes:
@@ -234,9 +249,12 @@ class SeaNode(Node):
                 reasons = [str(e)]
         if reasons:
             reason = "; ".join(reasons)
-            self.faults.raise_("rejected_parameter", reason)
-            self.get_logger().warning(f"rejected parameter change: {reason}")
+            if not self._precounted:
+                self.faults.raise_("rejected_parameter", reason)
+                self.get_logger().warning(f"rejected parameter change: {reason}")
+            self._precounted = False
             return SetParametersResult(successful=False, reason=reason)
+        self._precounted = False
         self.values = cand
         self.get_logger().info("parameters changed: " + ", ".join(f"{k}={cand[k]!r}" for k in changes))
         return SetParametersResult(successful=True)
