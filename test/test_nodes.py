@@ -167,3 +167,50 @@ def test_realtime_watchdog_without_controller(ros_domain: int):
     s = json.loads(re.search(r"summary: (\{.*\})", out).group(1))
     assert s["samples"] == 200 and s["fresh_fraction"] == 0.0
     assert s["watchdog_steps"] == 200 and s["faults"]["stale_input"] >= 199, s
+
+
+def test_non_finite_input_is_a_fault_and_not_computed(ros_domain: int):
+    """A NaN in the measurement: the dob does not compute that sample, counts the fault in /diagnostics."""
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import JointState
+
+    from sea_control.contract import load_contract, qos_profile
+    from sea_control.nodes.sampling import codec
+
+    c = load_contract()
+    dob = _start("dob", ["-p", "diagnostics_period_s:=0.2"])
+    rclpy.init(domain_id=int(os.environ["ROS_DOMAIN_ID"]))
+    node = rclpy.create_node("nan_probe")
+    try:
+        tm, tv, tc = (c.topic(n) for n in ("/osl/measurement", "/osl/voltage_desired", "/osl/motor_command"))
+        pm = node.create_publisher(JointState, tm.name, qos_profile(tm))
+        pv = node.create_publisher(JointState, tv.name, qos_profile(tv))
+        cmds, diags = [], []
+        node.create_subscription(JointState, tc.name, lambda m: cmds.append(m), qos_profile(tc))
+        node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: diags.append(m), qos_profile("/diagnostics"))
+        t_end = time.monotonic() + 30
+        while (pm.get_subscription_count() < 1 or pv.get_subscription_count() < 1) and time.monotonic() < t_end:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        time.sleep(0.5)
+        pm.publish(codec(tm).encode({"phi_a": float("nan"), "phi_j": 0.0, "phi_a_dot": 0.0, "phi_j_dot": 0.0}, 0))
+        pv.publish(codec(tv).encode({"V_des": 1.0}, 0))
+        pm.publish(codec(tm).encode({"phi_a": 0.0, "phi_j": 0.0, "phi_a_dot": 0.0, "phi_j_dot": 0.0}, 2222222))
+        pv.publish(codec(tv).encode({"V_des": 1.0}, 2222222))
+        t_end = time.monotonic() + 10
+        seen = {}
+        while time.monotonic() < t_end and not (cmds and seen.get("fault.non_finite_input", "0") != "0"):
+            rclpy.spin_once(node, timeout_sec=0.1)
+            for a in diags:
+                for st in a.status:
+                    if st.name == "dob":
+                        seen = {kv.key: kv.value for kv in st.values}
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()
+        dob.send_signal(signal.SIGINT)
+        out = dob.communicate(timeout=15)[0]
+    assert seen.get("fault.non_finite_input") == "1", (seen, out[-1500:])
+    stamps = [m.header.stamp.nanosec for m in cmds]
+    assert stamps == [2222222], stamps          # sample 0 (NaN) not computed, sample 1 computed
+    assert "non_finite_input" in out
