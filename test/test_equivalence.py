@@ -131,11 +131,12 @@ def _offline_rf(sets):
     return me.simulate(params, sc, 0, cfg, imp, estimate=True)
 
 
-def test_rfsea_mass_estimation_equivalence(tmp_path: Path, ros_domain: int):
+@pytest.mark.parametrize("single", [False, True], ids=["processes", "single_process"])
+def test_rfsea_mass_estimation_equivalence(tmp_path: Path, ros_domain: int, single: bool):
     from sea_control.contract import read_signals
 
     r = _offline_rf(SHORT_RF)
-    bag = _sea_run("config/run_rfsea_mass_estimation.yaml", SHORT_RF, tmp_path / "run", single=False)
+    bag = _sea_run("config/run_rfsea_mass_estimation.yaml", SHORT_RF, tmp_path / "run", single=single)
     s = read_signals(bag, ["/rfsea/state_estimate", "/rfsea/force_command"])
     e, f = s["/rfsea/state_estimate"], s["/rfsea/force_command"]
     n = len(r["t"])
