@@ -83,3 +83,38 @@ def test_analysis_independent_of_the_running_state():
     rho0 = loop.spectral_radius()
     loop.run(0.5, lambda t: 0.05 * np.sin(2 * np.pi * 3.0 * t))
     assert loop.spectral_radius() == pytest.approx(rho0, abs=1e-12)
+
+
+def _snapshot(loop: OSLLoop) -> list:
+    """The complete state of every component (plant, FSF with its predictor, DOB) as bytes."""
+    import pickle
+
+    return [pickle.dumps(c) for c in (loop.plant, loop.fsf, loop.dob)]
+
+
+@pytest.mark.parametrize("predictor", [True, False])
+def test_analysis_leaves_every_component_bit_identical(predictor: bool):
+    """loop_matrix / spectral_radius / require_stable change no component's state (fresh and mid-run).
+
+    The FSF predictor's phi_j history (_hist, _c23), its command buffer, the DOB
+    state and the plant are all compared byte for byte (pickle), so a run that
+    follows an analysis starts exactly where a freshly built loop would.
+    """
+    params = resolve_params(fr.tables(), None, {"fsf_controller": {"predictor.enable": predictor}})
+    loop = OSLLoop.build({k: params[k] for k in ("plant_sim", "fsf_controller", "dob")}, check=False)
+    s0 = _snapshot(loop)
+    loop.spectral_radius()
+    try:
+        loop.require_stable()
+    except ParamError:
+        pass
+    assert _snapshot(loop) == s0
+    loop.run(0.3, lambda t: 0.05 * np.sin(2 * np.pi * 3.0 * t))
+    s1 = _snapshot(loop)
+    assert s1[1] != s0[1] if predictor else s1[0] != s0[0], "the snapshot sees a run's state change"
+    loop.spectral_radius()
+    assert _snapshot(loop) == s1
+    if predictor:                                          # the snapshot sees one changed history value
+        c2, c3 = loop.fsf.predictor._c23
+        loop.fsf.predictor._c23 = (np.nextafter(c2, np.inf), c3)
+        assert _snapshot(loop)[1] != s1[1]
