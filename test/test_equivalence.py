@@ -48,13 +48,11 @@ def _osl_params(name, sets):
 def _summary(monkeypatch, mod, cfg, graph_signals=None):
     """The experiment's own summary of one configuration (frequency_response / walking_run).
 
-    The stability analysis (OSLLoop.build's check, loop.spectral_radius) runs the
-    FSF on unit states and leaves the predictor's phi_j history (_prev, _c23)
-    changed (dob_stability.loop_matrix restores only the buffer and the DOB
-    state), so the offline loop is reset right before run(): the state the nodes
-    start from. (Reported to the OSL core owner.) With ``graph_signals`` the
-    loop's run() returns the signals recorded from the node graph instead, so the
-    summary numbers come from the experiment's own metric code in both cases.
+    The loop runs exactly as the experiment builds it (its stability check
+    included: dob_stability analyses deep copies and leaves every component
+    byte-identical, test_dob_stability). With ``graph_signals`` the loop's run()
+    returns the signals recorded from the node graph instead, so the summary
+    numbers come from the experiment's own metric code in both cases.
     """
     from sea_control.experiments import osl_loop
 
@@ -62,7 +60,6 @@ def _summary(monkeypatch, mod, cfg, graph_signals=None):
     captured = {}
 
     def run_capture(self, *a, **kw):
-        self.reset()
         r = graph_signals if graph_signals is not None else run(self, *a, **kw)
         captured.update(r)
         return r
