@@ -120,14 +120,12 @@ def _osl_walk(values: Mapping[str, Any], section: Callable[[str], Dict[str, Any]
     import numpy as np
 
     from sea_control.core.feedforward import ModelInversionFF
-    from sea_control.core.gait import GaitTrajectory, gait_table
+    from sea_control.core.gait import gait_table
     from sea_control.core.osl_model import params_from
-    from sea_control.experiments.osl_walking_perturbation import _fade
+    from sea_control.experiments.osl_walking_perturbation import desired_trajectory, walking_gait
 
     gp = {k: v for k, v in values.items() if k in gait_table()}
-    gp["pulse.every_n_strides"] = 2
-    gp["pulse.first_stride"] = 1
-    gait = GaitTrajectory(gp)
+    gait = walking_gait(gp)                                # pulses on the odd strides, as walking_run
     p = params_from(dict(values))
     T, N, K_s = p.T_s, p.N, p.K_s
     Tst = float(gp["stride_period_s"])
@@ -136,14 +134,10 @@ def _osl_walk(values: Mapping[str, Any], section: Callable[[str], Dict[str, Any]
     tk = np.arange(n + d + 3) * T
     lead = float(_osl_fsf(section).reference_lead_samples) * T
 
-    def desired(times: Any) -> Tuple[Any, ...]:
-        ref = gait.sample(times)
-        w = np.array([_fade(t, values["fade_in_s"]) for t in times])
-        th = w[:, 0] * ref["theta_j"]
-        thd = w[:, 0] * ref["theta_j_dot"] + w[:, 1] * ref["theta_j"]
-        tau = w[:, 0] * ref["tau_k"]
-        taud = w[:, 0] * ref["tau_k_dot"] + w[:, 1] * ref["tau_k"]
-        return th, thd, tau, taud, ref["pulse"]
+    fade = float(values["fade_in_s"])
+
+    def desired(times: Any) -> Tuple[Any, ...]:                   # the experiment's faded-in reference
+        return desired_trajectory(gait, times, fade)
 
     th, thd, tau, taud, pulse = desired(tk)
     V_ff, _ = ModelInversionFF(p).trajectory(tau, taud, th, thd)
