@@ -30,7 +30,7 @@ from typing import Any, Deque, Dict, List, Mapping, Optional, Tuple
 
 import numpy as np
 
-from sea_control.core.linkage import f_phi, geometry_from, gravity_ff_force, linkage_closes, linkage_specs
+from sea_control.core.linkage import f_phi, geometry_from, gravity_ff_force, linkage_closes, linkage_specs, tau_g
 from sea_control.core.rfsea_model import RFSEAParams, params_from, rfsea_nominal_specs
 from sea_control.params import ParamSpec, ParamTable
 
@@ -218,6 +218,17 @@ def arm_table(section: str = "arm_controller") -> ParamTable:
 class ArmPID:
     """PID on the arm angle -> actuator force F_pid = tau_pid / f(phi) [N], plus F_ff of (31).
 
+    Bumpless feedforward transfer. Between estimation windows the mass
+    estimate m_hat is held, so after a load change the integrator absorbs the
+    gravity torque the stale feedforward misses. When m_hat then changes, the
+    feedforward torque -tau_g(m_hat, theta) (17) changes by
+    -r g cos(theta) (m_hat - m_prev); the same amount is moved out of the
+    integrator, i_term += tau_g(m_hat, theta) - tau_g(m_prev, theta), so that
+    i_term + feedforward torque is continuous at the switch (the estimate
+    re-splits the held torque, it does not add to it). The integrator bound
+    ``pid.i_max`` still applies afterwards. Only when ``gravity_ff`` is on;
+    ``reset()`` forgets m_prev (the first update after it never adjusts).
+
     Examples
     --------
     >>> pid = ArmPID({"pid.K_i": 0.0, "pid.K_d": 0.0, "pid.K_p": 10.0})
@@ -238,23 +249,29 @@ class ArmPID:
         self.K_p, self.K_i, self.K_d, self.i_max = v["pid.K_p"], v["pid.K_i"], v["pid.K_d"], v["pid.i_max"]
         self.ff_on = bool(v["gravity_ff"])
         self.i_term = 0.0
+        self.m_prev: Optional[float] = None
 
     def set_params(self, changes: Mapping[str, Any]) -> None:
         """Validate (ParamError, nothing changed), then apply (the integral is kept)."""
-        i = self.i_term
+        i, m = self.i_term, self.m_prev
         self.params = self.table.resolve(dict(changes), base=self.params)
         self._configure()
         self.i_term = max(-self.i_max, min(self.i_max, i))
+        self.m_prev = m
 
     def reset(self) -> None:
         self.i_term = 0.0
+        self.m_prev = None
 
     def update(self, theta_d: float, theta: float, theta_dot_d: float, theta_dot: float, m_hat: float) -> Tuple[float, float]:
         """(F_pid, F_ff) [N] for the desired and estimated arm angle [rad], rate [rad/s] and mass [kg]."""
         e = theta_d - theta
+        g = self.geometry
+        if self.ff_on and self.m_prev is not None and m_hat != self.m_prev:
+            self.i_term += tau_g(m_hat, theta, g) - tau_g(self.m_prev, theta, g)     # bumpless transfer
+        self.m_prev = m_hat
         self.i_term = max(-self.i_max, min(self.i_max, self.i_term + self.K_i * e * self.T_s))
         tau = self.K_p * e + self.i_term + self.K_d * (theta_dot_d - theta_dot)
-        g = self.geometry
         F_pid = tau / f_phi(theta - g.alpha_0, g)
         F_ff = gravity_ff_force(m_hat, theta, g) if self.ff_on else 0.0
         return F_pid, F_ff
