@@ -109,3 +109,13 @@ def test_impedance_loop_stable_when_estimate_overshoots():
     assert np.degrees(np.abs(log.theta - ref[:, 0])).max() < 25.0
     static = np.degrees(5.0 * 9.81 * imp.r * np.cos(np.radians(ex["dip_deg"])) / imp.K_d)   # 2.3 deg
     assert np.degrees(np.abs(log.delta_theta)).max() < 2.0 * static
+
+
+def test_first_dip_after_load_change_bumpless(summary):
+    """The first dip after each load change (estimate still stale at its start): with the bumpless
+    feedforward transfer of ArmPID measured -0.7 deg (increases) and +1.3 deg (decreases) in the full
+    run; without it -3.5 deg and up to +10 deg. Bound 2.0 deg = measured plus margin."""
+    m = summary["metrics"]
+    for run in ("increasing", "decreasing"):
+        first = m[run]["lowest_point_dev_deg_with_first_dip"][1:]       # dips right after a change
+        assert max(abs(d) for d in first) < 2.0, (run, first)
