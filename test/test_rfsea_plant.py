@@ -184,3 +184,17 @@ def test_rejected_command_changes_nothing():
     with pytest.raises(ParamError, match="not finite"):
         plant.step(float("inf"))
     assert list(plant.fifo) == [0.0, 0.01] and plant.k == 1
+
+
+@pytest.mark.parametrize("changes, F_lim", [({}, None), ({"F_max": 300.0}, 300.0)])
+def test_command_limits_force_and_motor_torque(changes, F_lim):
+    """The applied command is clipped to min(tau_m_max, F_max / N_m) and flagged as saturated."""
+    plant = RFSEAPlant({"latency_samples": 1, **changes})     # measure() shows the queued command
+    lim = min(plant.params["tau_m_max"], plant.params["F_max"] / plant.N_m)
+    if F_lim is not None:
+        assert lim == pytest.approx(F_lim / plant.N_m)            # the force limit binds here
+    for cmd in (10.0, -10.0, 0.5 * lim):
+        plant.step(cmd)
+        y = plant.measure()
+        assert abs(y.tau_m) == pytest.approx(min(abs(cmd), lim)) and math.copysign(1, y.tau_m) == math.copysign(1, cmd)
+        assert y.saturated == (abs(cmd) > lim)
