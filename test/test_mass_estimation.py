@@ -189,3 +189,17 @@ def test_calibration_factor():
     with pytest.raises(ParamError, match="calibration run failed"):
         calibrate_tau_scale(5.0, float("nan"))
 
+
+
+def test_gate_window_and_excitation_check():
+    """+-0.3 s around each lowest point, and inside a window only where the gravity regressor and the
+    torque are large enough (|cos theta| >= cos_min, |tau_L| >= tau_min)."""
+    gate = EstimationGate(WindowGate([1.0, 4.0], 0.3), cos_min=0.2, tau_min=0.5)
+    assert gate.update(1.29, 0.0, 1.0) and gate.update(3.71, 0.0, 1.0)
+    assert not gate.update(1.31, 0.0, 1.0) and not gate.update(2.5, 0.0, 1.0)      # outside the windows
+    assert not gate.update(1.0, math.radians(85.0), 1.0)                            # |cos| = 0.087 < 0.2
+    assert gate.update(1.0, math.radians(75.0), 1.0)                                # |cos| = 0.26
+    assert not gate.update(1.0, 0.0, 0.4) and gate.update(1.0, 0.0, -0.6)          # torque resolvable
+    assert not gate.update(1.0, float("nan"), 1.0)
+    with pytest.raises(ParamError, match="cos_min"):
+        EstimationGate(WindowGate([1.0]), cos_min=1.0)
