@@ -40,7 +40,7 @@ def test_rls_targets(summary):
     for run in ("increasing", "decreasing"):
         assert m[run]["rls_err_pct"] < 1.0, m[run]["rls"]
         assert m[run]["lms_err_pct"] >= 10 * m[run]["rls_err_pct"]          # paper-like LMS step
-        assert m[run]["lms_best_err_pct"] > m[run]["rls_err_pct"]           # best-tuned LMS still worse
+        assert m[run]["lms_best_err_pct"] >= 10 * m[run]["rls_err_pct"]     # best-tuned LMS too (short run: ~900x)
     assert 0.9 < m["calibration"]["tau_scale"] < 1.1
 
 
