@@ -173,10 +173,15 @@ def resolve_run(scenario_file: str, sets: List[str], out: Path) -> Tuple[Dict[st
         nodes.setdefault(n, {}).update(vals)
     if not p.get("n_steps"):
         p["n_steps"] = _n_steps(run, nodes)
+    if "recorder" in run["nodes"] and run["mode"] == "lockstep":
+        # on stop the recorder waits for the last sample's messages of every per-sample topic
+        from sea_control.contract import sample_stamp_ns
+
+        nodes["recorder"].setdefault("drain.final_stamp_ns", sample_stamp_ns(int(p["n_steps"]) - 1, _T_s(run, nodes)))
     return run, {n: v for n, v in nodes.items() if n in run["nodes"] or n == "plant_sim"}
 
 
-def _n_steps(run: Mapping[str, Any], nodes: Mapping[str, Mapping[str, Any]]) -> int:
+def _source(run: Mapping[str, Any], nodes: Mapping[str, Mapping[str, Any]]) -> Any:
     from sea_control.nodes import sources
 
     g = dict(nodes["gait_trajectory"])
@@ -184,7 +189,16 @@ def _n_steps(run: Mapping[str, Any], nodes: Mapping[str, Mapping[str, Any]]) -> 
     for k in ("mode", "executor", "use_sim_time"):
         g.pop(k, None)
     vals = sources.table(str(run["trajectory"])).resolve({k: v for k, v in g.items() if k in sources.table(str(run["trajectory"]))})
-    src = sources.build(str(run["trajectory"]), vals, lambda s: dict(nodes.get(s, {})))
+    return sources.build(str(run["trajectory"]), vals, lambda s: dict(nodes.get(s, {})))
+
+
+def _T_s(run: Mapping[str, Any], nodes: Mapping[str, Mapping[str, Any]]) -> float:
+    """Sample period [s] of the run (the trajectory source's, as the plant's)."""
+    return float(_source(run, nodes).T_s)
+
+
+def _n_steps(run: Mapping[str, Any], nodes: Mapping[str, Mapping[str, Any]]) -> int:
+    src = _source(run, nodes)
     if run["duration_s"] > 0:
         return int(round(run["duration_s"] / src.T_s))
     return src.n_steps()
@@ -227,7 +241,14 @@ def run_processes(run: Mapping[str, Any], names: List[str], params: Path, out: P
     except KeyboardInterrupt:
         status = 130
     finally:
-        time.sleep(0.3)  # the recorder drains what is in flight
+        # the recorder first, while every publisher is alive: it drains what is queued or in flight
+        # (up to its last sample, see recorder.drain) before the others stop
+        if "recorder" in procs and procs["recorder"].poll() is None:
+            procs["recorder"].send_signal(signal.SIGINT)
+            try:
+                procs["recorder"].wait(timeout=60)
+            except subprocess.TimeoutExpired:
+                pass
         for n in order:
             if procs[n].poll() is None:
                 procs[n].send_signal(signal.SIGINT)

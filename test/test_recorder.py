@@ -139,3 +139,38 @@ def test_parameters_in_effect_and_runtime_changes_recorded(tmp_path: Path) -> No
     changes = [(p.name, p.value.double_value) for m in r.messages(["/parameter_events"])
                for p in deserialize_message(m.data, ParameterEvent).changed_parameters]
     assert ("f_q_hz", 30.0) in changes
+
+
+def test_drain_waits_for_the_last_sample_of_every_per_sample_topic(capsys) -> None:
+    """On stop the recorder spins until each per-sample topic has its message stamped
+    ``drain.final_stamp_ns`` (a backlog under load lost the last sample's command: 3330 of 3331),
+    and names the lagging topics when ``drain.timeout_s`` runs out."""
+    from types import SimpleNamespace
+
+    from conftest_bags import joint_state_bytes
+
+    from sea_control.nodes import recorder
+
+    assert recorder._stamp_ns(joint_state_bytes(7_000_000_123, ["a"], [1.0])) == 7_000_000_123
+    final = 9_000_000
+    backlog = [("/osl/measurement", final), ("/osl/motor_command", final - 1_000_000), ("/osl/motor_command", final)]
+    node = SimpleNamespace(_sea_last={"/osl/measurement": final - 1_000_000, "/osl/motor_command": final - 2_000_000},
+                           _sea_t_last=time.monotonic(),
+                           _sea_drain={"drain.final_stamp_ns": final, "drain.quiet_s": 0.5, "drain.timeout_s": 5.0})
+
+    def spin_once(timeout: float) -> None:  # delivers one queued message per spin
+        if backlog:
+            t, s = backlog.pop(0)
+            node._sea_last[t] = max(node._sea_last[t], s)
+
+    assert recorder.drain(node, spin_once) == [] and not backlog
+    node._sea_last["/osl/reference"] = final - 1_000_000   # never completed
+    node._sea_drain["drain.timeout_s"] = 0.2
+    t0 = time.monotonic()
+    assert recorder.drain(node, spin_once) == ["/osl/reference"] and time.monotonic() - t0 >= 0.2
+    assert "/osl/reference" in capsys.readouterr().err
+    node._sea_drain["drain.final_stamp_ns"] = -1             # no final stamp: until quiet_s without a message
+    node._sea_drain.update({"drain.quiet_s": 0.1, "drain.timeout_s": 5.0})
+    node._sea_t_last = time.monotonic()
+    t0 = time.monotonic()
+    assert recorder.drain(node, lambda t: time.sleep(t)) == [] and 0.1 <= time.monotonic() - t0 < 1.0

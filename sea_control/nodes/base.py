@@ -345,10 +345,10 @@ def run_nodes(node_classes: Sequence[Type[SeaNode]], argv: Optional[Sequence[str
             ex.add_node(n)
         while not stop.done() and rclpy.ok():
             ex.spin_until_future_complete(stop, timeout_sec=0.1)
-        if others:  # let the recorder drain what is still queued
-            drain_until = time.monotonic() + 0.3
-            while time.monotonic() < drain_until:
-                ex.spin_once(timeout_sec=0.05)
+        for n, _ in others:  # let the recorder drain what is still queued (sea_control.nodes.recorder.drain)
+            d = getattr(n, "sea_drain", None)
+            if d is not None:
+                d(lambda t: ex.spin_once(timeout_sec=t))
         res = stop.result() if stop.done() else None
         if isinstance(res, int):
             status = res

@@ -29,11 +29,12 @@ from __future__ import annotations
 
 import json
 import signal
+import struct
 import sys
 import time
 from datetime import datetime
 from pathlib import Path
-from typing import Any, Dict, List, Optional, Set
+from typing import Any, Callable, Dict, List, Optional, Set
 
 from sea_control.bagio import BagWriter
 from sea_control.contract import Topic, load_contract
@@ -56,7 +57,48 @@ TABLE = ParamTable("recorder", [
     ParamSpec("executor", "single_threaded", "rclpy executor: single_threaded (records DDS sequence numbers and source "
               "times) or events (EventsExecutor: cannot deliver MessageInfo in rclpy 7.1)", read_only=True,
               choices=("single_threaded", "events")),
+    ParamSpec("drain.final_stamp_ns", -1, "on stop, keep recording until every per-sample topic seen has its message "
+              "stamped this (the run's last sample; sea_run sets it in lockstep); -1: until drain.quiet_s without a "
+              "message", "ns", -1, 2**62, read_only=True),
+    ParamSpec("drain.quiet_s", 0.5, "on stop without drain.final_stamp_ns: drained after this long without a message",
+              "s", 0.0, 60.0, read_only=True),
+    ParamSpec("drain.timeout_s", 5.0, "longest drain on stop (then the lagging topics are named on stderr)", "s",
+              0.0, 600.0, read_only=True),
 ])
+
+
+def _stamp_ns(data: bytes) -> int:
+    """``header.stamp`` [ns] of a raw CDR message whose first field is a std_msgs/Header (-1 if too short)."""
+    if len(data) < 12:
+        return -1
+    sec, nsec = struct.unpack_from("<iI" if data[1] & 1 else ">iI", data, 4)  # after the 4-byte encapsulation
+    return int(sec) * 1_000_000_000 + int(nsec)
+
+
+def lagging(node: Any) -> List[str]:
+    """Per-sample topics not yet recorded up to ``drain.final_stamp_ns`` (or all, before a quiet period)."""
+    final = int(node._sea_drain["drain.final_stamp_ns"])
+    if final < 0:
+        quiet = time.monotonic() - node._sea_t_last >= float(node._sea_drain["drain.quiet_s"])
+        return [] if quiet else sorted(node._sea_last)
+    return sorted(t for t, s in node._sea_last.items() if s < final)
+
+
+def drain(node: Any, spin_once: Callable[[float], None]) -> List[str]:
+    """Spin until :func:`lagging` is empty or ``drain.timeout_s``; returns (and reports) what still lags.
+
+    Called on stop, before the bag is closed: the recorder may be behind the
+    graph (under load it has a backlog when the plant ends), and a fixed wait
+    lost the last sample's messages.
+    """
+    until = time.monotonic() + float(node._sea_drain["drain.timeout_s"])
+    while lagging(node) and time.monotonic() < until:
+        spin_once(0.05)
+    late = lagging(node)
+    if late:
+        print(f"recorder: drain timeout after {node._sea_drain['drain.timeout_s']} s: "
+              f"{', '.join(f'{t} (last {node._sea_last[t]} ns)' for t in late)} not complete", file=sys.stderr)
+    return late
 
 
 def _qos_dict(contract: Any, topic: Topic, mode: str, depth: int) -> Dict[str, Any]:
@@ -131,6 +173,14 @@ def make_node(overrides: Optional[Dict[str, Any]] = None, cli_args: Optional[Lis
     with_info = p["executor"] != "events"
     node._sea_subs = []
     node._sea_counts = {}
+    node._sea_last = {}                                    # per-sample topic -> highest header.stamp recorded [ns]
+    node._sea_t_last = time.monotonic()
+    node._sea_drain = {k: p[k] for k in ("drain.final_stamp_ns", "drain.quiet_s", "drain.timeout_s")}
+
+    def note(name: str, data: bytes, per_sample: bool) -> None:
+        node._sea_t_last = time.monotonic()
+        if per_sample:
+            node._sea_last[name] = max(node._sea_last.get(name, -1), _stamp_ns(data))
     for t in topics:
         q = _qos_dict(contract, t, str(p["mode"]), int(p["queue_depth"]))
         cid = writer.add_topic(t.name, t.type, q)
@@ -143,16 +193,20 @@ def make_node(overrides: Optional[Dict[str, Any]] = None, cli_args: Optional[Lis
         from sea_control.contract import msg_class
 
         if with_info:
-            def cb(data: bytes, info: Dict[str, Any], _cid: int = cid, _name: str = t.name) -> None:
+            def cb(data: bytes, info: Dict[str, Any], _cid: int = cid, _name: str = t.name,
+                   _ps: bool = t.per_sample) -> None:
                 writer.write(_cid, data, int(info.get("received_timestamp") or time.time_ns()),
                              int(info.get("source_timestamp") or 0) or None,
                              int(info.get("publication_sequence_number") or 0))
                 node._sea_counts[_name] = node._sea_counts.get(_name, 0) + 1
+                note(_name, data, _ps)
         else:  # EventsExecutor (rclpy 7.1) cannot deliver MessageInfo: receive time and own count
-            def cb(data: bytes, _cid: int = cid, _name: str = t.name) -> None:  # type: ignore[misc]
+            def cb(data: bytes, _cid: int = cid, _name: str = t.name,  # type: ignore[misc]
+                   _ps: bool = t.per_sample) -> None:
                 n = node._sea_counts.get(_name, 0) + 1
                 node._sea_counts[_name] = n
                 writer.write(_cid, data, time.time_ns(), None, n)
+                note(_name, data, _ps)
 
         node._sea_subs.append(node.create_subscription(msg_class(t.type), t.name, cb, qos, raw=True))
     node.create_timer(max(0.005, float(p["flush_period_s"]) / 2), writer.maybe_flush)
@@ -207,6 +261,7 @@ def make_node(overrides: Optional[Dict[str, Any]] = None, cli_args: Optional[Lis
         except Exception as e:  # a params file the node itself could read; never fatal here
             node.get_logger().warn(f"could not record params file {path}: {e}")
     writer.record_parameters("recorder", p)
+    node.sea_drain = lambda spin_once: drain(node, spin_once)   # used by sea_run's single process
     return node, writer
 
 
@@ -216,13 +271,16 @@ def main(argv: Optional[List[str]] = None) -> int:
     from rclpy.executors import ExternalShutdownException
 
     args = sys.argv if argv is None else argv
-    rclpy.init(args=args)
+    from rclpy.signals import SignalHandlerOptions
+
     stop = {"flag": False}
 
     def on_term(signum: int, frame: Any) -> None:
         stop["flag"] = True
 
-    signal.signal(signal.SIGTERM, on_term)
+    # SIGINT/SIGTERM set a flag (rclpy's own handler would shut the context down: no drain possible)
+    old_handlers = {sg: signal.signal(sg, on_term) for sg in (signal.SIGINT, signal.SIGTERM)}
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = writer = None
     try:
         from sea_control.params import ParamError
@@ -245,6 +303,11 @@ def main(argv: Optional[List[str]] = None) -> int:
                 executor.spin_until_future_complete(never, timeout_sec=0.1)
             else:
                 executor.spin_once(timeout_sec=0.1)
+        if rclpy.ok():
+            if ex_name == "events":
+                drain(node, lambda t: executor.spin_until_future_complete(never, timeout_sec=t))
+            else:
+                drain(node, lambda t: executor.spin_once(timeout_sec=t))
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
@@ -257,6 +320,8 @@ def main(argv: Optional[List[str]] = None) -> int:
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
+        for sg, h in old_handlers.items():
+            signal.signal(sg, h)
     return 0
 
 
