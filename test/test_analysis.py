@@ -79,10 +79,15 @@ def test_frequency_response_bag_reproduces_offline_table3(fr_bag: Path, tmp_path
     # the paper's Table III beside ours, in the table and the summary
     assert s["paper"]["table3"]["0.5"]["magnitude_rmspe_pct"] == 7.2
     assert "table3.0.5.magnitude_rmspe_pct" in r.stdout and "7.2" in r.stdout
-    # every sample of every per-sample topic recorded (count equality from the stamps' sequence numbers)
-    n = s["topics"]["/osl/measurement"]["count"]
+    # every sample k = 0..n-1 of every per-sample topic recorded, compared by the sample index k of the
+    # stamps (the contract's), not by message count: in lockstep the plant re-sends y_k after
+    # lockstep.resend_s without progress (a loaded machine) and the consumers republish their cached
+    # outputs, so a topic may legitimately hold a duplicate of some k (seen once: 3331 vs 3330 messages)
+    n = BagReader(fr_bag).parameters["plant_sim"]["n_steps"]
     for t in ("/osl/measurement", "/osl/reference", "/osl/motor_command", "/osl/environment_command"):
-        assert s["topics"][t]["count"] == n and s["topics"][t]["k_missing"] == 0
+        st = s["topics"][t]
+        assert (st["k_first"], st["k_last"], st["k_missing"]) == (0, n - 1, 0), (t, st)
+        assert st["count"] - st["k_duplicates"] == n, (t, st)
     assert s["loop_timing"]["samples_with_command"] == n and s["loop_timing"]["latency"]["p99_s"] > 0
     for f in ("bode.png", "bode.svg", "time.png", "timing.png", "report.html"):
         assert (out / f).stat().st_size > 1000, f
