@@ -15,6 +15,7 @@ from sea_control.core.mass_estimation import (
     LMSMassEstimator,
     RLSMassEstimator,
     calibrate_tau_scale,
+    config_from,
     estimator_specs,
     lms_mu_for_time_constant,
 )
@@ -203,3 +204,23 @@ def test_gate_window_and_excitation_check():
     assert not gate.update(1.0, float("nan"), 1.0)
     with pytest.raises(ParamError, match="cos_min"):
         EstimationGate(WindowGate([1.0]), cos_min=1.0)
+
+
+def test_lms_prior_weighting_holds_J_a_like_the_rls_prior() -> None:
+    """lms_prior_weight scales the J_a step by P0_J/P0_m: J_a stays at its prior, m still adapts."""
+    g, r, J_a, m = 9.81, 0.2, 0.05, 3.0
+    theta = np.linspace(-0.6, 0.6, 400)
+    theta_ddot = 4.0 * np.sin(7.0 * theta)
+    tau = J_a * 1.1 * theta_ddot - m * g * r * np.cos(theta)      # true J_a 10 % above the prior
+    out = {}
+    for weighted in (False, True):
+        est = LMSMassEstimator(EstimatorConfig(r=r, J_a0=J_a, mu=0.01, lms_prior_weight=weighted))
+        for th, thdd, tl in zip(theta, theta_ddot, tau):
+            est.update(float(th), float(thdd), float(tl), True)
+        out[weighted] = (est.J_a_hat, est.m_hat)
+    assert abs(out[False][0] - J_a) > 1e-4                          # plain LMS moves J_a
+    assert abs(out[True][0] - J_a) < 1e-6 * J_a                     # weighted: held at the prior (step x 1e-9)
+    assert abs(out[True][1] - m) < 0.05 * m                          # and m still converges
+    spec_names = [s.name for s in estimator_specs()]
+    assert "mass_estimator.lms_prior_weight" in spec_names
+    assert config_from({"mass_estimator.lms_prior_weight": True}, r=r, J_a0=J_a).lms_prior_weight

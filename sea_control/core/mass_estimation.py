@@ -123,6 +123,10 @@ class EstimatorConfig:
         Reset the mass covariance at every rising edge of ``active`` (RLS).
     mu : float
         LMS step [1/(N m)^2 per sample] or NLMS normalised step (0, 2).
+    lms_prior_weight : bool
+        LMS/NLMS: scale the J_a step by P0_J/P0_m, the weighting of the RLS's
+        initial covariance (a preconditioned LMS), so a baseline can be given
+        the same J_a prior as the RLS. False: the plain LMS of the paper.
     eps : float
         NLMS regularisation [(N m/kg)^2].
     sigma_min_sq : float
@@ -146,6 +150,7 @@ class EstimatorConfig:
     P_max: float = 1e4
     reset_on_window: bool = True
     mu: float = 6e-4
+    lms_prior_weight: bool = False
     eps: float = 1e-3
     sigma_min_sq: float = 1e-6
     tau_scale: float = 1.0
@@ -336,13 +341,14 @@ class LMSMassEstimator(_Base):
         _, s0, s1, tau = prep
         c = self.cfg
         e = tau - (s0 * self.J_a_hat + s1 * self.m_hat)        # e_k (25)
-        ss = s0 * s0 + s1 * s1
+        w_J = c.P0_J / c.P0_m if c.lms_prior_weight else 1.0   # D = diag(w_J, 1): RLS prior weighting
+        ss = w_J * s0 * s0 + s1 * s1                           # sigma^T D sigma
         if not self.normalized and c.mu * ss >= 2.0:          # LMS step unstable for this sample
             self.n_skipped += 1                                # (mu sigma^T sigma >= 2): skip, count
             self.n_updates -= 1
             return self.m_hat
         step = c.mu / (c.eps + ss) if self.normalized else c.mu
-        self.J_a_hat += step * s0 * e
+        self.J_a_hat += step * w_J * s0 * e
         self.m_hat += step * s1 * e
         return self.m_hat
 
@@ -365,6 +371,7 @@ def estimator_specs(prefix: str = "mass_estimator.") -> List[ParamSpec]:
         ParamSpec(p + "m0", d.m0, "initial mass estimate", "kg", 0.0, 1000.0),
         ParamSpec(p + "load_inertia", True, "put the load inertia m r^2 theta'' in the mass regressor (r_I = r)"),
         ParamSpec(p + "lms_mu", d.mu, "LMS step size mu", "1/(N m)^2", 0.0, 1.0, min_exclusive=True),
+        ParamSpec(p + "lms_prior_weight", d.lms_prior_weight, "LMS/NLMS: weight the J_a step by P0_J/P0_m (the RLS prior)"),
         ParamSpec(p + "nlms_mu", 0.05, "NLMS normalised step size", "", 0.0, 2.0, min_exclusive=True, max_exclusive=True),
         ParamSpec(p + "sigma_min_sq", d.sigma_min_sq, "excitation threshold on sigma^T sigma", "(N m/kg)^2", 0.0, 1e6),
         ParamSpec(p + "m_max", d.m_max, "physical upper bound of the load mass (reported)", "kg", 0.0, 1000.0, min_exclusive=True),
@@ -385,7 +392,7 @@ def config_from(values: Mapping[str, Any], r: float, J_a0: float, prefix: str = 
         r=r, J_a0=J_a0, m0=float(v.get("m0", d.m0)), r_I=r if v.get("load_inertia", True) else 0.0,
         lam=float(v.get("lam", d.lam)), P0_J=float(v.get("P0_J", d.P0_J)), P0_m=float(v.get("P0_m", d.P0_m)),
         P_max=float(v.get("P_max", d.P_max)), reset_on_window=bool(v.get("reset_on_window", d.reset_on_window)),
-        mu=float(mu), sigma_min_sq=float(v.get("sigma_min_sq", d.sigma_min_sq)), m_max=float(v.get("m_max", d.m_max)),
+        mu=float(mu), lms_prior_weight=bool(v.get("lms_prior_weight", d.lms_prior_weight)), sigma_min_sq=float(v.get("sigma_min_sq", d.sigma_min_sq)), m_max=float(v.get("m_max", d.m_max)),
     ).checked()
 
 

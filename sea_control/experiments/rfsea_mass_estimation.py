@@ -27,6 +27,7 @@ best step of a grid, tuned on the increasing run.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Any, Dict, List, Mapping, Optional, Tuple
 
 import numpy as np
@@ -222,15 +223,18 @@ def run(params: Mapping[str, Mapping[str, Any]], seed: int = 0) -> Dict[str, Any
     unloaded = lowest_points(*_tl(simulate(params, sc0, seed + 2, cfg, imp)), sc0)
     # 3. LMS / NLMS: paper-like and best-tuned (on the increasing run)
     inc = runs["increasing"]
-    mu_lms, lms_scores = _tune(cfg, inc["with"], inc["sc"].T0 + 0.01, "lms", list(ex["lms_mu_grid"]) + [mu_paper])
-    mu_nlms, nlms_scores = _tune(cfg, inc["with"], inc["sc"].T0 + 0.01, "nlms", list(ex["nlms_mu_grid"]))
-    out["lms_tuning"] = {"lms_best_mu": mu_lms, "lms_scores_pct": lms_scores, "nlms_best_mu": mu_nlms, "nlms_scores_pct": nlms_scores}
+    # best-tuned baselines get the RLS's J_a prior (preconditioned LMS): without it LMS trades
+    # J_a against m on the nearly collinear window regressors and no step size is fair to it
+    cfg_w = replace(cfg, lms_prior_weight=True)
+    mu_lms, lms_scores = _tune(cfg_w, inc["with"], inc["sc"].T0 + 0.01, "lms", list(ex["lms_mu_grid"]) + [mu_paper])
+    mu_nlms, nlms_scores = _tune(cfg_w, inc["with"], inc["sc"].T0 + 0.01, "nlms", list(ex["nlms_mu_grid"]))
+    out["lms_tuning"] = {"best_with_rls_prior_weighting": True, "lms_best_mu": mu_lms, "lms_scores_pct": lms_scores, "nlms_best_mu": mu_nlms, "nlms_scores_pct": nlms_scores}
     for name, r in runs.items():
         sc, w = r["sc"], r["with"]
         rls = window_end_errors(w["t"], w["m_hat"], w["m_true"], w["active"], sc.T0 + 0.01)
         lms_p = _replay_errors(cfg, w, sc.T0 + 0.01, "lms", mu_paper)
-        lms_b = _replay_errors(cfg, w, sc.T0 + 0.01, "lms", mu_lms)
-        nlms_b = _replay_errors(cfg, w, sc.T0 + 0.01, "nlms", mu_nlms)
+        lms_b = _replay_errors(cfg_w, w, sc.T0 + 0.01, "lms", mu_lms)
+        nlms_b = _replay_errors(cfg_w, w, sc.T0 + 0.01, "nlms", mu_nlms)
         lp_with = lowest_points(*_tl(w), sc)
         lp_without = lowest_points(*_tl(r["without"]), sc)
         dev = lambda lp: [[round(math.degrees(a - b), 4) for a, b in zip(row, u)] for row, u in zip(lp, unloaded)]
@@ -254,8 +258,8 @@ def run(params: Mapping[str, Mapping[str, Any]], seed: int = 0) -> Dict[str, Any
         sc = _scenario(ex, [m], initial_only=True)
         w = simulate(params, sc, seed + 10 + j, cfg, imp)
         cols = {"rls": w["m_hat"], "lms": _replay_errors(cfg, w, 0.0, "lms", mu_paper)["m_hat"],
-                "lms_best": _replay_errors(cfg, w, 0.0, "lms", mu_lms)["m_hat"],
-                "nlms_best": _replay_errors(cfg, w, 0.0, "nlms", mu_nlms)["m_hat"]}
+                "lms_best": _replay_errors(cfg_w, w, 0.0, "lms", mu_lms)["m_hat"],
+                "nlms_best": _replay_errors(cfg_w, w, 0.0, "nlms", mu_nlms)["m_hat"]}
         for k, mh in cols.items():
             for key, tq in (("err_pct_1p5s", 1.5), ("err_pct_2p0s", 2.0), ("err_pct_end", sc.T0 - T_s)):
                 init[k][key].append(round(error_at(w["t"], mh, m, tq), 4))
