@@ -319,15 +319,14 @@ class OSLTestbed:
         V = min(max(V, -self._vmax), self._vmax)
         (a00, a01, a02), (a10, a11, a12) = self._Ad
         (b00, b01, b02), (b10, b11, b12) = self._Bd
-        fr = self._friction
+        fr, st = self._friction, self._stage                  # st: hysteretic output stage or None
+        N, Ks_N = self.true.N, self.true.K_s / self.true.N
         h = self.T_s / self._n
         phi, v = self._phi_a, self._phi_a_dot
         th0 = self._env.theta
         tf_sum = 0.0
         tau_f = 0.0
         V_hold, V_sum, ilim = V, 0.0, self._ilim
-        if self._stage is not None:
-            return self._step_stage(V, theta_j_cmd, theta_j_dot_cmd)
         for th1, _ in self._env.advance(theta_j_cmd, theta_j_dot_cmd):
             if ilim is not None:                       # |V - K_t phi_a'| <= R I_max
                 emf = ilim[1] * v
@@ -336,47 +335,18 @@ class OSLTestbed:
             r = (th1 - th0) / h
             phi_free = a00 * phi + a01 * v + a02 * th0 + b00 * V + b02 * r
             v_free = a10 * phi + a11 * v + a12 * th0 + b10 * V + b12 * r
+            if st is not None:
+                # enable.transmission_hysteresis: the stage twist delta of the previous substep
+                # adds K_s delta / N to the knee motor's load torque (the linear part already
+                # holds K_s (theta_j - theta_a) / N); the encoders do not see it
+                tau_x = Ks_N * st.delta
+                phi_free += b01 * tau_x
+                v_free += b11 * tau_x
             tau_f, stuck = fr.resolve_stick(v_free, v, b11)
             phi = phi_free + b01 * tau_f
             v = 0.0 if stuck else v_free + b11 * tau_f          # sticking: exactly at rest
-            tf_sum += tau_f
-            th0 = th1
-        self._phi_a, self._phi_a_dot = phi, v
-        self._V_applied = V_sum / self._n
-        self._tau_f, self._tau_f_mean = tau_f, tf_sum / self._n
-        self._k += 1
-        self._draw_noise()
-
-    def _step_stage(self, V: float, theta_j_cmd: float, theta_j_dot_cmd: Optional[float]) -> None:
-        """:meth:`step` with the hysteretic output stage (``enable.transmission_hysteresis``).
-
-        The stage twist delta of the previous substep adds K_s delta / N to the
-        knee motor's load torque over the substep (the linear part already holds
-        K_s (theta_j - theta_a) / N); after the substep the stage is solved
-        exactly for the new theta_j - theta_a (:meth:`TransmissionStage.solve`).
-        """
-        (a00, a01, a02), (a10, a11, a12) = self._Ad
-        (b00, b01, b02), (b10, b11, b12) = self._Bd
-        fr, st = self._friction, self._stage
-        N, Ks_N = self.true.N, self.true.K_s / self.true.N
-        h = self.T_s / self._n
-        phi, v = self._phi_a, self._phi_a_dot
-        th0 = self._env.theta
-        tf_sum, tau_f = 0.0, 0.0
-        V_hold, V_sum, ilim = V, 0.0, self._ilim
-        for th1, _ in self._env.advance(theta_j_cmd, theta_j_dot_cmd):
-            if ilim is not None:
-                emf = ilim[1] * v
-                V = min(max(V_hold, emf - ilim[0]), emf + ilim[0])
-            V_sum += V
-            r = (th1 - th0) / h
-            tau_x = Ks_N * st.delta                              # load torque the encoders do not see
-            phi_free = a00 * phi + a01 * v + a02 * th0 + b00 * V + b02 * r + b01 * tau_x
-            v_free = a10 * phi + a11 * v + a12 * th0 + b10 * V + b12 * r + b11 * tau_x
-            tau_f, stuck = fr.resolve_stick(v_free, v, b11)
-            phi = phi_free + b01 * tau_f
-            v = 0.0 if stuck else v_free + b11 * tau_f
-            st.solve(th1 - phi / N)
+            if st is not None:
+                st.solve(th1 - phi / N)                          # stage solved exactly for the new twist
             tf_sum += tau_f
             th0 = th1
         self._phi_a, self._phi_a_dot = phi, v
