@@ -22,15 +22,7 @@ from sea_control.core.kalman import KalmanEstimator
 from sea_control.core.lowpass import LowPassEstimator
 from sea_control.experiments.rfsea_loop import RFSEALoop
 from sea_sim.rfsea_linkage import RFSEAPlant
-
-
-def _best_us(fn, n: int, repeats: int = 3) -> float:
-    best = float("inf")
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return 1e6 * best / n
+from _timing import best_us  # bench/_timing.py (sibling module)
 
 
 def main() -> None:
@@ -86,11 +78,11 @@ def main() -> None:
         "T_s_s": loop.T_s,
         "plant_substeps": int(loop.plant.params["substeps"]),
         "us_per_update": {
-            "kalman": _best_us(run_kalman, n),
-            "lowpass": _best_us(run_lowpass, n),
-            "force_dob": _best_us(run_dob, n),
-            "arm_pid_ff": _best_us(run_pid, n),
-            "plant_step": _best_us(run_plant, n),
+            "kalman": best_us(run_kalman, n),
+            "lowpass": best_us(run_lowpass, n),
+            "force_dob": best_us(run_dob, n),
+            "arm_pid_ff": best_us(run_pid, n),
+            "plant_step": best_us(run_plant, n),
             "loop_sample_with_log": 1e6 * wall / n,
         },
         "offline_loop_x_real_time": (n * loop.T_s) / wall,

@@ -18,6 +18,7 @@ import numpy as np
 
 from sea_control.core.impedance import ImpedanceModel
 from sea_control.core.mass_estimation import EstimatorConfig, LMSMassEstimator, RLSMassEstimator
+from _timing import best_us  # bench/_timing.py (sibling module)
 
 
 def _signals(n: int, seed: int = 0):
@@ -27,15 +28,6 @@ def _signals(n: int, seed: int = 0):
     thdd = -0.35 * (2 * math.pi * 0.7) ** 2 * np.cos(2 * math.pi * 0.7 * t)
     tau = 0.1 * thdd - 5.0 * 9.81 * 0.25 * np.cos(th) + 0.05 * rng.standard_normal(n)
     return [float(x) for x in th], [float(x) for x in thdd], [float(x) for x in tau]
-
-
-def _time_us(fn, n: int, repeats: int = 5) -> float:
-    best = float("inf")
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return 1e6 * best / n
 
 
 def main() -> None:
@@ -60,10 +52,10 @@ def main() -> None:
             upd(comp(c, 5.0, a, b, b))
 
     res = {
-        "rls_update_us": _time_us(run_est(RLSMassEstimator(cfg)), n),
-        "lms_update_us": _time_us(run_est(LMSMassEstimator(cfg, mu=1e-4)), n),
-        "nlms_update_us": _time_us(run_est(LMSMassEstimator(cfg, mu=0.05, normalized=True)), n),
-        "impedance_compensate_plus_update_us": _time_us(run_imp, n),
+        "rls_update_us": best_us(run_est(RLSMassEstimator(cfg)), n, repeats=5),
+        "lms_update_us": best_us(run_est(LMSMassEstimator(cfg, mu=1e-4)), n, repeats=5),
+        "nlms_update_us": best_us(run_est(LMSMassEstimator(cfg, mu=0.05, normalized=True)), n, repeats=5),
+        "impedance_compensate_plus_update_us": best_us(run_imp, n, repeats=5),
     }
     out = {
         "benchmark": "rfsea_estimation",
