@@ -5,10 +5,12 @@
   process, with and without the recorder; beside the offline loop's ratio for the
   same samples, measured in the same run.
 - ``realtime``: the same graph in real-time mode with separate processes, at 450 Hz
-  and at 1 kHz (nominal.T_s = 1 ms in every section): the fraction of plant steps
+  and at 1 kHz (nominal.T_s = 1 ms in every section), with the nodes on SCHED_FIFO
+  (the default ``realtime.sched_priority`` 50) and on SCHED_OTHER: the fraction of plant steps
   that got a fresh command (computed from the previous measurement), loop latency
   (y_k published -> command k received at the plant) p50/p99/max, watchdog steps;
-  the 450 Hz case is repeated (``--rt-repeats``) for its run-to-run spread.
+  why the missed steps missed (plant_sim's ``missed_*``); the 450 Hz cases are
+  repeated (``--rt-repeats``) for their run-to-run spread.
 
 Every figure comes from the plant's ``summary:`` log line (sea_control.nodes.plant_sim).
 The machine's load average is recorded beside them: other processes compete for the
@@ -80,10 +82,15 @@ _LS_ROWS = [("processes_events", "separate processes, EventsExecutor"),
             ("single_process_events", "one process, EventsExecutor"),
             ("single_process_single_threaded", "one process, SingleThreadedExecutor"),
             ("single_process_with_recorder", "one process, EventsExecutor, + recorder")]
-_RT_ROWS = [("450hz_processes_events", "450 Hz, EventsExecutor"),
-            ("450hz_processes_single_threaded", "450 Hz, SingleThreadedExecutor"),
-            ("450hz_processes_events_with_recorder", "450 Hz, EventsExecutor, + recorder"),
-            ("1khz_processes_events", "1 kHz, EventsExecutor")]
+_RT_ROWS = [("450hz_processes_events", "450 Hz, EventsExecutor, SCHED_FIFO 50 (default)"),
+            ("450hz_processes_events_sched_other", "450 Hz, EventsExecutor, SCHED_OTHER (sched_priority 0)"),
+            ("450hz_processes_single_threaded", "450 Hz, SingleThreadedExecutor, SCHED_FIFO 50"),
+            ("450hz_processes_events_with_recorder", "450 Hz, EventsExecutor, SCHED_FIFO 50, + recorder (SCHED_OTHER)"),
+            ("1khz_processes_events", "1 kHz, EventsExecutor, SCHED_FIFO 50"),
+            ("1khz_processes_events_sched_other", "1 kHz, EventsExecutor, SCHED_OTHER")]
+#: the graph's nodes without the recorder, and the per-node switch to the time-sharing scheduler
+_GRAPH = ["plant_sim", "gait_trajectory", "fsf_controller", "dob"]
+_OTHER = [f"{n}.realtime.sched_priority=0" for n in _GRAPH]
 
 
 def markdown(res: Dict[str, Any]) -> str:
@@ -97,19 +104,21 @@ def markdown(res: Dict[str, Any]) -> str:
         out.append(f"| {label} | " + (f"**{r['real_time_ratio']:.2f}x** | {ms(r['latency_p50_s'])} / {ms(r['latency_p99_s'])} | {load(r)} |"
                                       if "real_time_ratio" in r else f"error: {r.get('error')} | | |"))
     out.append(f"| offline loop (`OSLLoop.run`, same samples) | **{res['offline_loop_real_time_ratio']:.1f}x** | | |")
-    out += ["", f"| real time, separate processes ({res['realtime_s']:g} s) | fresh commands | watchdog steps | loop latency p50 / p99 / max [ms] | plant period p99 / max [ms] | load avg |",
-            "|---|---|---|---|---|---|"]
+    out += ["", f"| real time, separate processes ({res['realtime_s']:g} s) | fresh commands | missed: window short / chain slow / never came | watchdog steps | loop latency p50 / p99 / max [ms] | plant period p99 / max [ms] | load avg |",
+            "|---|---|---|---|---|---|---|"]
     rt = res["realtime"]
     for k, label in _RT_ROWS:
         r = rt.get(k, {})
-        out.append(f"| {label} | " + (f"**{100 * r['fresh_fraction']:.2f} %** | {r['watchdog_steps']} | {ms(r['latency_p50_s'])} / "
+        miss = " / ".join(str(r.get(f"missed_{m}", "-")) for m in ("window_short", "chain_slow", "never_came"))
+        out.append(f"| {label} | " + (f"**{100 * r['fresh_fraction']:.2f} %** | {miss} | {r['watchdog_steps']} | {ms(r['latency_p50_s'])} / "
                                       f"{ms(r['latency_p99_s'])} / {ms(r['latency_max_s'])} | {ms(r['period_p99_s'])} / "
-                                      f"{ms(r['period_max_s'])} | {load(r)} |" if "fresh_fraction" in r else f"error: {r.get('error')} | | | | |"))
-    a = rt.get("450hz_processes_events_fresh_all")
-    if a:
-        reps = ", ".join(f"{100 * r['fresh_fraction']:.2f}" for r in rt.get("450hz_processes_events_repeats", []) if "fresh_fraction" in r)
-        out += ["", f"450 Hz, EventsExecutor, {a['runs']} runs of {res['realtime_s']:g} s: fresh commands min "
-                    f"{100 * a['min']:.2f} %, median {100 * a['median']:.2f} %, max {100 * a['max']:.2f} % (repeats: {reps} %)."]
+                                      f"{ms(r['period_max_s'])} | {load(r)} |" if "fresh_fraction" in r else f"error: {r.get('error')} | | | | | |"))
+    for key, label in (("450hz_processes_events", "SCHED_FIFO 50 (default)"), ("450hz_processes_events_sched_other", "SCHED_OTHER")):
+        a = rt.get(key + "_fresh_all")
+        if a:
+            reps = ", ".join(f"{100 * r['fresh_fraction']:.2f}" for r in [rt.get(key, {})] + rt.get(key + "_repeats", []) if "fresh_fraction" in r)
+            out += ["", f"450 Hz, EventsExecutor, {label}, {a['runs']} runs of {res['realtime_s']:g} s: fresh commands min "
+                        f"{100 * a['min']:.2f} %, median {100 * a['median']:.2f} %, max {100 * a['max']:.2f} % (runs: {reps} %)."]
     return "\n".join(out)
 
 
@@ -128,7 +137,8 @@ def main(argv: List[str] | None = None) -> int:
     rt_s = 10.0 if a.quick else 60.0
     K_LS = ["real_time_ratio", "samples", "wall_s", "latency_p50_s", "latency_p99_s", "loadavg_1min"]
     K_RT = ["samples", "fresh_fraction", "watchdog_steps", "latency_p50_s", "latency_p99_s", "latency_max_s",
-            "period_p50_s", "period_p99_s", "period_max_s", "missed_deadlines", "loadavg_1min"]
+            "period_p50_s", "period_p99_s", "period_max_s", "missed_deadlines", "missed_window_short", "missed_chain_slow",
+            "missed_never_came", "scheduler", "loadavg_1min"]
     res: Dict[str, Any] = {"bench": "bench_ros", "cpu_count": os.cpu_count(), "lockstep_sim_s": ls_s, "realtime_s": rt_s}
     d = f"sea_run.duration_s={ls_s}"
     res["offline_loop_real_time_ratio"] = _offline_ratio(ls_s)
@@ -146,19 +156,21 @@ def main(argv: List[str] | None = None) -> int:
     res["lockstep_targets"] = {"processes_ratio_min": 1.5, "single_process_ratio_min": 5.0}
     rt = f"sea_run.duration_s={rt_s}"
     T1k = [f"{s}.nominal.T_s=0.001" for s in ("plant_sim", "fsf_controller", "dob")]
+    g = [rt, "sea_run.mode=realtime", f"sea_run.nodes=[{','.join(_GRAPH)}]"]
     res["realtime"] = {
-        "450hz_processes_events": _keep(_run([rt, "sea_run.mode=realtime", "sea_run.nodes=[plant_sim,gait_trajectory,fsf_controller,dob]"]), K_RT),
-        "450hz_processes_single_threaded": _keep(_run([rt, "sea_run.mode=realtime", "sea_run.executor=single_threaded",
-                                                       "sea_run.nodes=[plant_sim,gait_trajectory,fsf_controller,dob]"]), K_RT),
+        "450hz_processes_events": _keep(_run(g), K_RT),
+        "450hz_processes_events_sched_other": _keep(_run(g + _OTHER), K_RT),
+        "450hz_processes_single_threaded": _keep(_run(g + ["sea_run.executor=single_threaded"]), K_RT),
         "450hz_processes_events_with_recorder": _keep(_run([rt, "sea_run.mode=realtime"]), K_RT),
-        "1khz_processes_events": _keep(_run([rt, "sea_run.mode=realtime", "sea_run.nodes=[plant_sim,gait_trajectory,fsf_controller,dob]"] + T1k), K_RT),
+        "1khz_processes_events": _keep(_run(g + T1k), K_RT),
+        "1khz_processes_events_sched_other": _keep(_run(g + T1k + _OTHER), K_RT),
     }
-    reps = [_keep(_run([rt, "sea_run.mode=realtime", "sea_run.nodes=[plant_sim,gait_trajectory,fsf_controller,dob]"]), K_RT)
-            for _ in range(a.rt_repeats)]
-    res["realtime"]["450hz_processes_events_repeats"] = reps
-    fr = [r["fresh_fraction"] for r in [res["realtime"]["450hz_processes_events"]] + reps if "fresh_fraction" in r]
-    res["realtime"]["450hz_processes_events_fresh_all"] = {"runs": len(fr), "min": min(fr), "median": sorted(fr)[len(fr) // 2],
-                                                          "max": max(fr)} if fr else {}
+    for key, sets in (("450hz_processes_events", g), ("450hz_processes_events_sched_other", g + _OTHER)):
+        reps = [_keep(_run(sets), K_RT) for _ in range(a.rt_repeats)]
+        res["realtime"][key + "_repeats"] = reps
+        fr = [r["fresh_fraction"] for r in [res["realtime"][key]] + reps if "fresh_fraction" in r]
+        res["realtime"][key + "_fresh_all"] = {"runs": len(fr), "min": min(fr), "median": sorted(fr)[len(fr) // 2],
+                                               "max": max(fr), "at_or_above_target": sum(f >= 0.995 for f in fr)} if fr else {}
     res["realtime_target_fresh_fraction"] = 0.995
     txt = json.dumps(res, indent=2)
     print(txt)

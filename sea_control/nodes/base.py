@@ -37,6 +37,7 @@ import time
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Type
 
 from sea_control.contract import Contract, load_contract
+from sea_control.nodes import rt_sched
 from sea_control.nodes.diag import Faults, LoopStats, to_status_values
 from sea_control.params import ParamError, ParamSpec, ParamTable, load_params_file
 
@@ -50,6 +51,8 @@ COMMON_SPECS = [
     ParamSpec("mode", "lockstep", "lockstep: sample k+1 only after command k; realtime: wall-clock plant", "", choices=("lockstep", "realtime"), read_only=True),
     ParamSpec("executor", "events", "executor: events (rclpy.experimental.EventsExecutor) or single_threaded", "", choices=("events", "single_threaded"), read_only=True),
     ParamSpec("diagnostics_period_s", 1.0, "wall-clock period of /diagnostics", "s", 0.05, 60.0, read_only=True),
+    ParamSpec("realtime.sched_priority", 50, "realtime mode: SCHED_FIFO priority of every thread of the node's process once it is up "
+              "(0: time-sharing SCHED_OTHER; without the rtprio right: a warning, and SCHED_OTHER)", "", 0, 98, read_only=True),
     ParamSpec("stale_timeout_s", 0.05, "realtime mode: a lag-1 input (the FSF's previous V_a) older than this (wall clock) is a stale-input fault", "s", 1e-4, 10.0),
 ]
 _COMMON = {s.name for s in COMMON_SPECS} | {"use_sim_time"}
@@ -136,6 +139,7 @@ class SeaNode(Node):
         self.faults = Faults()
         self._fault_log: Dict[str, Tuple[float, int]] = {}  # kind -> (last logged [s, monotonic], suppressed since)
         self.stats = LoopStats()
+        self.scheduler = "SCHED_OTHER"  # set by run_nodes in real-time mode (rt_sched)
         own = self.make_table()
         self.table = ParamTable(own.section, list(COMMON_SPECS) + list(own.specs), own.checks)
         self._argv = list(argv if argv is not None else sys.argv)
@@ -285,7 +289,8 @@ class SeaNode(Node):
         arr.header.stamp = self.get_clock().now().to_msg()
         st = DiagnosticStatus(level=bytes([self.faults.level()]), name=self.get_name(), message=self.faults.message(),
                               hardware_id=self.NODE_NAME)
-        st.values = [KeyValue(key=k, value=v) for k, v in to_status_values(self.stats, self.faults)] + self.extra_status()
+        st.values = ([KeyValue(key=k, value=v) for k, v in to_status_values(self.stats, self.faults)]
+                     + [KeyValue(key="scheduler", value=self.scheduler)] + self.extra_status())
         arr.status = [st]
         self._diag_pub.publish(arr)
 
@@ -358,6 +363,7 @@ def run_nodes(node_classes: Sequence[Type[SeaNode]], argv: Optional[Sequence[str
         # generation, so no later collection walks them: shorter pauses in the per-sample callbacks
         gc.collect()
         gc.freeze()
+        _enter_realtime(nodes)
         for n in nodes:
             n._stop_future = stop
             ex.add_node(n)
@@ -375,6 +381,7 @@ def run_nodes(node_classes: Sequence[Type[SeaNode]], argv: Optional[Sequence[str
         for n in nodes:
             n.get_logger().info(f"stopping ({res})")
     finally:
+        rt_sched.leave_fifo()  # shutdown and DDS teardown on the time-sharing scheduler
         for n in nodes:
             try:
                 n.shutdown()
@@ -392,6 +399,28 @@ def run_nodes(node_classes: Sequence[Type[SeaNode]], argv: Optional[Sequence[str
         for sig, h in old.items():
             signal.signal(sig, h)
     return status
+
+
+def _enter_realtime(nodes: Sequence[SeaNode]) -> None:
+    """Real-time mode: SCHED_FIFO at the highest ``realtime.sched_priority`` of the
+    process's nodes (:mod:`sea_control.nodes.rt_sched`); the result is logged and in
+    every node's ``/diagnostics`` (``scheduler``)."""
+    rt = [n for n in nodes if n.mode == "realtime"]
+    if not rt:
+        return
+    ok, msg = rt_sched.enter_fifo(max(int(n.values["realtime.sched_priority"]) for n in rt))
+    for n in rt:
+        n.scheduler = msg
+    log = rt[0].get_logger()
+    (log.info if ok or max(int(n.values["realtime.sched_priority"]) for n in rt) == 0 else log.warning)(msg)
+
+    def _runaway(reason: str) -> None:
+        for n in rt:
+            n.scheduler = reason
+            n.fault("missed_deadline", reason)
+
+    if ok:
+        rt_sched.install_guard(_runaway)
 
 
 def run_node(node_cls: Type[SeaNode], argv: Optional[Sequence[str]] = None) -> int:

@@ -79,6 +79,9 @@ class PlantSim(SeaNode):
         self.t_progress = wall()
         self.fresh = 0
         self.watchdog_steps = 0
+        # real time: the missed steps, by what the late command shows (see _classify_late)
+        self.miss_kind = {"window_short": 0, "chain_slow": 0, "never_came": 0}
+        self._missed: Dict[int, tuple] = {}
         self._t_start: Optional[float] = None
         self._t_prime: Optional[float] = None
         self._t_primed: Optional[float] = None
@@ -135,6 +138,8 @@ class PlantSim(SeaNode):
             self.fault("non_finite_input", f"{self.cmd_topics[i].name} stamp {stamp}: {', '.join(bad)} not finite")
             return
         self.latest[i] = (stamp, vals, t_arr)
+        if self._missed and stamp in self._missed:
+            self._classify_late(stamp, t_arr)
         if self.mode == "lockstep" and self.started and not self.done:
             self.cmd[i][stamp] = vals
             self._try_step()
@@ -275,6 +280,7 @@ class PlantSim(SeaNode):
             self.stats.record(now - self._t_tick, max(lt[2] for lt in self.latest) - self.t_pub)
         else:
             self.stats.record(now - self._t_tick, None)
+            self._note_miss(prev, now)
         self._t_tick = now
         # a command computed from the previous sample is never stale (after the settle it is old but current)
         age_ok = all(lt is not None and (lt[0] == prev or now - lt[2] <= float(self.values["watchdog.timeout_s"]))
@@ -297,6 +303,24 @@ class PlantSim(SeaNode):
             return
         self._publish_sample()
 
+    def _note_miss(self, stamp: int, now: float) -> None:
+        """Step k+1 found no command of sample k: keep (y_k published, tick k+1) until it comes."""
+        for s in [s for s in self._missed if s < stamp - 4 * sample_stamp_ns(1, self.T_s)]:
+            del self._missed[s]
+            self.miss_kind["never_came"] += 1
+        self._missed[stamp] = (self.t_pub, now, [lt is not None and lt[0] == stamp for lt in self.latest])
+
+    def _classify_late(self, stamp: int, t_arr: float) -> None:
+        """A command of a missed sample came after all: ``window_short`` if the graph took
+        no longer than T_s from y_k (tick k+1 came early, or y_k went out late), else
+        ``chain_slow``."""
+        t_pub, _t_tick, got = self._missed[stamp]
+        i = next(j for j, lt in enumerate(self.latest) if lt is not None and lt[0] == stamp and lt[2] == t_arr)
+        got[i] = True
+        if all(got):
+            del self._missed[stamp]
+            self.miss_kind["window_short" if t_arr - t_pub <= self.T_s else "chain_slow"] += 1
+
     def summary(self) -> Dict[str, Any]:
         """Run summary (also logged as one ``summary: {json}`` line at the end)."""
         st = self.stats.summary()
@@ -305,7 +329,9 @@ class PlantSim(SeaNode):
         return {"model": self.model, "mode": self.mode, "samples": self.k, "T_s": self.T_s, "wall_s": wall_s,
                 "real_time_ratio": (self.k * self.T_s / wall_s) if wall_s > 0 else float("nan"),
                 "fresh_fraction": self.fresh / steps if self.mode == "realtime" else 1.0,
-                "watchdog_steps": self.watchdog_steps, **{k: v for k, v in st.items() if k != "samples"},
+                "watchdog_steps": self.watchdog_steps, "scheduler": self.scheduler,
+                **({"missed_" + k: n for k, n in self.miss_kind.items()} if self.mode == "realtime" else {}),
+                **{k: v for k, v in st.items() if k != "samples"},
                 "faults": dict(self.faults.counts)}
 
     def _finish(self, status: int) -> None:

@@ -142,7 +142,7 @@ class SampleNode(SeaNode):
 
     def _realtime_msg(self, i: int, stamp: int, vals: Dict[str, float], t_arr: float) -> None:
         if i == 0:
-            if self._rt_pending is not None:
+            if self._rt_pending is not None and self._rt_pending[0] != stamp:  # a re-sent y_k (priming) keeps waiting
                 self._rt_drop(self._rt_pending[0], f"before the next {self._in_topics[0].name}")
             self._rt_pending = (stamp, vals, t_arr)
         else:

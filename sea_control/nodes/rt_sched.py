@@ -1,0 +1,124 @@
+"""Real-time scheduling of a node process: SCHED_FIFO for its threads, with a runaway guard.
+
+No rclpy import. :func:`enter_fifo` moves every thread of the calling process
+(the executor thread *and* the DDS receive threads, which wake the executor on
+each message) to ``SCHED_FIFO`` at one priority, so the per-sample chain
+plant -> FSF -> DOB -> plant is not queued behind time-sharing work on a
+loaded machine. It is called once the node is up (after discovery and the
+first callbacks): applied from process start, two of four processes span at
+100 % CPU during start-up here and starved the machine.
+
+The guard: ``RLIMIT_RTTIME`` (CPU time a real-time thread may take without
+blocking) is set to ``guard_s``. A thread that runs that long without blocking
+gets SIGXCPU; the handler (:func:`install_guard`) puts every thread back on
+``SCHED_OTHER`` and reports it, so a runaway callback costs one core for at
+most ``guard_s`` instead of freezing the machine. The kernel's hard limit (twice
+``guard_s``) kills the process if even that fails. :func:`leave_fifo` runs
+before shutdown.
+
+Measured here (``bench/bench_ros.py``, OSL graph at 450 Hz, 4 processes on 2
+cores, 60 s): 99.15 % and 99.55 % fresh commands on ``SCHED_OTHER``, 99.74 %
+and 99.99 % with every thread on ``SCHED_FIFO`` 50 (main thread only: 99.50 %).
+On a real Jazzy install the user needs the ``rtprio`` right (e.g. a line
+``@realtime - rtprio 98`` in ``/etc/security/limits.conf`` and membership of
+that group), as for ros2_control's controller manager; without it
+:func:`enter_fifo` returns the reason and the node stays on ``SCHED_OTHER``.
+
+Examples
+--------
+>>> enter_fifo(0)
+(False, 'realtime.sched_priority is 0: time-sharing scheduler (SCHED_OTHER)')
+"""
+from __future__ import annotations
+
+import os
+import signal
+from typing import Any, Callable, List, Optional, Tuple
+
+_state: dict = {"priority": 0, "on_runaway": None}
+
+
+def _threads() -> List[int]:
+    """Thread ids of this process (Linux: ``/proc/self/task``)."""
+    try:
+        return [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:
+        return [0]
+
+
+def _set_all(policy: int, priority: int) -> Tuple[int, Optional[str]]:
+    """Set ``policy``/``priority`` on every thread; ``(n_set, first_error)``."""
+    n, err = 0, None
+    for tid in _threads():
+        try:
+            os.sched_setscheduler(tid, policy, os.sched_param(priority))
+            n += 1
+        except ProcessLookupError:  # the thread ended meanwhile
+            continue
+        except OSError as e:
+            err = err or f"{e.strerror or e} (thread {tid})"
+    return n, err
+
+
+def enter_fifo(priority: int, guard_s: float = 1.0) -> Tuple[bool, str]:
+    """Put every thread of this process on ``SCHED_FIFO`` at ``priority`` (1-98).
+
+    Parameters
+    ----------
+    priority : int
+        SCHED_FIFO priority; 0 leaves the process on SCHED_OTHER.
+    guard_s : float
+        ``RLIMIT_RTTIME`` soft limit [s]: CPU time a thread may use without
+        blocking before the guard demotes the process (hard limit 2 * guard_s).
+
+    Returns
+    -------
+    (ok, message) : (bool, str)
+        ``ok`` False with the reason when the process stays on SCHED_OTHER.
+    """
+    if priority <= 0:
+        return False, "realtime.sched_priority is 0: time-sharing scheduler (SCHED_OTHER)"
+    if not hasattr(os, "sched_setscheduler") or not hasattr(os, "SCHED_FIFO"):
+        return False, "SCHED_FIFO is not available on this platform: time-sharing scheduler"
+    try:
+        import resource
+
+        us = int(guard_s * 1e6)
+        hard = resource.getrlimit(resource.RLIMIT_RTTIME)[1]
+        want_hard = 2 * us if hard == resource.RLIM_INFINITY else min(hard, 2 * us)
+        resource.setrlimit(resource.RLIMIT_RTTIME, (min(us, want_hard), want_hard))
+    except (ImportError, AttributeError, ValueError, OSError) as e:
+        return False, f"cannot set the runaway guard RLIMIT_RTTIME ({e}): SCHED_FIFO not entered"
+    n, err = _set_all(os.SCHED_FIFO, priority)
+    if err is not None:
+        _set_all(os.SCHED_OTHER, 0)
+        return False, (f"SCHED_FIFO priority {priority} refused: {err}; grant the rtprio right (limits.conf "
+                       f"'@realtime - rtprio 98') or set realtime.sched_priority:=0. Staying on SCHED_OTHER")
+    _state["priority"] = priority
+    return True, f"SCHED_FIFO priority {priority} on {n} threads (runaway guard {guard_s:g} s)"
+
+
+def leave_fifo() -> None:
+    """Every thread back on SCHED_OTHER (before shutdown, and by the guard)."""
+    if _state["priority"] > 0 and hasattr(os, "SCHED_OTHER"):
+        _set_all(os.SCHED_OTHER, 0)
+        _state["priority"] = 0
+
+
+def in_fifo() -> bool:
+    """True while this process is on SCHED_FIFO (set by :func:`enter_fifo`)."""
+    return _state["priority"] > 0
+
+
+def install_guard(on_runaway: Callable[[str], Any]) -> None:
+    """SIGXCPU handler: demote the process and call ``on_runaway(reason)``."""
+    if not hasattr(signal, "SIGXCPU"):
+        return
+
+    def _handler(_signum: int, _frame: Any) -> None:
+        was = _state["priority"]
+        leave_fifo()
+        on_runaway(f"a thread ran {'' if was else 'again '}past the RLIMIT_RTTIME guard on SCHED_FIFO "
+                   f"{was}: back on SCHED_OTHER for the rest of the run")
+
+    signal.signal(signal.SIGXCPU, _handler)

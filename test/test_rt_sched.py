@@ -1,0 +1,91 @@
+"""sea_control.nodes.rt_sched: SCHED_FIFO for every thread, the refusal path, the runaway guard.
+
+Each case runs in its own Python process (the scheduler is a property of the
+process's threads, and the guard installs a signal handler). Whether this
+machine grants SCHED_FIFO is probed first, in another process, and each test
+asserts the behaviour for that answer: on a machine without the rtprio right
+the refusal must be reported and every thread left on SCHED_OTHER.
+"""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+from conftest import REPO
+
+_PROBE = "import os\ntry:\n    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1)); print(1)\nexcept OSError:\n    print(0)\n"
+
+
+def _py(code: str, timeout: float = 60.0) -> dict:
+    r = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], cwd=REPO, capture_output=True, text=True, timeout=timeout)
+    assert r.returncode == 0, r.stderr[-2000:]
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+@pytest.fixture(scope="module")
+def fifo_allowed() -> bool:
+    if not sys.platform.startswith("linux"):
+        pytest.skip("SCHED_FIFO and /proc/self/task are Linux")
+    return subprocess.run([sys.executable, "-c", _PROBE], capture_output=True, text=True).stdout.strip() == "1"
+
+
+_THREADS = """
+import json, os, threading, time
+from sea_control.nodes import rt_sched
+ev = threading.Event()
+workers = [threading.Thread(target=ev.wait) for _ in range(3)]
+for w in workers:
+    w.start()
+def policies():
+    return sorted({os.sched_getscheduler(int(t)) for t in os.listdir("/proc/self/task")})
+ok, msg = rt_sched.enter_fifo(PRIO)
+during, prio = policies(), [os.sched_getparam(int(t)).sched_priority for t in os.listdir("/proc/self/task")]
+late = threading.Thread(target=lambda: None)  # a thread created afterwards inherits the policy
+rt_sched.leave_fifo()
+after = policies()
+ev.set()
+print(json.dumps({"ok": ok, "msg": msg, "during": during, "prio": prio, "after": after, "in_fifo": rt_sched.in_fifo(),
+                  "n_threads": len(workers) + 1, "FIFO": os.SCHED_FIFO, "OTHER": os.SCHED_OTHER}))
+"""
+
+
+def test_enter_fifo_sets_every_thread_or_says_why_not(fifo_allowed: bool) -> None:
+    r = _py(_THREADS.replace("PRIO", "20"))
+    if fifo_allowed:
+        assert r["ok"], r["msg"]
+        assert r["msg"].startswith("SCHED_FIFO priority 20 on ") and f"on {r['n_threads']} threads" in r["msg"]
+        assert r["during"] == [r["FIFO"]] and set(r["prio"]) == {20}
+    else:
+        assert not r["ok"] and "refused" in r["msg"] and "rtprio" in r["msg"], r["msg"]
+        assert r["during"] == [r["OTHER"]]
+    assert r["after"] == [r["OTHER"]] and not r["in_fifo"]
+
+
+def test_priority_zero_stays_time_sharing() -> None:
+    r = _py(_THREADS.replace("PRIO", "0"))
+    assert not r["ok"] and "SCHED_OTHER" in r["msg"] and r["during"] == [r["OTHER"]]
+
+
+def test_runaway_guard_demotes_a_spinning_process(fifo_allowed: bool) -> None:
+    if not fifo_allowed:
+        pytest.skip("this machine refuses SCHED_FIFO: no guard to test (the refusal is tested above)")
+    r = _py("""
+        import json, os, time
+        from sea_control.nodes import rt_sched
+        hits = []
+        ok, msg = rt_sched.enter_fifo(10, guard_s=0.2)
+        rt_sched.install_guard(hits.append)
+        t0 = time.monotonic()
+        while not hits and time.monotonic() - t0 < 3.0:  # spin without blocking: past RLIMIT_RTTIME
+            pass
+        print(json.dumps({"ok": ok, "hits": hits, "spun_s": time.monotonic() - t0, "policy": os.sched_getscheduler(0),
+                          "OTHER": os.SCHED_OTHER, "in_fifo": rt_sched.in_fifo()}))
+    """)
+    assert r["ok"] and len(r["hits"]) == 1, r
+    assert "RLIMIT_RTTIME" in r["hits"][0] and "SCHED_OTHER" in r["hits"][0]
+    assert 0.15 < r["spun_s"] < 1.5, r  # the soft limit (0.2 s of CPU), not the 3 s loop bound
+    assert r["policy"] == r["OTHER"] and not r["in_fifo"]
