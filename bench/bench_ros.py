@@ -13,8 +13,9 @@
   repeated (``--rt-repeats``) for their run-to-run spread.
 
 Every figure comes from the plant's ``summary:`` log line (sea_control.nodes.plant_sim).
-The machine's load average is recorded beside them: other processes compete for the
-2 cores. Usage::
+The machine's load average is recorded beside them (other processes compete for the
+2 cores), and the VM's steal time over each run (``/proc/stat``: CPU time the hypervisor
+gave to other guests; no scheduling inside the VM can win it back). Usage::
 
     .venv/bin/python bench/bench_ros.py [--quick] [--out bench/bench_ros.json]
 """
@@ -44,14 +45,26 @@ def _run(sets: List[str], single: bool = False) -> Dict[str, Any]:
     for s in sets:
         cmd += ["--set", s]
     load0 = os.getloadavg()[0]
+    steal0 = _steal_s()
     r = subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True, timeout=900)
+    steal = _steal_s() - steal0
     text = r.stderr if single else (out / "logs" / "plant_sim.log").read_text()
     m = re.search(r"summary: (\{.*\})", text)
     if r.returncode != 0 or not m:
         return {"error": f"status {r.returncode}", "stderr": r.stderr[-1500:]}
     s = json.loads(m.group(1))
     s["loadavg_1min"] = [round(load0, 2), round(os.getloadavg()[0], 2)]
+    s["vm_steal_s"] = round(steal, 2)
     return s
+
+
+def _steal_s() -> float:
+    """CPU time the hypervisor took from this VM's CPUs so far (``steal`` of /proc/stat) [s]."""
+    try:
+        with open("/proc/stat") as f:
+            return int(f.readline().split()[8]) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return float("nan")
 
 
 def _offline_ratio(duration_s: float) -> float:
@@ -104,19 +117,20 @@ def markdown(res: Dict[str, Any]) -> str:
         out.append(f"| {label} | " + (f"**{r['real_time_ratio']:.2f}x** | {ms(r['latency_p50_s'])} / {ms(r['latency_p99_s'])} | {load(r)} |"
                                       if "real_time_ratio" in r else f"error: {r.get('error')} | | |"))
     out.append(f"| offline loop (`OSLLoop.run`, same samples) | **{res['offline_loop_real_time_ratio']:.1f}x** | | |")
-    out += ["", f"| real time, separate processes ({res['realtime_s']:g} s) | fresh commands | missed: window short / chain slow / never came | watchdog steps | loop latency p50 / p99 / max [ms] | plant period p99 / max [ms] | load avg |",
-            "|---|---|---|---|---|---|---|"]
+    out += ["", f"| real time, separate processes ({res['realtime_s']:g} s) | fresh commands | missed: window short / chain slow / never came | watchdog steps | loop latency p50 / p99 / max [ms] | plant period p99 / max [ms] | load avg | VM steal [s] |",
+            "|---|---|---|---|---|---|---|---|"]
     rt = res["realtime"]
     for k, label in _RT_ROWS:
         r = rt.get(k, {})
         miss = " / ".join(str(r.get(f"missed_{m}", "-")) for m in ("window_short", "chain_slow", "never_came"))
         out.append(f"| {label} | " + (f"**{100 * r['fresh_fraction']:.2f} %** | {miss} | {r['watchdog_steps']} | {ms(r['latency_p50_s'])} / "
                                       f"{ms(r['latency_p99_s'])} / {ms(r['latency_max_s'])} | {ms(r['period_p99_s'])} / "
-                                      f"{ms(r['period_max_s'])} | {load(r)} |" if "fresh_fraction" in r else f"error: {r.get('error')} | | | | | |"))
+                                      f"{ms(r['period_max_s'])} | {load(r)} | {r.get('vm_steal_s', '-')} |" if "fresh_fraction" in r else f"error: {r.get('error')} | | | | | | |"))
     for key, label in (("450hz_processes_events", "SCHED_FIFO 50 (default)"), ("450hz_processes_events_sched_other", "SCHED_OTHER")):
         a = rt.get(key + "_fresh_all")
         if a:
-            reps = ", ".join(f"{100 * r['fresh_fraction']:.2f}" for r in [rt.get(key, {})] + rt.get(key + "_repeats", []) if "fresh_fraction" in r)
+            reps = ", ".join(f"{100 * r['fresh_fraction']:.2f} ({r.get('vm_steal_s', '-')} s steal)"
+                             for r in [rt.get(key, {})] + rt.get(key + "_repeats", []) if "fresh_fraction" in r)
             out += ["", f"450 Hz, EventsExecutor, {label}, {a['runs']} runs of {res['realtime_s']:g} s: fresh commands min "
                         f"{100 * a['min']:.2f} %, median {100 * a['median']:.2f} %, max {100 * a['max']:.2f} % (runs: {reps} %)."]
     return "\n".join(out)
@@ -138,7 +152,7 @@ def main(argv: List[str] | None = None) -> int:
     K_LS = ["real_time_ratio", "samples", "wall_s", "latency_p50_s", "latency_p99_s", "loadavg_1min"]
     K_RT = ["samples", "fresh_fraction", "watchdog_steps", "latency_p50_s", "latency_p99_s", "latency_max_s",
             "period_p50_s", "period_p99_s", "period_max_s", "missed_deadlines", "missed_window_short", "missed_chain_slow",
-            "missed_never_came", "scheduler", "loadavg_1min"]
+            "missed_never_came", "scheduler", "loadavg_1min", "vm_steal_s"]
     res: Dict[str, Any] = {"bench": "bench_ros", "cpu_count": os.cpu_count(), "lockstep_sim_s": ls_s, "realtime_s": rt_s}
     d = f"sea_run.duration_s={ls_s}"
     res["offline_loop_real_time_ratio"] = _offline_ratio(ls_s)

@@ -374,19 +374,26 @@ if __name__ == "__main__":
     sys.exit(main())
 
 
-def launch_description(scenario: str, sets: Optional[List[str]] = None, out: Optional[str] = None) -> Any:
-    """A ``launch.LaunchDescription`` of a scenario for ``ros2 launch`` on a Jazzy install.
+def launch_nodes(scenario: str, sets: Optional[List[str]] = None, out: Optional[str] = None) -> Tuple[Path, List[str]]:
+    """``(params file, node names)`` of a scenario: what ``launch/*.launch.py`` starts.
 
-    The same resolution as ``sea_run`` (the experiment's tables, params files, ``sets``):
-    the resolved parameters are written to ``out/params.yaml`` and every node gets them
-    as its params file. Used by ``launch/*.launch.py``; not testable here (no
-    ``launch`` package in the PyPI wheels), so it is kept this thin.
-    """
+    The same resolution as ``sea_run`` (the experiment's tables, params files,
+    ``sets``); the resolved parameters are written to ``out/params.yaml``. Each name
+    is also the executable (``ros2 run sea_control <name>``)."""
+    outp = Path(out or Path("runs") / f"{Path(scenario).stem}_{time.strftime('%Y%m%dT%H%M%S')}")
+    run, nodes = resolve_run(scenario, list(sets or []), outp)
+    return write_params(nodes, outp / "params.yaml"), list(run["nodes"])
+
+
+def launch_description(scenario: str, sets: Optional[List[str]] = None, out: Optional[str] = None) -> Any:
+    """A ``launch.LaunchDescription`` of a scenario for ``ros2 launch`` on a Jazzy install:
+    one ``launch_ros`` ``Node`` per name of :func:`launch_nodes`, each given its params
+    file. The ``launch`` package is not in the PyPI wheels, so only :func:`launch_nodes`
+    and the nodes it names are tested here (test_bringup.py); this wrapper is kept to
+    these two lines."""
     from launch import LaunchDescription
     from launch_ros.actions import Node
 
-    outp = Path(out or Path("runs") / f"{Path(scenario).stem}_{time.strftime('%Y%m%dT%H%M%S')}")
-    run, nodes = resolve_run(scenario, list(sets or []), outp)
-    params = write_params(nodes, outp / "params.yaml")
+    params, names = launch_nodes(scenario, sets, out)
     return LaunchDescription([Node(package="sea_control", executable=n, name=n, output="screen", parameters=[str(params)])
-                              for n in run["nodes"]])
+                              for n in names])

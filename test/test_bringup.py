@@ -107,3 +107,49 @@ def test_set_routes_node_only_parameters(tmp_path: Path):
         resolve_run("run_osl_frequency_response", ["plant_sim.watchdog.bogus=1"], tmp_path)
     with pytest.raises(ParamError, match="dob.mode"):  # the mode comes from sea_run.mode only
         resolve_run("run_osl_frequency_response", ["dob.mode=realtime"], tmp_path)
+
+
+def test_launch_files_name_their_scenario_and_its_nodes_start(tmp_path: Path, ros_domain: int):
+    """``launch/*.launch.py`` (not runnable here: no ``launch`` wheel) each build their
+    LaunchDescription from one scenario through ``launch_nodes``: that scenario exists,
+    ``launch_nodes`` gives the nodes and resolved params ``sea_run`` would, and the
+    frequency-response graph started the way ``launch_ros`` starts it (executable
+    ``<name> --ros-args -r __node:=<name> --params-file P``) runs to its end and records."""
+    import ast
+    import signal
+
+    import yaml
+
+    from sea_control.bringup import launch_nodes, resolve_run, write_params
+
+    files = sorted((REPO / "launch").glob("*.launch.py"))
+    assert len(files) == 3
+    for f in files:
+        calls = [c for c in ast.walk(ast.parse(f.read_text())) if isinstance(c, ast.Call)
+                 and getattr(c.func, "id", "") == "launch_description"]
+        assert len(calls) == 1 and isinstance(calls[0].args[0], ast.Constant), f
+        scen = calls[0].args[0].value
+        assert (REPO / "config" / f"{scen}.yaml").is_file() and f.name == scen[len("run_"):] + ".launch.py"
+        params, names = launch_nodes(scen, out=str(tmp_path / scen))
+        run, nodes = resolve_run(scen, [], tmp_path / scen)
+        assert names == list(run["nodes"]) and "plant_sim" in names and "recorder" in names
+        ref = write_params(nodes, tmp_path / "ref" / f"{scen}.yaml")
+        assert yaml.safe_load(params.read_text()) == yaml.safe_load(ref.read_text())
+    params, names = launch_nodes("run_osl_frequency_response", ["sea_run.duration_s=0.5"], out=str(tmp_path / "run"))
+    bindir = Path(PY).parent
+    procs = {n: subprocess.Popen([str(bindir / n), "--ros-args", "-r", f"__node:={n}", "--params-file", str(params)],
+                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True) for n in names}
+    try:
+        assert procs["plant_sim"].wait(timeout=120) == 0, procs["plant_sim"].communicate()[0][-2000:]
+        time.sleep(1.0)
+    finally:
+        for n in ["recorder"] + [n for n in names if n != "recorder"]:
+            if procs[n].poll() is None:
+                procs[n].send_signal(signal.SIGINT)
+                procs[n].wait(timeout=30)
+    for n, p in procs.items():
+        assert p.returncode == 0, (n, p.communicate()[0][-2000:])
+    from sea_control.contract import read_signals
+
+    s = read_signals(tmp_path / "run" / "bag", ["/osl/motor_command"])
+    assert len(s["/osl/motor_command"]["stamp_ns"]) == 225  # 0.5 s at 450 Hz, every sample recorded
