@@ -363,7 +363,7 @@ def run_nodes(node_classes: Sequence[Type[SeaNode]], argv: Optional[Sequence[str
         # generation, so no later collection walks them: shorter pauses in the per-sample callbacks
         gc.collect()
         gc.freeze()
-        _enter_realtime(nodes)
+        rt_sched.enter_for_nodes(nodes)
         for n in nodes:
             n._stop_future = stop
             ex.add_node(n)
@@ -399,28 +399,6 @@ def run_nodes(node_classes: Sequence[Type[SeaNode]], argv: Optional[Sequence[str
         for sig, h in old.items():
             signal.signal(sig, h)
     return status
-
-
-def _enter_realtime(nodes: Sequence[SeaNode]) -> None:
-    """Real-time mode: SCHED_FIFO at the highest ``realtime.sched_priority`` of the
-    process's nodes (:mod:`sea_control.nodes.rt_sched`); the result is logged and in
-    every node's ``/diagnostics`` (``scheduler``)."""
-    rt = [n for n in nodes if n.mode == "realtime"]
-    if not rt:
-        return
-    ok, msg = rt_sched.enter_fifo(max(int(n.values["realtime.sched_priority"]) for n in rt))
-    for n in rt:
-        n.scheduler = msg
-    log = rt[0].get_logger()
-    (log.info if ok or max(int(n.values["realtime.sched_priority"]) for n in rt) == 0 else log.warning)(msg)
-
-    def _runaway(reason: str) -> None:
-        for n in rt:
-            n.scheduler = reason
-            n.fault("missed_deadline", reason)
-
-    if ok:
-        rt_sched.install_guard(_runaway)
 
 
 def run_node(node_cls: Type[SeaNode], argv: Optional[Sequence[str]] = None) -> int:

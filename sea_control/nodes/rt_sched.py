@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import os
 import signal
-from typing import Any, Callable, List, Optional, Tuple
+from typing import Any, Callable, List, Optional, Sequence, Tuple
 
 _state: dict = {"priority": 0, "on_runaway": None}
 
@@ -122,3 +122,26 @@ def install_guard(on_runaway: Callable[[str], Any]) -> None:
                    f"{was}: back on SCHED_OTHER for the rest of the run")
 
     signal.signal(signal.SIGXCPU, _handler)
+
+
+def enter_for_nodes(nodes: Sequence[Any]) -> None:
+    """Real-time mode: SCHED_FIFO at the highest ``realtime.sched_priority`` of the
+    process's nodes (``sea_control.nodes.base.SeaNode``, in ``run_nodes`` once they are
+    up). The result is logged (a warning when refused) and set as every node's
+    ``scheduler`` (in its ``/diagnostics``); the guard raises a ``missed_deadline`` fault."""
+    rt = [n for n in nodes if n.mode == "realtime"]
+    if not rt:
+        return
+    prio = max(int(n.values["realtime.sched_priority"]) for n in rt)
+    ok, msg = enter_fifo(prio)
+    for n in rt:
+        n.scheduler = msg
+    (rt[0].get_logger().info if ok or prio == 0 else rt[0].get_logger().warning)(msg)
+
+    def _runaway(reason: str) -> None:
+        for n in rt:
+            n.scheduler = reason
+            n.fault("missed_deadline", reason)
+
+    if ok:
+        install_guard(_runaway)

@@ -9,6 +9,7 @@ the refusal must be reported and every thread left on SCHED_OTHER.
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import textwrap
@@ -89,3 +90,42 @@ def test_runaway_guard_demotes_a_spinning_process(fifo_allowed: bool) -> None:
     assert "RLIMIT_RTTIME" in r["hits"][0] and "SCHED_OTHER" in r["hits"][0]
     assert 0.15 < r["spun_s"] < 1.5, r  # the soft limit (0.2 s of CPU), not the 3 s loop bound
     assert r["policy"] == r["OTHER"] and not r["in_fifo"]
+
+
+def _without_rtprio() -> list:
+    """A command prefix that runs a process without the right to SCHED_FIFO: as root here,
+    ``setpriv`` drops CAP_SYS_NICE (and RLIMIT_RTPRIO 0); elsewhere the process has no right anyway."""
+    import shutil
+    import resource
+
+    if os.geteuid() != 0:
+        return [] if resource.getrlimit(resource.RLIMIT_RTPRIO)[0] == 0 else pytest.skip("this user has rtprio")
+    if not shutil.which("setpriv"):
+        pytest.skip("root without setpriv: cannot take the right away")
+    return ["setpriv", "--bounding-set", "-sys_nice", "--inh-caps", "-sys_nice"]
+
+
+def test_refused_fifo_leaves_every_thread_time_sharing(fifo_allowed: bool) -> None:
+    pre = _without_rtprio()
+    r = subprocess.run(pre + [sys.executable, "-c", textwrap.dedent(_THREADS.replace("PRIO", "20"))], cwd=REPO,
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr[-2000:]
+    d = json.loads(r.stdout.strip().splitlines()[-1])
+    assert not d["ok"] and d["msg"].startswith("SCHED_FIFO priority 20 refused: ") and "rtprio" in d["msg"], d["msg"]
+    assert d["during"] == [d["OTHER"]] and d["after"] == [d["OTHER"]]
+
+
+def test_node_without_rtprio_warns_and_runs(fifo_allowed: bool, ros_domain: int) -> None:
+    """A real-time plant_sim on a machine that refuses SCHED_FIFO: one warning with the fix,
+    the run completes on SCHED_OTHER and says so in its summary."""
+    import re
+
+    pre = _without_rtprio()
+    r = subprocess.run(pre + [sys.executable, "-m", "sea_control.nodes.plant_sim", "--ros-args", "-p", "mode:=realtime",
+                              "-p", "n_steps:=100", "-p", "watchdog.timeout_s:=0.005"],
+                       cwd=REPO, capture_output=True, text=True, timeout=60)
+    out = r.stdout + r.stderr
+    assert r.returncode == 0, out[-2000:]
+    assert re.search(r"\[WARN\].*SCHED_FIFO priority 50 refused: .*realtime\.sched_priority:=0", out), out[-2000:]
+    s = json.loads(re.search(r"summary: (\{.*\})", out).group(1))
+    assert s["samples"] == 100 and "refused" in s["scheduler"], s
