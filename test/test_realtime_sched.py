@@ -92,21 +92,23 @@ def test_runaway_guard_demotes_a_spinning_process(fifo_allowed: bool) -> None:
     assert r["policy"] == r["OTHER"] and not r["in_fifo"]
 
 
-def _without_rtprio() -> list:
-    """A command prefix that runs a process without the right to SCHED_FIFO: as root here,
-    ``setpriv`` drops CAP_SYS_NICE (and RLIMIT_RTPRIO 0); elsewhere the process has no right anyway."""
+def _without_rtprio(fifo_allowed: bool) -> list:
+    """A command prefix that runs a process without the right to SCHED_FIFO: none where the
+    machine refuses it anyway; where it grants it (root here), ``setpriv`` dropping CAP_SYS_NICE."""
     import shutil
-    import resource
 
-    if os.geteuid() != 0:
-        return [] if resource.getrlimit(resource.RLIMIT_RTPRIO)[0] == 0 else pytest.skip("this user has rtprio")
+    if not fifo_allowed:
+        return []
     if not shutil.which("setpriv"):
-        pytest.skip("root without setpriv: cannot take the right away")
-    return ["setpriv", "--bounding-set", "-sys_nice", "--inh-caps", "-sys_nice"]
+        pytest.skip("SCHED_FIFO is granted and there is no setpriv to take the right away")
+    pre = ["setpriv", "--bounding-set", "-sys_nice", "--inh-caps", "-sys_nice"]
+    if subprocess.run(pre + [sys.executable, "-c", _PROBE], capture_output=True, text=True).stdout.strip() != "0":
+        pytest.skip("setpriv could not take the SCHED_FIFO right away here")
+    return pre
 
 
 def test_refused_fifo_leaves_every_thread_time_sharing(fifo_allowed: bool) -> None:
-    pre = _without_rtprio()
+    pre = _without_rtprio(fifo_allowed)
     r = subprocess.run(pre + [sys.executable, "-c", textwrap.dedent(_THREADS.replace("PRIO", "20"))], cwd=REPO,
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr[-2000:]
@@ -120,7 +122,7 @@ def test_node_without_rtprio_warns_and_runs(fifo_allowed: bool, ros_domain: int)
     the run completes on SCHED_OTHER and says so in its summary."""
     import re
 
-    pre = _without_rtprio()
+    pre = _without_rtprio(fifo_allowed)
     r = subprocess.run(pre + [sys.executable, "-m", "sea_control.nodes.plant_sim", "--ros-args", "-p", "mode:=realtime",
                               "-p", "n_steps:=100", "-p", "watchdog.timeout_s:=0.005"],
                        cwd=REPO, capture_output=True, text=True, timeout=60)
