@@ -156,12 +156,14 @@ def test_lockstep_timeout_names_the_silent_node(tmp_path: Path, ros_domain: int)
     assert "silent node fsf_controller (no /osl/voltage_desired for sample 0)" in out, out
 
 
-def test_realtime_watchdog_without_controller(ros_domain: int):
-    """Real time, no controller: every step after the first is a watchdog step (zero voltage), run ends."""
+@pytest.mark.parametrize("action", ["zero_voltage", "damping"])
+def test_realtime_watchdog_without_controller(ros_domain: int, action: str):
+    """Real time, no controller: every step after the first is a watchdog step (``action``), run ends."""
     import json
     import re
 
-    p = _start("plant_sim", ["-p", "mode:=realtime", "-p", "n_steps:=200", "-p", "watchdog.timeout_s:=0.005"])
+    p = _start("plant_sim", ["-p", "mode:=realtime", "-p", "n_steps:=200", "-p", "watchdog.timeout_s:=0.005",
+                             "-p", f"watchdog.action:={action}"])
     out = p.communicate(timeout=60)[0]
     assert p.returncode == 0, out
     s = json.loads(re.search(r"summary: (\{.*\})", out).group(1))
@@ -214,3 +216,39 @@ def test_non_finite_input_is_a_fault_and_not_computed(ros_domain: int):
     stamps = [m.header.stamp.nanosec for m in cmds]
     assert stamps == [2222222], stamps          # sample 0 (NaN) not computed, sample 1 computed
     assert "non_finite_input" in out
+
+
+def test_watchdog_commands():
+    """The watchdog's safe commands: OSL zero voltage, or damping V_a = -gain * phi_a_dot
+    (the environment motor, the test rig, keeps its last command); RFSEA zero torque for both."""
+    from sea_control.nodes.plants import OSLAdapter, RFSEAAdapter
+
+    y = {"phi_a_dot": 2.0}
+    osl = OSLAdapter.safe_command
+    assert osl(None, "zero_voltage", y, 0.5, {"theta_j_cmd": 0.1}) == {"V_a": 0.0, "theta_j_cmd": 0.1}
+    assert osl(None, "damping", y, 0.5, {"theta_j_cmd": 0.1}) == {"V_a": -1.0, "theta_j_cmd": 0.1}
+    assert osl(None, "damping", y, 0.5, {}) == {"V_a": -1.0, "theta_j_cmd": 0.0}
+    for a in ("zero_voltage", "damping"):
+        assert RFSEAAdapter.safe_command(None, a, {}, 0.5, {}) == {"tau_m_cmd": 0.0}
+
+
+@pytest.mark.parametrize("estimator", ["lms", "nlms", "none"])
+def test_state_estimator_takes_each_estimator(ros_domain: int, estimator: str):
+    """``state_estimator`` builds each mass estimator from its parameters, comes up and stops
+    cleanly (rls is the default of every graph test; the estimators' accuracy is in
+    test_mass_estimation.py)."""
+    import signal
+    import time
+
+    p = _start("state_estimator", ["-p", f"estimator:={estimator}"])
+    lines: List[str] = []
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 30:
+        line = p.stdout.readline()
+        lines.append(line)
+        if "ready: lockstep mode" in line or not line:
+            break
+    assert any("ready: lockstep mode" in ln for ln in lines), "".join(lines)
+    p.send_signal(signal.SIGINT)
+    out = p.communicate(timeout=30)[0]
+    assert p.returncode == 0, "".join(lines) + out

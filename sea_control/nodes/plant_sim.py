@@ -24,7 +24,10 @@ tick k+1 is *fresh*; the fraction of fresh steps and the loop latency (y_k
 published -> command k received) are in ``/diagnostics``. If the latest command
 is older than ``watchdog.timeout_s`` the watchdog takes over
 (``watchdog.action``: ``zero_voltage``, the motor terminals at 0 V so that only
-back-EMF brakes, or ``damping``: V_a = -gain * phi_a_dot).
+back-EMF brakes, or ``damping``: V_a = -gain * phi_a_dot). Every missed step is
+classified in the summary once its fate is known: ``missed_window_short`` (command k
+came within T_s of y_k, but after tick k+1), ``missed_chain_slow`` (it came later than
+T_s after y_k), ``missed_never_came`` (not within 4 samples: a node dropped sample k).
 """
 from __future__ import annotations
 
@@ -139,7 +142,7 @@ class PlantSim(SeaNode):
             return
         self.latest[i] = (stamp, vals, t_arr)
         if self._missed and stamp in self._missed:
-            self._classify_late(stamp, t_arr)
+            self._classify_late(i, stamp, t_arr)
         if self.mode == "lockstep" and self.started and not self.done:
             self.cmd[i][stamp] = vals
             self._try_step()
@@ -310,12 +313,11 @@ class PlantSim(SeaNode):
             self.miss_kind["never_came"] += 1
         self._missed[stamp] = (self.t_pub, now, [lt is not None and lt[0] == stamp for lt in self.latest])
 
-    def _classify_late(self, stamp: int, t_arr: float) -> None:
-        """A command of a missed sample came after all: ``window_short`` if the graph took
-        no longer than T_s from y_k (tick k+1 came early, or y_k went out late), else
-        ``chain_slow``."""
+    def _classify_late(self, i: int, stamp: int, t_arr: float) -> None:
+        """Command topic ``i`` of a missed sample came after all. Once all have:
+        ``window_short`` if the graph took no longer than T_s from y_k (tick k+1 came less
+        than a period after y_k went out), else ``chain_slow``."""
         t_pub, _t_tick, got = self._missed[stamp]
-        i = next(j for j, lt in enumerate(self.latest) if lt is not None and lt[0] == stamp and lt[2] == t_arr)
         got[i] = True
         if all(got):
             del self._missed[stamp]
