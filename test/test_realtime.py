@@ -40,7 +40,7 @@ def test_realtime_dataflow_same_sample(tmp_path: Path, ros_domain: int) -> None:
     kinds = sum(summary[f"missed_{m}"] for m in ("window_short", "chain_slow", "never_came"))
     assert kinds <= missed <= kinds + 5, summary  # the last few may still be pending at the end
     # every node of the graph went to SCHED_FIFO 50 once up (default realtime.sched_priority), or said why not
-    probe = subprocess.run([PY, "-c", "import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))"], capture_output=True)
+    probe = subprocess.run([PY, "-c", "import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(50))"], capture_output=True)
     for node in ("plant_sim", "gait_trajectory", "fsf_controller", "dob"):
         text = (out / "logs" / f"{node}.log").read_text()
         assert ("SCHED_FIFO priority 50 on " in text) if probe.returncode == 0 else ("refused" in text), (node, text[-1500:])

@@ -18,7 +18,8 @@ import pytest
 
 from conftest import REPO
 
-_PROBE = "import os\ntry:\n    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1)); print(1)\nexcept OSError:\n    print(0)\n"
+#: the highest priority any test here asks for: a user allowed less gets the refusal branch
+_PROBE = "import os\ntry:\n    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(50)); print(1)\nexcept OSError:\n    print(0)\n"
 
 
 def _py(code: str, timeout: float = 60.0) -> dict:
@@ -45,11 +46,15 @@ def policies():
     return sorted({os.sched_getscheduler(int(t)) for t in os.listdir("/proc/self/task")})
 ok, msg = rt_sched.enter_fifo(PRIO)
 during, prio = policies(), [os.sched_getparam(int(t)).sched_priority for t in os.listdir("/proc/self/task")]
-late = threading.Thread(target=lambda: None)  # a thread created afterwards inherits the policy
+late_policy = []
+late = threading.Thread(target=lambda: late_policy.append(os.sched_getscheduler(0)))  # created afterwards: inherits
+late.start()
+late.join()
 rt_sched.leave_fifo()
 after = policies()
 ev.set()
 print(json.dumps({"ok": ok, "msg": msg, "during": during, "prio": prio, "after": after, "in_fifo": rt_sched.in_fifo(),
+                  "late": late_policy,
                   "n_threads": len(workers) + 1, "FIFO": os.SCHED_FIFO, "OTHER": os.SCHED_OTHER}))
 """
 
@@ -60,6 +65,7 @@ def test_enter_fifo_sets_every_thread_or_says_why_not(fifo_allowed: bool) -> Non
         assert r["ok"], r["msg"]
         assert r["msg"].startswith("SCHED_FIFO priority 20 on ") and f"on {r['n_threads']} threads" in r["msg"]
         assert r["during"] == [r["FIFO"]] and set(r["prio"]) == {20}
+        assert r["late"] == [r["FIFO"]]  # a thread started later (a DDS thread of a new participant) inherits FIFO
     else:
         assert not r["ok"] and "refused" in r["msg"] and "rtprio" in r["msg"], r["msg"]
         assert r["during"] == [r["OTHER"]]
@@ -72,14 +78,18 @@ def test_priority_zero_stays_time_sharing() -> None:
 
 
 def test_runaway_guard_demotes_a_spinning_process(fifo_allowed: bool) -> None:
+    """The executor (main) thread spins without blocking on SCHED_FIFO: the guard demotes the
+    process long before the kernel's hard limit would kill it. (A spinning Python *worker*
+    thread is not caught while the main thread wakes: each GIL hand-off blocks it, which
+    resets RLIMIT_RTTIME; measured. The nodes run no Python worker threads.)"""
     if not fifo_allowed:
         pytest.skip("this machine refuses SCHED_FIFO: no guard to test (the refusal is tested above)")
     r = _py("""
         import json, os, time
         from sea_control.nodes import rt_sched
         hits = []
-        ok, msg = rt_sched.enter_fifo(10, guard_s=0.2)
         rt_sched.install_guard(hits.append)
+        ok, msg = rt_sched.enter_fifo(10, guard_s=0.2)
         t0 = time.monotonic()
         while not hits and time.monotonic() - t0 < 3.0:  # spin without blocking: past RLIMIT_RTTIME
             pass

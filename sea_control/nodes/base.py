@@ -51,7 +51,7 @@ COMMON_SPECS = [
     ParamSpec("mode", "lockstep", "lockstep: sample k+1 only after command k; realtime: wall-clock plant", "", choices=("lockstep", "realtime"), read_only=True),
     ParamSpec("executor", "events", "executor: events (rclpy.experimental.EventsExecutor) or single_threaded", "", choices=("events", "single_threaded"), read_only=True),
     ParamSpec("diagnostics_period_s", 1.0, "wall-clock period of /diagnostics", "s", 0.05, 60.0, read_only=True),
-    ParamSpec("realtime.sched_priority", 50, "realtime mode: SCHED_FIFO priority of every thread of the node's process once it is up "
+    ParamSpec("realtime.sched_priority", 50, "realtime mode: SCHED_FIFO priority of every thread of the node's process once its nodes are built "
               "(0: time-sharing SCHED_OTHER; without the rtprio right: a warning, and SCHED_OTHER)", "", 0, 98, read_only=True),
     ParamSpec("stale_timeout_s", 0.05, "realtime mode: a lag-1 input (the FSF's previous V_a) older than this (wall clock) is a stale-input fault", "s", 1e-4, 10.0),
 ]

@@ -4,21 +4,33 @@ No rclpy import. :func:`enter_fifo` moves every thread of the calling process
 (the executor thread *and* the DDS receive threads, which wake the executor on
 each message) to ``SCHED_FIFO`` at one priority, so the per-sample chain
 plant -> FSF -> DOB -> plant is not queued behind time-sharing work on a
-loaded machine. It is called once the node is up (after discovery and the
-first callbacks): applied from process start, two of four processes span at
-100 % CPU during start-up here and starved the machine.
+loaded machine. ``run_nodes`` calls it (through :func:`enter_for_nodes`) once
+the process's nodes are built: DDS participant, publishers, subscriptions and
+timers created, the first log line written, ``gc.freeze()`` done; before the
+executor's first spin, so the discovery of the other nodes and the plant's
+priming already run on FIFO (no stall in any run of the benchmarks or the test
+suite). Applied from the process's first instruction instead (``chrt -f 50
+sea_run ...``), two of four processes spun at 100 % CPU during start-up here
+and starved the machine for minutes.
 
 The guard: ``RLIMIT_RTTIME`` (CPU time a real-time thread may take without
-blocking) is set to ``guard_s``. A thread that runs that long without blocking
-gets SIGXCPU; the handler (:func:`install_guard`) puts every thread back on
-``SCHED_OTHER`` and reports it, so a runaway callback costs one core for at
-most ``guard_s`` instead of freezing the machine. The kernel's hard limit (twice
-``guard_s``) kills the process if even that fails. :func:`leave_fifo` runs
+blocking) is set to ``guard_s``, its hard limit to twice that. A thread that
+runs that long without blocking sends the process SIGXCPU; the handler
+(:func:`install_guard`, installed before FIFO is entered) puts every thread back
+on ``SCHED_OTHER`` and reports it. Python runs the handler on the main thread
+at its next bytecode (within the executor's 0.1 s wait), so a runaway callback
+costs one core for about ``guard_s`` instead of freezing the machine; the kernel
+kills the process at the hard limit if even that fails. What it catches: a thread
+that never blocks, i.e. a runaway executor callback or native (DDS) thread. A
+spinning Python *worker* thread escapes it while the main thread keeps waking,
+because every GIL hand-off blocks the worker and restarts its count (measured);
+the nodes run no Python worker threads. :func:`leave_fifo` runs
 before shutdown.
 
 Measured here (``bench/bench_ros.py``, OSL graph at 450 Hz, 4 processes on 2
-cores, 60 s): 99.15 % and 99.55 % fresh commands on ``SCHED_OTHER``, 99.74 %
-and 99.99 % with every thread on ``SCHED_FIFO`` 50 (main thread only: 99.50 %).
+cores, 60 s): 99.71-99.99 % fresh commands with every thread on ``SCHED_FIFO`` 50,
+99.47-99.72 % on ``SCHED_OTHER`` in the same benchmark run (77.7-99.7 % on a
+noisier host); FIFO on the executor thread only: 99.50 %.
 On a real Jazzy install the user needs the ``rtprio`` right (e.g. a line
 ``@realtime - rtprio 98`` in ``/etc/security/limits.conf`` and membership of
 that group), as for ros2_control's controller manager; without it
@@ -47,17 +59,25 @@ def _threads() -> List[int]:
 
 
 def _set_all(policy: int, priority: int) -> Tuple[int, Optional[str]]:
-    """Set ``policy``/``priority`` on every thread; ``(n_set, first_error)``."""
-    n, err = 0, None
-    for tid in _threads():
-        try:
-            os.sched_setscheduler(tid, policy, os.sched_param(priority))
-            n += 1
-        except ProcessLookupError:  # the thread ended meanwhile
-            continue
-        except OSError as e:
-            err = err or f"{e.strerror or e} (thread {tid})"
-    return n, err
+    """Set ``policy``/``priority`` on every thread; ``(n_threads, first_error)``.
+
+    Repeated until no new thread appears: one that a not-yet-moved thread creates
+    during a pass inherits the old policy and is caught by the next pass."""
+    done: set = set()
+    err = None
+    for _ in range(5):
+        todo = [t for t in _threads() if t not in done]
+        if not todo:
+            break
+        for tid in todo:
+            done.add(tid)
+            try:
+                os.sched_setscheduler(tid, policy, os.sched_param(priority))
+            except ProcessLookupError:  # the thread ended meanwhile
+                continue
+            except OSError as e:
+                err = err or f"{e.strerror or e} (thread {tid})"
+    return len(set(_threads()) & done), err
 
 
 def enter_fifo(priority: int, guard_s: float = 1.0) -> Tuple[bool, str]:
@@ -85,8 +105,11 @@ def enter_fifo(priority: int, guard_s: float = 1.0) -> Tuple[bool, str]:
 
         us = int(guard_s * 1e6)
         hard = resource.getrlimit(resource.RLIMIT_RTTIME)[1]
-        want_hard = 2 * us if hard == resource.RLIM_INFINITY else min(hard, 2 * us)
-        resource.setrlimit(resource.RLIMIT_RTTIME, (min(us, want_hard), want_hard))
+        new_hard = 2 * us if hard == resource.RLIM_INFINITY else min(hard, 2 * us)
+        soft = min(us, new_hard // 2)  # below the hard limit, or SIGKILL comes without SIGXCPU
+        if soft <= 0:
+            raise ValueError(f"hard limit {hard} us leaves no room for a soft limit")
+        resource.setrlimit(resource.RLIMIT_RTTIME, (soft, new_hard))
     except (ImportError, AttributeError, ValueError, OSError) as e:
         return False, f"cannot set the runaway guard RLIMIT_RTTIME ({e}): SCHED_FIFO not entered"
     n, err = _set_all(os.SCHED_FIFO, priority)
@@ -127,21 +150,26 @@ def install_guard(on_runaway: Callable[[str], Any]) -> None:
 def enter_for_nodes(nodes: Sequence[Any]) -> None:
     """Real-time mode: SCHED_FIFO at the highest ``realtime.sched_priority`` of the
     process's nodes (``sea_control.nodes.base.SeaNode``, in ``run_nodes`` once they are
-    up). The result is logged (a warning when refused) and set as every node's
+    built, before the first spin). The result is logged (a warning when refused) and set as every node's
     ``scheduler`` (in its ``/diagnostics``); the guard raises a ``missed_deadline`` fault."""
     rt = [n for n in nodes if n.mode == "realtime"]
     if not rt:
         return
     prio = max(int(n.values["realtime.sched_priority"]) for n in rt)
-    ok, msg = enter_fifo(prio)
-    for n in rt:
-        n.scheduler = msg
-    (rt[0].get_logger().info if ok or prio == 0 else rt[0].get_logger().warning)(msg)
 
     def _runaway(reason: str) -> None:
         for n in rt:
             n.scheduler = reason
             n.fault("missed_deadline", reason)
 
-    if ok:
-        install_guard(_runaway)
+    ok, msg = False, ""
+    if prio > 0:
+        try:  # the guard first: a SIGXCPU must never meet the default action (terminate)
+            install_guard(_runaway)
+        except ValueError as e:  # signal handlers can only be installed from the main thread
+            msg = f"SCHED_FIFO not entered: the runaway guard needs the main thread ({e}); staying on SCHED_OTHER"
+    if not msg:
+        ok, msg = enter_fifo(prio)
+    for n in rt:
+        n.scheduler = msg
+    (rt[0].get_logger().info if ok or prio == 0 else rt[0].get_logger().warning)(msg)
