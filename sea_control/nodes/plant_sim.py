@@ -7,7 +7,8 @@ own parameters (:func:`sea_control.nodes.plants.node_specs`).
 Lockstep mode (default): publish ``/clock`` = t_k and y_k (stamp t_k); wait
 until every command topic has a message stamped t_k; ``step`` the plant with
 exactly those floats; k += 1. Before sample 0 it waits until the nodes of
-``lockstep.expect_nodes`` exist and its topics have their subscribers. While
+``lockstep.expect_nodes`` exist and every per-sample topic of the model has its
+expected subscribers (the recorder's too) and publisher, then ``lockstep.settle_s``. While
 command k is missing, y_k is re-sent every ``lockstep.resend_s`` (consumers
 republish their cached outputs for a repeated stamp, see
 :mod:`sea_control.nodes.sampling`); after ``lockstep.timeout_s`` the run stops
@@ -86,6 +87,7 @@ class PlantSim(SeaNode):
         self.miss_kind = {"window_short": 0, "chain_slow": 0, "never_came": 0}
         self._missed: Dict[int, tuple] = {}
         self._t_start: Optional[float] = None
+        self._t_ready: Optional[float] = None  # lockstep: when the graph was first seen complete
         self._t_prime: Optional[float] = None
         self._t_primed: Optional[float] = None
         self._t_end: Optional[float] = None
@@ -158,9 +160,16 @@ class PlantSim(SeaNode):
         names = set(self.get_node_names())
         if any(n not in names for n in expect):
             return False
-        for t in [self.meas_topic]:
+        # every per-sample topic of the model: its expected subscribers (the contract lists the recorder
+        # on each) and its publisher seen, not only the plant's own topics (a recorder that had not yet
+        # matched the estimator's topics once lost the first 0.55 s of a 2.2 s lockstep run)
+        for t in self.contract.for_model(self.model):
+            if not t.per_sample:
+                continue
             want = sum(1 for s in t.subscribers if s in expect)
             if self.count_subscribers(t.name) < want:
+                return False
+            if t.publisher in expect and self.count_publishers(t.name) < 1:
                 return False
         for t in self.cmd_topics:
             if expect and self.count_publishers(t.name) < 1:
@@ -172,7 +181,9 @@ class PlantSim(SeaNode):
             return
         now = wall()
         if not self.started:
-            if self._ready():
+            if self._t_ready is None and self._ready():
+                self._t_ready = now
+            if self._t_ready is not None and now - self._t_ready >= float(self.values["lockstep.settle_s"]):
                 self.started = True
                 self.get_logger().info(f"lockstep start: model {self.model}, T_s {self.T_s} s, n_steps {self.n_steps}")
                 self._t_start = wall()

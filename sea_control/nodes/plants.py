@@ -112,6 +112,9 @@ def node_specs() -> List[ParamSpec]:
         S("lockstep.timeout_s", 5.0, "lockstep: stop the run if command k is missing this long (wall clock); real time: the same for the commands of sample 0", "s", 0.01, 3600.0),
         S("lockstep.resend_s", 0.25, "lockstep (and real-time priming of sample 0): re-send y_k (same stamp) after this long without command k", "s", 0.01, 60.0),
         S("lockstep.expect_nodes", [""], "node names that must be up before sample 0 ('' entries ignored); real time: also wait for their commands of sample 0", "", read_only=True),
+        S("lockstep.settle_s", 0.25, "lockstep: once every expected node and every per-sample endpoint is seen, hold this long "
+          "before sample 0 (DDS matching between the other nodes, e.g. estimator -> recorder, completes too)", "s", 0.0, 60.0,
+          read_only=True),
         S("watchdog.timeout_s", 0.02, "realtime: command older than this (wall clock) -> watchdog action", "s", 1e-4, 10.0),
         S("watchdog.action", "zero_voltage", "realtime watchdog action: zero_voltage or damping", "", choices=("zero_voltage", "damping")),
         S("watchdog.damping_v_s_per_rad", 0.01, "damping mode: V_a = -gain * phi_a_dot (motor frame)", "V s/rad", 0.0, 10.0),
