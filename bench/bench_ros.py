@@ -103,6 +103,7 @@ _RT_ROWS = [("450hz_processes_events", "450 Hz, EventsExecutor, SCHED_FIFO 50 (d
             ("1khz_processes_events_sched_other", "1 kHz, EventsExecutor, SCHED_OTHER")]
 #: the graph's nodes without the recorder, and the per-node switch to the time-sharing scheduler
 _GRAPH = ["plant_sim", "gait_trajectory", "fsf_controller", "dob"]
+_NODES = f"sea_run.nodes=[{','.join(_GRAPH)}]"
 _OTHER = [f"{n}.realtime.sched_priority=0" for n in _GRAPH]
 
 
@@ -157,12 +158,12 @@ def main(argv: List[str] | None = None) -> int:
     d = f"sea_run.duration_s={ls_s}"
     res["offline_loop_real_time_ratio"] = _offline_ratio(ls_s)
     lock = {
-        "processes_events": _run([d, "sea_run.nodes=[plant_sim,gait_trajectory,fsf_controller,dob]"]),
-        "processes_single_threaded": _run([d, "sea_run.nodes=[plant_sim,gait_trajectory,fsf_controller,dob]",
+        "processes_events": _run([d, _NODES]),
+        "processes_single_threaded": _run([d, _NODES,
                                            "sea_run.executor=single_threaded"]),
         "processes_events_with_recorder": _run([d]),
-        "single_process_events": _run([d, "sea_run.nodes=[plant_sim,gait_trajectory,fsf_controller,dob]"], single=True),
-        "single_process_single_threaded": _run([d, "sea_run.nodes=[plant_sim,gait_trajectory,fsf_controller,dob]",
+        "single_process_events": _run([d, _NODES], single=True),
+        "single_process_single_threaded": _run([d, _NODES,
                                                 "sea_run.executor=single_threaded"], single=True),
         "single_process_with_recorder": _run([d], single=True),
     }
@@ -170,7 +171,7 @@ def main(argv: List[str] | None = None) -> int:
     res["lockstep_targets"] = {"processes_ratio_min": 1.5, "single_process_ratio_min": 5.0}
     rt = f"sea_run.duration_s={rt_s}"
     T1k = [f"{s}.nominal.T_s=0.001" for s in ("plant_sim", "fsf_controller", "dob")]
-    g = [rt, "sea_run.mode=realtime", f"sea_run.nodes=[{','.join(_GRAPH)}]"]
+    g = [rt, "sea_run.mode=realtime", _NODES]
     res["realtime"] = {
         "450hz_processes_events": _keep(_run(g), K_RT),
         "450hz_processes_events_sched_other": _keep(_run(g + _OTHER), K_RT),

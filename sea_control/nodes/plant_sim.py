@@ -294,7 +294,7 @@ class PlantSim(SeaNode):
             self.stats.record(now - self._t_tick, max(lt[2] for lt in self.latest) - self.t_pub)
         else:
             self.stats.record(now - self._t_tick, None)
-            self._note_miss(prev, now)
+            self._note_miss(prev)
         self._t_tick = now
         # a command computed from the previous sample is never stale (after the settle it is old but current)
         age_ok = all(lt is not None and (lt[0] == prev or now - lt[2] <= float(self.values["watchdog.timeout_s"]))
@@ -317,18 +317,18 @@ class PlantSim(SeaNode):
             return
         self._publish_sample()
 
-    def _note_miss(self, stamp: int, now: float) -> None:
-        """Step k+1 found no command of sample k: keep (y_k published, tick k+1) until it comes."""
+    def _note_miss(self, stamp: int) -> None:
+        """Step k+1 found no command of sample k: keep (y_k published, which commands came) until all have."""
         for s in [s for s in self._missed if s < stamp - 4 * sample_stamp_ns(1, self.T_s)]:
             del self._missed[s]
             self.miss_kind["never_came"] += 1
-        self._missed[stamp] = (self.t_pub, now, [lt is not None and lt[0] == stamp for lt in self.latest])
+        self._missed[stamp] = (self.t_pub, [lt is not None and lt[0] == stamp for lt in self.latest])
 
     def _classify_late(self, i: int, stamp: int, t_arr: float) -> None:
         """Command topic ``i`` of a missed sample came after all. Once all have:
         ``window_short`` if the graph took no longer than T_s from y_k (tick k+1 came less
         than a period after y_k went out), else ``chain_slow``."""
-        t_pub, _t_tick, got = self._missed[stamp]
+        t_pub, got = self._missed[stamp]
         got[i] = True
         if all(got):
             del self._missed[stamp]

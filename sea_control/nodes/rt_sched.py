@@ -47,7 +47,7 @@ import os
 import signal
 from typing import Any, Callable, List, Optional, Sequence, Tuple
 
-_state: dict = {"priority": 0, "on_runaway": None}
+_state: dict = {"priority": 0}  # the SCHED_FIFO priority this process is on (0: SCHED_OTHER)
 
 
 def _threads() -> List[int]:
