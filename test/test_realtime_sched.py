@@ -42,10 +42,18 @@ ev = threading.Event()
 workers = [threading.Thread(target=ev.wait) for _ in range(3)]
 for w in workers:
     w.start()
+def each_thread(f):  # f(tid) for every live thread (a joined thread may still be listed while it exits)
+    out = []
+    for t in os.listdir("/proc/self/task"):
+        try:
+            out.append(f(int(t)))
+        except ProcessLookupError:
+            pass
+    return out
 def policies():
-    return sorted({os.sched_getscheduler(int(t)) for t in os.listdir("/proc/self/task")})
+    return sorted(set(each_thread(os.sched_getscheduler)))
 ok, msg = rt_sched.enter_fifo(PRIO)
-during, prio = policies(), [os.sched_getparam(int(t)).sched_priority for t in os.listdir("/proc/self/task")]
+during, prio = policies(), each_thread(lambda t: os.sched_getparam(t).sched_priority)
 late_policy = []
 late = threading.Thread(target=lambda: late_policy.append(os.sched_getscheduler(0)))  # created afterwards: inherits
 late.start()
