@@ -60,6 +60,15 @@ fsf_controller:
     predictor.offset_samples: 0.5
     predictor.env_order: 3
     predictor.env_filter_hz: 0.0
+    predictor.env_window: 2
+    # phi_j extrapolation: polynomial (cubic Hermite, the calibrated default) or bandlimited
+    # (sea_control/core/env_fit.py; set env_window 16): within 0.74 % of (26) up to 20 Hz at d = 4,
+    # and better with friction <= 0.5 N m, worse on this calibrated testbed (osl_plant_fsf_gait.md)
+    predictor.env_model: polynomial
+    predictor.env_band_hz: 25.0
+    predictor.env_noise_weight: 0.1
+    predictor.env_sigma_phi_rad: 1.5e-4     # encoder LSB/sqrt(12) (1.1e-4) and 1e-4 of noise, motor frame
+    predictor.env_sigma_phi_dot_rad_s: 0.05
 
 gait_trajectory:
   ros__parameters:

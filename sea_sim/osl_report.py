@@ -74,12 +74,17 @@ def compliance_error(latency: int, fsf_set: Dict, f: float, plant_set: Dict | No
     return H / (np.polyval(num, 1j * w) / np.polyval(den, 1j * w))
 
 
+# the band-limited phi_j predictor of sea_control/core/env_fit.py at its tested window
+BANDLIMITED = {"predictor.enable": True, "predictor.env_model": "bandlimited", "predictor.env_window": 16}
+
+
 def compliance_md(freqs: Sequence[float] = (0.5, 2.0, 5.0, 10.0, 15.0, 20.0, 30.0, 50.0)) -> str:
     rows = ["| latency d | FSF | " + " | ".join(f"{f:g} Hz" for f in freqs) + " |", "|---|---|" + "---|" * len(freqs)]
     for d in (1, 2, 3, 4, 5):
         for label, fx in (("paper law", {}), ("predictor, order 3", {"predictor.enable": True}),
                           ("predictor, order 3, window 4", {"predictor.enable": True, "predictor.env_window": 4}),
-                          ("predictor, order 2", {"predictor.enable": True, "predictor.env_order": 2})):
+                          ("predictor, order 2", {"predictor.enable": True, "predictor.env_order": 2}),
+                          ("predictor, bandlimited, window 16", BANDLIMITED)):
             try:
                 r = [compliance_error(d, fx, f) for f in freqs]
             except Exception as e:  # an unstable design is rejected by the table
@@ -92,14 +97,14 @@ def compliance_md(freqs: Sequence[float] = (0.5, 2.0, 5.0, 10.0, 15.0, 20.0, 30.
 
 def noise_gain_md() -> str:
     """Std of V_c with the motor held by friction, default noise and quantisation."""
-    rows = ["| latency d | paper law | predictor order 1 | order 2 | order 3 | order 3, window 3 | order 3, window 4 | order 3, window 6 |",
-            "|---|---|---|---|---|---|---|---|"]
+    rows = ["| latency d | paper law | predictor order 1 | order 2 | order 3 | order 3, window 3 | order 3, window 4 | order 3, window 6 | bandlimited, window 16 |",
+            "|---|---|---|---|---|---|---|---|---|"]
     for d in (1, 2, 3, 4, 5):
         cells: List[str] = []
         for fx in ({}, {"predictor.enable": True, "predictor.env_order": 1},
                    {"predictor.enable": True, "predictor.env_order": 2}, {"predictor.enable": True},
                    {"predictor.enable": True, "predictor.env_window": 3}, {"predictor.enable": True, "predictor.env_window": 4},
-                   {"predictor.enable": True, "predictor.env_window": 6}):
+                   {"predictor.enable": True, "predictor.env_window": 6}, BANDLIMITED):
             pl = OSLTestbed(plant_table().resolve({"latency_samples": d, "friction.coulomb_nm": 5.0, "friction.stiction_nm": 5.0}))
             try:
                 fsf = FSFController(fsf_table().resolve({"latency_samples": d, **fx}))
@@ -119,7 +124,7 @@ def predictor_choice_md(freqs: Sequence[float] = tuple(float(f) for f in np.roun
     """Combined RMSPE (Table III definition) of the sampled loop vs (26), per latency and predictor setting."""
     configs = [("paper law", {})] + [
         (f"order {o}, window {w}", {"predictor.enable": True, "predictor.env_order": o, "predictor.env_window": w})
-        for o, w in ((2, 2), (3, 2), (3, 3), (3, 4), (3, 6))]
+        for o, w in ((2, 2), (3, 2), (3, 3), (3, 4), (3, 6))] + [("bandlimited, window 16", BANDLIMITED)]
     f = np.array(freqs)
     rows = ["| latency d | FSF | combined RMSPE (0.5, 5] Hz | combined RMSPE (0.5, 50] Hz |", "|---|---|---|---|"]
     for d in (1, 2, 3, 4, 5):

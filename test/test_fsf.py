@@ -98,6 +98,52 @@ def test_closed_loop_compliance_with_default_mismatch_latency_1() -> None:
     assert max(mag_err) < 0.03, dict(zip(FREQS, mag_err))
 
 
+BANDLIMITED = {"predictor.enable": True, "predictor.env_model": "bandlimited", "predictor.env_window": 16}
+
+
+@pytest.mark.parametrize("latency", [2, 4])
+def test_closed_loop_compliance_within_2pct_at_calibrated_latency_bandlimited(latency: int) -> None:
+    """Issue 2, 9.2 at the plant's real latency: the FSF on the prediction with the band-limited phi_j
+    predictor matches (26) within 2 % in magnitude over 0.5-20 Hz (measured at d = 4: max 0.74 %, at 15 Hz).
+    The polynomial (Hermite) predictor misses it there (+15.7 % at 20 Hz), which this also asserts."""
+    from sea_sim.osl_report import compliance_error
+    mag_err = {f: abs(abs(compliance_error(latency, BANDLIMITED, f)) - 1) for f in FREQS}
+    assert max(mag_err.values()) < 0.02, mag_err
+    if latency == 4:
+        assert abs(closed_loop_compliance(4, True, 20.0)) > 1.10
+
+
+def test_bandlimited_predictor_reduces_to_hermite_and_is_quieter() -> None:
+    """Window 2 with exactness up to cubics leaves no free tap: the fit is the cubic Hermite. With window 16
+    the noise the predictor feeds into V_c is below the Hermite's (measured 0.15 V vs 0.53 V std)."""
+    from sea_control.core.env_fit import bandlimited_env_taps
+    from sea_control.core.predictor import StatePredictor
+    p = OSLParams()
+    herm = StatePredictor(p, 4)
+    M = bandlimited_env_taps(p, design_fsf(50.0, 1.59, p), herm.h, window=2, exact_order=3)
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        pj, pv = rng.normal(size=2), rng.normal(size=2)
+        herm.reset(); herm.predict([0.0, 0.0, pj[1], pv[1]])
+        ref = herm.predict([0.0, 0.0, pj[0], pv[0]])
+        env = M @ np.array([pj[0], pv[0], pj[1], pv[1]])
+        free = herm._Ah @ np.zeros(2) + herm._W @ np.zeros(4)
+        assert np.allclose(env[2:], ref[2:], rtol=1e-6, atol=1e-9)
+        assert np.allclose(env[:2] + free, ref[:2], rtol=1e-6, atol=1e-9)
+    assert v_std_held_motor(BANDLIMITED) < 0.5 * v_std_held_motor({"predictor.enable": True})
+
+
+def test_bandlimited_settings_rejected_with_reasons() -> None:
+    for bad, why in (({"predictor.env_window": 2}, "expected >= 4"),
+                     ({"predictor.env_window": 16, "predictor.env_filter_hz": 5.0}, "polynomial model only"),
+                     ({"predictor.env_window": 16, "predictor.env_band_hz": 300.0}, "Nyquist"),
+                     ({"predictor.env_window": 16, "predictor.env_sigma_phi_rad": 0.0}, "env_sigma_phi_rad")):
+        with pytest.raises(ParamError, match=why):
+            fsf_table().resolve({"predictor.enable": True, "predictor.env_model": "bandlimited", **bad})
+    with pytest.raises(ParamError, match="env_model"):
+        fsf_table().resolve({"predictor.env_model": "spline"})
+
+
 def test_predictor_brings_latency_4_closer_to_26() -> None:
     for f in (5.0, 15.0):
         with_p = abs(closed_loop_compliance(4, True, f) - 1)
@@ -154,15 +200,20 @@ def test_set_params_toggles_predictor_and_keeps_commands_in_flight() -> None:
     assert fsf.params["latency_samples"] == 3
 
 
+def v_std_held_motor(fsf_set: dict) -> float:
+    """Std of V_c at d = 4 with the motor held by friction: V_c is then measurement noise only."""
+    plant = OSLTestbed(plant_table().resolve({"latency_samples": 4, "friction.coulomb_nm": 5.0, "friction.stiction_nm": 5.0}))
+    fsf = FSFController(fsf_table().resolve({"latency_samples": 4, **fsf_set}))
+    V = []
+    for _ in range(800):
+        V.append(fsf.update(plant.measure(), 0.0, 0.0))
+        plant.step(V[-1], 0.0)
+    return float(np.std(V[100:]))
+
+
 def test_longer_env_window_amplifies_noise_less() -> None:
     def v_std(window: int) -> float:
-        plant = OSLTestbed(plant_table().resolve({"latency_samples": 4, "friction.coulomb_nm": 5.0, "friction.stiction_nm": 5.0}))
-        fsf = FSFController(fsf_table().resolve({"latency_samples": 4, "predictor.enable": True, "predictor.env_window": window}))
-        V = []
-        for _ in range(800):                       # motor held by friction: V_c is measurement noise only
-            V.append(fsf.update(plant.measure(), 0.0, 0.0))
-            plant.step(V[-1], 0.0)
-        return float(np.std(V[100:]))
+        return v_std_held_motor({"predictor.enable": True, "predictor.env_window": window})
     s2, s4 = v_std(2), v_std(4)
     assert s4 < 0.2 * s2, (s2, s4)                 # measured 0.53 V vs 0.057 V
     # and keeps the compliance within 2 % up to 10 Hz at d = 4 (measured +1.1 %)

@@ -68,6 +68,26 @@ def test_default_design_targets(freq_summary):
     assert m["dob_on"]["0.5-50"]["combined_rmspe_pct"] < 25.0
 
 
+def test_bandlimited_predictor_wins_at_plausible_friction_and_not_at_the_calibrated():
+    """The band-limited phi_j predictor (fsf_controller.predictor.env_model) against the default Hermite,
+    our DOB on, short run. At a dry friction of 0.5 / 0.6 N m at the motor (about 10x an ActPack's, still
+    plausible) it measures 0.37 % vs 4.51 % magnitude RMSPE over [0.5, 5] Hz and 18.4 % vs 21.9 % combined
+    over (0.5, 50]. On the calibrated testbed (4.15 / 4.64 N m) it loses: 8.1 % vs 4.5 % over [0.5, 5],
+    which is why the calibrated default keeps the Hermite (docs/readme/osl_plant_fsf_gait.md)."""
+    ex = {**SHORT, "run_paper_configs": False}
+    bl = {"predictor.env_model": "bandlimited", "predictor.env_window": 16}
+    out = {}
+    for name, fx in (("hermite", {}), ("bandlimited", bl)):
+        for fric, (c, st) in (("plausible", (0.5, 0.6)), ("calibrated", (4.15, 4.64))):
+            s = run_experiment("osl_frequency_response", {"experiment": ex, "fsf_controller": fx,
+                                                          "plant_sim": {"friction.coulomb_nm": c, "friction.stiction_nm": st}})
+            out[name, fric] = s["metrics"]["dob_on"]
+    h, b = out["hermite", "plausible"], out["bandlimited", "plausible"]
+    assert b["0.5-5"]["magnitude_rmspe_pct"] < 1.0 and b["0.5-5"]["magnitude_rmspe_pct"] < 0.25 * h["0.5-5"]["magnitude_rmspe_pct"]
+    assert b["0.5-50"]["combined_rmspe_pct"] < h["0.5-50"]["combined_rmspe_pct"] - 2.0
+    assert out["bandlimited", "calibrated"]["0.5-5"]["magnitude_rmspe_pct"] > out["hermite", "calibrated"]["0.5-5"]["magnitude_rmspe_pct"]
+
+
 def test_walking_runs_and_reports(tmp_path):
     s = run_experiment("osl_walking_perturbation", {"experiment": {"strides": 4}})
     m, per = s["metrics"], s["metrics"]["per_config"]

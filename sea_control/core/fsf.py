@@ -181,12 +181,14 @@ def discrete_loop_poles(design: FSFDesign, p: OSLParams, latency_samples: int = 
 
 def _design_ok(v: Mapping[str, Any]) -> Optional[str]:
     """The FSF design of these values must exist, and its sampled loop must be stable."""
+    if _env_model_ok(v):
+        return None                                         # reported by _env_model_ok; no predictor to build
     p = params_from(v)
     try:
         d = design_fsf(v["K_k"], v["B_k"], p, v["p2_hz"], v["limit_hz"])
     except FSFDesignError as e:
         return str(e)
-    pred = _make_predictor(v, p)
+    pred = _make_predictor(v, p, d)
     rho = float(np.max(np.abs(discrete_loop_poles(d, p, v["latency_samples"], pred))))
     if rho >= 1.0:
         return (f"sampled FSF loop unstable with latency_samples = {v['latency_samples']} "
@@ -194,11 +196,30 @@ def _design_ok(v: Mapping[str, Any]) -> Optional[str]:
     return None
 
 
-def _make_predictor(v: Mapping[str, Any], p: OSLParams) -> Optional[StatePredictor]:
+def _env_model_ok(v: Mapping[str, Any]) -> Optional[str]:
+    """The band-limited phi_j predictor needs taps beyond its exactness constraints, and has no low-pass."""
+    if v["predictor.env_model"] != "bandlimited":
+        return None
+    if v["predictor.env_window"] < 4:
+        return (f"predictor.env_window = {v['predictor.env_window']} with predictor.env_model = bandlimited: "
+                "expected >= 4, e.g. 16 (with 2 samples the exactness constraints fix every tap: that is the polynomial Hermite)")
+    if v["predictor.env_filter_hz"] != 0.0:
+        return (f"predictor.env_filter_hz = {v['predictor.env_filter_hz']} with predictor.env_model = bandlimited: "
+                "expected 0 (the low-pass acts on the polynomial model only; use predictor.env_noise_weight)")
+    if v["predictor.env_band_hz"] > 0.5 / v["nominal.T_s"]:
+        return f"predictor.env_band_hz = {v['predictor.env_band_hz']}: expected <= the Nyquist frequency {0.5 / v['nominal.T_s']:g} Hz"
+    return None
+
+
+def _make_predictor(v: Mapping[str, Any], p: OSLParams, design: Optional[FSFDesign] = None) -> Optional[StatePredictor]:
     if not v["predictor.enable"]:
         return None
+    if design is None and v["predictor.env_model"] == "bandlimited":
+        design = design_fsf(v["K_k"], v["B_k"], p, v["p2_hz"], v["limit_hz"])
     return StatePredictor(p, v["latency_samples"], v["predictor.offset_samples"], v["predictor.env_order"],
-                          v["predictor.env_filter_hz"], v["predictor.env_window"])
+                          v["predictor.env_filter_hz"], v["predictor.env_window"], v["predictor.env_model"], design,
+                          v["predictor.env_band_hz"], v["predictor.env_noise_weight"],
+                          v["predictor.env_sigma_phi_rad"], v["predictor.env_sigma_phi_dot_rad_s"])
 
 
 def fsf_table() -> ParamTable:
@@ -218,9 +239,15 @@ def fsf_table() -> ParamTable:
         S("predictor.offset_samples", 0.5, "prediction horizon beyond latency_samples (0.5: centre of the hold interval)", "samples", 0.0, 1.0, max_exclusive=True),
         S("predictor.env_window", 2, "samples the phi_j extrapolation is fitted to (2: Hermite through the last two)", "samples", 2, 50),
         S("predictor.env_filter_hz", 0.0, "low-pass cutoff on the extrapolation's acceleration/jerk terms (0: off)", "Hz", 0.0, 1e4),
-        S("predictor.env_order", 3, "polynomial order of the phi_j extrapolation (1 const. velocity, 2 const. acceleration, 3 cubic Hermite)", "", 1, 3),
+        S("predictor.env_order", 3, "polynomial order of the phi_j extrapolation (1 const. velocity, 2 const. acceleration, 3 cubic Hermite); bandlimited: the order it is exact for", "", 1, 3),
+        S("predictor.env_model", "polynomial", "phi_j extrapolation: polynomial, or bandlimited (least squares over [0, env_band_hz], sea_control/core/env_fit.py)", "",
+          choices=("polynomial", "bandlimited")),
+        S("predictor.env_band_hz", 25.0, "band the bandlimited phi_j predictor is fitted over", "Hz", 0.0, 1e4, min_exclusive=True),
+        S("predictor.env_noise_weight", 0.1, "bandlimited: weight lambda of the noise gain against the band error (0: none)", "", 0.0, 1e6),
+        S("predictor.env_sigma_phi_rad", 1.5e-4, "bandlimited: assumed noise of measured phi_j (motor frame; encoder LSB/sqrt(12) and noise)", "rad", 0.0, 1.0, min_exclusive=True),
+        S("predictor.env_sigma_phi_dot_rad_s", 0.05, "bandlimited: assumed noise of measured phi_j' (motor frame)", "rad/s", 0.0, 100.0, min_exclusive=True),
     ]
-    return ParamTable(SECTION, specs, checks=(_design_ok,))
+    return ParamTable(SECTION, specs, checks=(_env_model_ok, _design_ok))
 
 
 class FSFController:
@@ -251,7 +278,7 @@ class FSFController:
         self.nominal = params_from(v)
         self.design = design_fsf(v["K_k"], v["B_k"], self.nominal, v["p2_hz"], v["limit_hz"])
         self._G = [float(g) for g in self.design.state_gain(self.nominal)]
-        self.predictor: Optional[StatePredictor] = _make_predictor(v, self.nominal)
+        self.predictor: Optional[StatePredictor] = _make_predictor(v, self.nominal, self.design)
         self._Gw = float(self.design.state_gain(self.nominal) @ self.predictor.w) if self.predictor else 0.0
 
     @property

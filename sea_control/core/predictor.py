@@ -21,7 +21,11 @@ solves for V_k). The environment side is position-controlled and its future
 unknown to the knee controller, so phi_j is extrapolated by a polynomial in
 time: order 1 (constant velocity), 2 (acceleration from the last two rates) or
 3 (the cubic Hermite through the last two samples of phi_j and phi_j'). Its
-effect on phi_a through the spring is integrated exactly.
+effect on phi_a through the spring is integrated exactly. Or, with
+``env_model = "bandlimited"``, by the linear predictor of
+:mod:`sea_control.core.env_fit`: exact for polynomials up to ``env_order``
+and fitted, with its other taps, over [0, env_band_hz] in the compliance's own
+error metric (d = 4: within 0.74 % of (26) up to 20 Hz; the Hermite +15.7 %).
 
 With d = 1, offset 0.5 and order 3 the sampled loop matches (26) within 0.2 %
 up to 20 Hz (see docs/readme/osl_plant_fsf_gait.md).
@@ -40,11 +44,12 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 from scipy.linalg import expm
 
+from sea_control.core.env_fit import bandlimited_env_taps
 from sea_control.core.osl_model import OSLParams, zoh
 
 
@@ -76,7 +81,16 @@ class StatePredictor:
     env_filter_hz : float
         Cutoff of a first-order low-pass on the acceleration/jerk coefficients
         of the extrapolation [Hz]; 0 = unfiltered. Trades high-frequency
-        accuracy for less noise amplification at long horizons.
+        accuracy for less noise amplification at long horizons. Polynomial model only.
+    env_model : {"polynomial", "bandlimited"}
+        phi_j extrapolation: the polynomial above, or the band-limited
+        least-squares predictor of :func:`~sea_control.core.env_fit.bandlimited_env_taps`
+        (needs ``design``; ``env_order`` is then the polynomial order it is exact for).
+    design : FSFDesign, optional
+        The FSF design that weighs the band-limited fit.
+    env_band_hz, env_noise_weight, env_sigma_phi, env_sigma_phi_dot : float
+        Band [Hz], noise weight lambda, and assumed noise of phi_j [rad] and
+        phi_j' [rad/s] of the band-limited fit.
 
     Attributes
     ----------
@@ -87,7 +101,9 @@ class StatePredictor:
     """
 
     def __init__(self, p: OSLParams, latency_samples: int, offset_samples: float = 0.5, env_order: int = 3,
-                 env_filter_hz: float = 0.0, env_window: int = 2) -> None:
+                 env_filter_hz: float = 0.0, env_window: int = 2, env_model: str = "polynomial",
+                 design: Any = None, env_band_hz: float = 25.0, env_noise_weight: float = 0.1,
+                 env_sigma_phi: float = 1.5e-4, env_sigma_phi_dot: float = 0.05) -> None:
         d = int(latency_samples)
         if d < 1 or d != latency_samples:
             raise ValueError(f"StatePredictor: latency_samples = {latency_samples}: expected an integer >= 1")
@@ -95,6 +111,8 @@ class StatePredictor:
             raise ValueError(f"StatePredictor: offset_samples = {offset_samples}: expected 0 <= offset < 1")
         if env_order not in (1, 2, 3):
             raise ValueError(f"StatePredictor: env_order = {env_order}: expected 1, 2 or 3")
+        if env_model not in ("polynomial", "bandlimited") or (env_model == "bandlimited" and design is None):
+            raise ValueError(f"StatePredictor: env_model = {env_model!r}: expected 'polynomial', or 'bandlimited' with a design")
         if not (math.isfinite(env_filter_hz) and env_filter_hz >= 0.0):
             raise ValueError(f"StatePredictor: env_filter_hz = {env_filter_hz}: expected a number >= 0")
         self.d, self.order, self.T = d, int(env_order), p.T_s
@@ -122,6 +140,9 @@ class StatePredictor:
         self._Ec = E @ np.diag([1.0, 1.0, 2.0, 6.0])       # multiplies [c0, c1, c2, c3]
         self._pow = np.array([[1.0, hT, hT**2, hT**3], [0.0, 1.0, 2 * hT, 3 * hT**2]])
         self.w = np.array([self._w[0], self._w[1], 0.0, 0.0])
+        self.env_model = env_model
+        self._M = (bandlimited_env_taps(p, design, self.h, self.window, env_band_hz, self.order, env_noise_weight,
+                                        env_sigma_phi, env_sigma_phi_dot) if env_model == "bandlimited" else None)
         self.reset()
 
     def reset(self) -> None:
@@ -129,6 +150,7 @@ class StatePredictor:
         self.buffer: deque = deque([0.0] * self.d, maxlen=self.d)
         self._hist: deque = deque(maxlen=self.window - 1)
         self._c23 = (0.0, 0.0)
+        self._z: deque = deque(maxlen=2 * self.window)                  # band-limited: [phi_j, phi_j'] newest first
 
     def env_coefficients(self, phi_j: float, phi_j_dot: float) -> np.ndarray:
         """[c0..c3] of the phi_j extrapolation from this and past samples (updates the history).
@@ -172,10 +194,22 @@ class StatePredictor:
 
     def predict(self, x: Sequence[float]) -> np.ndarray:
         """x0 with x^ = x0 + w V_k, from x_k = [phi_a, phi_a', phi_j, phi_j'] (call once per sample)."""
+        if self._M is not None:
+            return self._predict_bandlimited(x)
         c = self.env_coefficients(x[2], x[3])
         xa = self._Ah @ np.array([x[0], x[1]], dtype=float) + self._W @ np.fromiter(self.buffer, float, self.d) + self._Ec @ c
         xj = self._pow @ c
         return np.array([xa[0], xa[1], xj[0], xj[1]])
+
+    def _predict_bandlimited(self, x: Sequence[float]) -> np.ndarray:
+        z = self._z
+        z.appendleft(float(x[3]))
+        z.appendleft(float(x[2]))
+        while len(z) < z.maxlen:                                          # start: the first sample, held
+            z.extend((float(x[2]), 0.0))
+        env = self._M @ np.fromiter(z, float, z.maxlen)                  # [x_a env; phi_j^; phi_j'^]
+        xa = self._Ah @ np.array([x[0], x[1]], dtype=float) + self._W @ np.fromiter(self.buffer, float, self.d) + env[:2]
+        return np.array([xa[0], xa[1], env[2], env[3]])
 
     def push(self, V_a: float) -> None:
         """Record the command V_k that drives the nominal model at this sample (after :meth:`predict`).
