@@ -61,6 +61,16 @@ def test_runtime_parameter_change_and_rejection(tmp_path: Path, ros_domain: int)
         r = _call(node, SetParameters, "/dob/set_parameters", SetParameters.Request(parameters=[
             Parameter(name="enabled", value=ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=False))]))
         assert r.results[0].successful, r.results[0].reason
+        # 3. the FSF's phi_j predictor switched while the joint moves: alone it is rejected (window 2),
+        #    together with a window of 16 it is taken
+        sv = lambda v: ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=v)
+        r = _call(node, SetParameters, "/fsf_controller/set_parameters", SetParameters.Request(parameters=[
+            Parameter(name="predictor.env_model", value=sv("bandlimited"))]))
+        assert not r.results[0].successful and "expected >= 4" in r.results[0].reason, r.results[0].reason
+        r = _call(node, SetParametersAtomically, "/fsf_controller/set_parameters_atomically", SetParametersAtomically.Request(parameters=[
+            Parameter(name="predictor.env_model", value=sv("bandlimited")),
+            Parameter(name="predictor.env_window", value=ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=16))]))
+        assert r.result.successful, r.result.reason
     finally:
         node.destroy_node()
         rclpy.shutdown()
@@ -71,6 +81,8 @@ def test_runtime_parameter_change_and_rejection(tmp_path: Path, ros_domain: int)
     events = [deserialize_message(m.data, ParameterEvent) for m in BagReader(bag).messages(["/parameter_events"])]
     dob_changes = [(p.name, p.value) for e in events if e.node == "/dob" for p in e.changed_parameters]
     assert [n for n, _ in dob_changes] == ["enabled"] and dob_changes[0][1].bool_value is False, dob_changes
+    fsf_changes = sorted(p.name for e in events if e.node == "/fsf_controller" for p in e.changed_parameters)
+    assert fsf_changes == ["predictor.env_model", "predictor.env_window"], fsf_changes
     # /diagnostics: the dob counted both rejections, the plant reports its loop timing
     from diagnostic_msgs.msg import DiagnosticArray
 

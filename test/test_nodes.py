@@ -108,6 +108,7 @@ def test_live_graph_matches_contract(tmp_path: Path, ros_domain: int, model: str
 BAD = [
     ("fsf_controller", ["-p", "K_k:=-5.0"], "fsf_controller.K_k = -5.0 is out of range"),
     ("fsf_controller", ["-p", "K_k:=stiff"], "K_k"),
+    ("fsf_controller", ["-p", "predictor.enable:=true", "-p", "predictor.env_model:=bandlimited"], "expected >= 4, e.g. 16"),
     ("dob", ["-p", "variant:=paper", "-p", "f_q_hz:=60.0"], "predicted unstable"),
     ("gait_trajectory", ["-p", "nominal.N:=0.5"], "nominal.N = 0.5 is out of range"),
     ("plant_sim", ["-p", "model:=osl"], "plant_sim.model = 'osl' is not allowed"),
