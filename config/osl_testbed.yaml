@@ -31,6 +31,8 @@ plant_sim:
     encoder_resolution_deg: 0.022
     noise.phi_std_rad: 1.0e-4
     noise.phi_dot_std_rad_s: 0.05
+    velocity_filter_hz: 0.0   # lag of the driver's rate estimate: no published figure, and Table III's DOB-off and
+                              # paper-DOB columns move < 0.5 point with it (40-1000 Hz), so it cannot be fitted: off
     v_supply: 48.0           # V, assumed (not stated in the paper; the 80 kg / 1.2 s gait needs 42 V of back-EMF)
     i_max_a: 30.0            # A, only with enable.current_limit (off: no published figure)
     enable.current_limit: false
@@ -69,6 +71,7 @@ fsf_controller:
     predictor.env_noise_weight: 0.1
     predictor.env_sigma_phi_rad: 1.5e-4     # encoder LSB/sqrt(12) (1.1e-4) and 1e-4 of noise, motor frame
     predictor.env_sigma_phi_dot_rad_s: 0.05
+    predictor.env_use_rate: true   # false: positions only (robust to a lagging rate estimate, see velocity_filter_hz)
 
 gait_trajectory:
   ros__parameters:

@@ -97,6 +97,7 @@ def plant_table() -> ParamTable:
         S("encoder_resolution_deg", 0.022, "encoder quantisation step of phi_a, phi_j (motor frame)", "deg", 1e-6, 10.0),
         S("noise.phi_std_rad", 1.0e-4, "std of Gaussian noise on measured phi_a, phi_j (motor frame)", "rad", 0.0, 1.0),
         S("noise.phi_dot_std_rad_s", 0.05, "std of Gaussian noise on measured phi_a', phi_j' (motor frame)", "rad/s", 0.0, 100.0),
+        S("velocity_filter_hz", 0.0, "first-order low-pass in the driver's rate estimate of phi_a', phi_j' (0: none; no published figure)", "Hz", 0.0, 1e5),
         S("v_supply", 48.0, "driver supply: applied abs(V_a) <= v_supply (assumed 48 V: the gait's swing needs 42 V of back-EMF)", "V", 1.0, 1000.0),
         S("i_max_a", 30.0, "driver current limit on abs(I_a) (used only with enable.current_limit)", "A", 0.1, 1000.0),
         S("enable.current_limit", False, "switch for the driver current limit (off: no published figure)", ""),
@@ -193,6 +194,7 @@ class OSLTestbed:
             stribeck_velocity_rad_s=p["friction.stribeck_velocity_rad_s"],
         )
         self._q = math.radians(p["encoder_resolution_deg"])
+        self._a_v = math.exp(-2.0 * math.pi * p["velocity_filter_hz"] * h) if p["velocity_filter_hz"] > 0 else None
         self._vmax = p["v_supply"] if on["saturation"] else math.inf
         self._ilim = (tp.R * p["i_max_a"], tp.K_t) if p["enable.current_limit"] else None
         self._d = int(p["latency_samples"])
@@ -243,6 +245,7 @@ class OSLTestbed:
         self._V_applied = 0.0
         self._tau_f = 0.0
         self._tau_f_mean = 0.0
+        self._v_f = [0.0, 0.0]                           # driver's filtered rates (velocity_filter_hz)
         if self._stage is not None:
             self._stage.reset()
         self._rng = np.random.default_rng(self._seed)
@@ -264,6 +267,7 @@ class OSLTestbed:
         self._phi_a, self._phi_a_dot = float(phi_a), float(phi_a_dot)
         self._env.theta = self._env._ref = float(theta_j)
         self._env.theta_dot = self._env._ref_dot = float(theta_j_dot)
+        self._v_f = [float(phi_a_dot), self.true.N * float(theta_j_dot)]
         if commands_in_flight is not None:
             self._fifo = deque([float(v) for v in commands_in_flight], maxlen=self._d)
         if self._stage is not None:                      # loaded from rest onto the initial spring torque
@@ -289,8 +293,8 @@ class OSLTestbed:
             t=self._k * self.T_s,
             phi_a=self._quantise(self._phi_a + na),
             phi_j=self._quantise(N * self._env.theta + nj),
-            phi_a_dot=self._phi_a_dot + nad,
-            phi_j_dot=N * self._env.theta_dot + njd,
+            phi_a_dot=(self._v_f[0] if self._a_v is not None else self._phi_a_dot) + nad,
+            phi_j_dot=(self._v_f[1] if self._a_v is not None else N * self._env.theta_dot) + njd,
         )
 
     def step(self, V_a: float, theta_j_cmd: float, theta_j_dot_cmd: Optional[float] = None) -> None:
@@ -348,6 +352,9 @@ class OSLTestbed:
             if st is not None:
                 st.solve(th1 - phi / N)                          # stage solved exactly for the new twist
             tf_sum += tau_f
+            if self._a_v is not None:                            # driver's rate estimate, one pole
+                a = self._a_v
+                self._v_f = [a * self._v_f[0] + (1.0 - a) * v, a * self._v_f[1] + (1.0 - a) * N * r]
             th0 = th1
         self._phi_a, self._phi_a_dot = phi, v
         self._V_applied = V_sum / self._n

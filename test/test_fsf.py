@@ -133,6 +133,18 @@ def test_bandlimited_predictor_reduces_to_hermite_and_is_quieter() -> None:
     assert v_std_held_motor(BANDLIMITED) < 0.5 * v_std_held_motor({"predictor.enable": True})
 
 
+def test_position_only_taps_ignore_the_rate_and_stay_exact_on_cubics() -> None:
+    from sea_control.core.env_fit import bandlimited_env_taps, polynomial_response
+    p = OSLParams()
+    M = bandlimited_env_taps(p, design_fsf(50.0, 1.59, p), 4.5, window=16, exact_order=3, use_rate=False)
+    assert not M[:, 1::2].any()
+    tau = -np.arange(16) * p.T_s
+    for k in range(4):                                   # phi_j(t_k + tau) = tau^k, sampled at the past 16 samples
+        z = np.zeros(32)
+        z[0::2] = tau**k
+        assert np.allclose(M @ z, polynomial_response(p, 4.5, 3)[:, k], rtol=1e-6, atol=1e-9), k
+
+
 def test_bandlimited_settings_rejected_with_reasons() -> None:
     for bad, why in (({"predictor.env_window": 2}, "expected >= 4"),
                      ({"predictor.env_window": 16, "predictor.env_filter_hz": 5.0}, "polynomial model only"),

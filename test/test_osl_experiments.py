@@ -140,3 +140,22 @@ def test_invalid_set_exits_nonzero_without_summary(tmp_path, arg, reason):
     assert p.returncode != 0
     assert reason in p.stderr and len(p.stderr.strip().splitlines()) == 1
     assert not (out / "summary.json").exists()
+
+
+def test_lagging_rate_estimate_breaks_the_hermite_not_the_position_only_predictor():
+    """A one-pole lag of 80 Hz in the driver's rate estimate (plant_sim.velocity_filter_hz; the paper
+    says the ActPack differentiates, not how) at friction 0.5 / 0.6 N m, our DOB on, short run.
+    The Hermite's phi_j extrapolation mixes positions and rates: [0.5, 5] Hz magnitude RMSPE goes from
+    4.5 % to 48 %. The band-limited predictor on positions only (predictor.env_use_rate false) does not
+    use the rate: 0.47 % -> 0.40 %."""
+    ex = {**SHORT, "run_paper_configs": False}
+    pos = {"predictor.env_model": "bandlimited", "predictor.env_window": 16, "predictor.env_use_rate": False}
+    mag = {}
+    for name, fx in (("hermite", {}), ("positions", pos)):
+        for fv in (0.0, 80.0):
+            s = run_experiment("osl_frequency_response", {"experiment": ex, "fsf_controller": fx, "plant_sim": {
+                "friction.coulomb_nm": 0.5, "friction.stiction_nm": 0.6, "velocity_filter_hz": fv}})
+            mag[name, fv] = s["metrics"]["dob_on"]["0.5-5"]["magnitude_rmspe_pct"]
+    assert mag["hermite", 80.0] > 3.0 * mag["hermite", 0.0] and mag["hermite", 80.0] > 15.0, mag
+    assert mag["positions", 80.0] < 1.0 and abs(mag["positions", 80.0] - mag["positions", 0.0]) < 0.5, mag
+

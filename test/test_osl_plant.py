@@ -151,3 +151,28 @@ def test_optional_current_limit() -> None:
     assert dv == pytest.approx(pl.true.K_t * 10.0 * pl.T_s / pl.true.J, rel=0.05)   # K_t I_max T_s / J
     assert pl.truth()["V_applied"] < 20.0
     assert not plant_table().defaults()["enable.current_limit"]
+
+
+def _rate_ratio(pl: OSLTestbed, f: float, cycles: int = 6) -> complex:
+    """Measured phi_j' over true N theta_j' at f Hz (phasors over the last cycles), ideal env motor."""
+    T, w, A = pl.T_s, 2 * math.pi * f, 0.02
+    n0, n = int(round(1.0 / f / T)), int(round(cycles / f / T))
+    meas, true, t = [], [], []
+    for k in range(n0 + n):
+        tn = (k + 1) * T
+        pl.step(0.0, A * math.sin(w * tn), A * w * math.cos(w * tn))
+        if k >= n0:
+            meas.append(pl.measure().phi_j_dot); true.append(pl.truth()["phi_j_dot"]); t.append(pl.truth()["t"])
+    E = np.exp(-1j * w * np.array(t))
+    return complex(np.dot(meas, E) / np.dot(true, E))
+
+
+def test_velocity_filter_lags_the_rate_estimate_and_is_off_by_default() -> None:
+    """velocity_filter_hz: one pole in the driver's rate estimate (no published figure, so 0 = off).
+    At 20 Hz behind an 80 Hz pole the measured rate is 1/(1 + j f/f_v): -3.0 % and -14.0 deg."""
+    assert plant_table().defaults()["velocity_filter_hz"] == 0.0
+    r0 = _rate_ratio(OSLTestbed(plant_table().resolve(OFF)), 20.0)
+    assert abs(r0 - 1) < 1e-9
+    r = _rate_ratio(OSLTestbed(plant_table().resolve({**OFF, "velocity_filter_hz": 80.0})), 20.0)
+    want = 1 / (1 + 1j * 20.0 / 80.0)
+    assert abs(abs(r) / abs(want) - 1) < 0.01 and abs(math.degrees(np.angle(r / want))) < 1.0, (r, want)

@@ -97,7 +97,7 @@ def compliance_sensitivity(p: OSLParams, design: Any, w: np.ndarray) -> np.ndarr
 
 def bandlimited_env_taps(p: OSLParams, design: Any, h: float, window: int = 16, band_hz: float = 25.0,
                          exact_order: int = 3, noise_weight: float = 0.1, sigma_phi: float = 1.5e-4,
-                         sigma_phi_dot: float = 0.05, n_grid: int = 256) -> np.ndarray:
+                         sigma_phi_dot: float = 0.05, n_grid: int = 256, use_rate: bool = True) -> np.ndarray:
     """Taps M (4, 2 window): [x_a env; phi_j^; phi_j'^] = M z, z = [phi_j_k, phi_j'_k, phi_j_{k-1}, ...].
 
     Parameters
@@ -121,14 +121,17 @@ def bandlimited_env_taps(p: OSLParams, design: Any, h: float, window: int = 16, 
         Assumed measurement noise of phi_j [rad] and phi_j' [rad/s], motor frame.
     n_grid : int
         Frequencies in the band.
+    use_rate : bool
+        False: the phi_j' taps are zero and only positions are used (immune to
+        a lagging rate estimate; exactness then needs window > exact_order).
 
     Returns
     -------
     ndarray (4, 2 window)
     """
     m, T, hT = int(window), p.T_s, h * p.T_s
-    if m < 2 or 2 * m < exact_order + 1:
-        raise ValueError(f"bandlimited_env_taps: window = {window}: expected >= 2 and 2 window > exact_order")
+    if m < 2 or (2 if use_rate else 1) * m < exact_order + 1:
+        raise ValueError(f"bandlimited_env_taps: window = {window}: expected >= 2 and {'2 ' if use_rate else ''}window > exact_order")
     if not 0.0 < band_hz <= 0.5 / T:
         raise ValueError(f"bandlimited_env_taps: band_hz = {band_hz}: expected 0 < band_hz <= {0.5 / T:g} (Nyquist)")
     w = 2.0 * math.pi * np.linspace(0.0, band_hz, n_grid)
@@ -155,10 +158,12 @@ def bandlimited_env_taps(p: OSLParams, design: Any, h: float, window: int = 16, 
         C[k, 0::2] = tau**k
         C[k, 1::2] = k * tau ** (k - 1) if k > 0 else 0.0
     E = polynomial_response(p, h, exact_order)
+    cols = np.arange(2 * m) if use_rate else np.arange(0, 2 * m, 2)     # the taps that are fitted
+    H, C, A = H[np.ix_(cols, cols)], C[:, cols], A[:, cols]
     KKT = np.block([[H, C.T], [C, np.zeros((K, K))]])
     out = np.zeros((4, 2 * m))
     for q in range(4):
         b = np.concatenate([(Tq[:, q] * W).real, (Tq[:, q] * W).imag])
         rhs = np.concatenate([A.T @ b, E[q]])
-        out[q] = np.linalg.lstsq(KKT, rhs, rcond=None)[0][:2 * m]
+        out[q, cols] = np.linalg.lstsq(KKT, rhs, rcond=None)[0][:len(cols)]
     return out

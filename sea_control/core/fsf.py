@@ -219,7 +219,7 @@ def _make_predictor(v: Mapping[str, Any], p: OSLParams, design: Optional[FSFDesi
     return StatePredictor(p, v["latency_samples"], v["predictor.offset_samples"], v["predictor.env_order"],
                           v["predictor.env_filter_hz"], v["predictor.env_window"], v["predictor.env_model"], design,
                           v["predictor.env_band_hz"], v["predictor.env_noise_weight"],
-                          v["predictor.env_sigma_phi_rad"], v["predictor.env_sigma_phi_dot_rad_s"])
+                          v["predictor.env_sigma_phi_rad"], v["predictor.env_sigma_phi_dot_rad_s"], v["predictor.env_use_rate"])
 
 
 def fsf_table() -> ParamTable:
@@ -246,6 +246,7 @@ def fsf_table() -> ParamTable:
         S("predictor.env_noise_weight", 0.1, "bandlimited: weight lambda of the noise gain against the band error (0: none)", "", 0.0, 1e6),
         S("predictor.env_sigma_phi_rad", 1.5e-4, "bandlimited: assumed noise of measured phi_j (motor frame; encoder LSB/sqrt(12) and noise)", "rad", 0.0, 1.0, min_exclusive=True),
         S("predictor.env_sigma_phi_dot_rad_s", 0.05, "bandlimited: assumed noise of measured phi_j' (motor frame)", "rad/s", 0.0, 100.0, min_exclusive=True),
+        S("predictor.env_use_rate", True, "bandlimited: use the measured phi_j' (false: positions only, immune to a lagging rate estimate)", ""),
     ]
     return ParamTable(SECTION, specs, checks=(_env_model_ok, _design_ok))
 

@@ -91,6 +91,9 @@ class StatePredictor:
     env_band_hz, env_noise_weight, env_sigma_phi, env_sigma_phi_dot : float
         Band [Hz], noise weight lambda, and assumed noise of phi_j [rad] and
         phi_j' [rad/s] of the band-limited fit.
+    env_use_rate : bool
+        Band-limited fit only: False uses phi_j positions alone (a lagging
+        driver rate estimate then cannot disturb the prediction).
 
     Attributes
     ----------
@@ -103,7 +106,7 @@ class StatePredictor:
     def __init__(self, p: OSLParams, latency_samples: int, offset_samples: float = 0.5, env_order: int = 3,
                  env_filter_hz: float = 0.0, env_window: int = 2, env_model: str = "polynomial",
                  design: Any = None, env_band_hz: float = 25.0, env_noise_weight: float = 0.1,
-                 env_sigma_phi: float = 1.5e-4, env_sigma_phi_dot: float = 0.05) -> None:
+                 env_sigma_phi: float = 1.5e-4, env_sigma_phi_dot: float = 0.05, env_use_rate: bool = True) -> None:
         d = int(latency_samples)
         if d < 1 or d != latency_samples:
             raise ValueError(f"StatePredictor: latency_samples = {latency_samples}: expected an integer >= 1")
@@ -142,7 +145,8 @@ class StatePredictor:
         self.w = np.array([self._w[0], self._w[1], 0.0, 0.0])
         self.env_model = env_model
         self._M = (bandlimited_env_taps(p, design, self.h, self.window, env_band_hz, self.order, env_noise_weight,
-                                        env_sigma_phi, env_sigma_phi_dot) if env_model == "bandlimited" else None)
+                                        env_sigma_phi, env_sigma_phi_dot, use_rate=env_use_rate)
+                   if env_model == "bandlimited" else None)
         self.reset()
 
     def reset(self) -> None:
