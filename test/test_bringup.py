@@ -55,7 +55,7 @@ def test_runtime_parameter_change_and_rejection(tmp_path: Path, ros_domain: int)
         assert not r.results[0].successful
         r = _call(node, SetParametersAtomically, "/dob/set_parameters_atomically", SetParametersAtomically.Request(parameters=[
             Parameter(name="variant", value=ParameterValue(type=ParameterType.PARAMETER_STRING, string_value="paper")),
-            Parameter(name="f_q_hz", value=dbl(60.0))]))
+            Parameter(name="q_dc", value=dbl(1.0)), Parameter(name="f_q_hz", value=dbl(60.0))]))
         assert not r.result.successful and "predicted unstable" in r.result.reason, r.result.reason
         # 2. accepted: the DOB switched off mid-run
         r = _call(node, SetParameters, "/dob/set_parameters", SetParameters.Request(parameters=[

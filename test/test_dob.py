@@ -76,6 +76,10 @@ def test_bad_parameters_rejected_with_reasons():
     with pytest.raises(ParamError, match="zeta"):
         obs.set_params({"zeta": -1.0})
     assert obs.params["zeta"] == 0.7           # nothing changed
+    with pytest.raises(ParamError, match="q_dc = 0.9 with variant = paper: expected 1.0"):
+        obs.set_params({"variant": "paper"})     # q_dc would be silently ignored by (21)
+    obs.set_params({"variant": "paper", "q_dc": 1.0})
+    assert obs.params["variant"] == "paper"
 
 
 def _params(plant=None, dob=None, fsf=None, exp=None):

@@ -38,7 +38,8 @@ def _sim(d, f_q, variant, predictor, t_end=3.0):
     params = resolve_params(fr.tables(), None, {
         "plant_sim": dict(LINEAR, latency_samples=d),
         "fsf_controller": {"latency_samples": d, "predictor.enable": predictor},
-        "dob": {"variant": variant, "f_q_hz": f_q, "zeta": 0.7, "latency_samples": d, "v_supply": 5000.0}})
+        "dob": {"variant": variant, "f_q_hz": f_q, "zeta": 0.7, "latency_samples": d, "v_supply": 5000.0,
+                "q_dc": 1.0 if variant == "paper" else 0.9}})
     loop = OSLLoop.build({k: params[k] for k in ("plant_sim", "fsf_controller", "dob")}, check=False)
     rho = loop.spectral_radius()
     # a short theta_j bump excites the loop; noise keeps exciting it
@@ -63,7 +64,7 @@ def test_prediction_matches_simulation(d, f_q, variant, predictor):
 
 def test_unstable_setting_rejected_before_simulation(tmp_path):
     with pytest.raises(ParamError, match=r"predicted unstable.*largest closed-loop pole magnitude \d\.\d+ >= 1"):
-        run_experiment("osl_frequency_response", {"dob": {"variant": "paper", "f_q_hz": 150.0},
+        run_experiment("osl_frequency_response", {"dob": {"variant": "paper", "f_q_hz": 150.0, "q_dc": 1.0},
                                                   "fsf_controller": {"predictor.enable": False}})
 
 

@@ -154,6 +154,8 @@ def test_bandlimited_settings_rejected_with_reasons() -> None:
             fsf_table().resolve({"predictor.enable": True, "predictor.env_model": "bandlimited", **bad})
     with pytest.raises(ParamError, match="env_model"):
         fsf_table().resolve({"predictor.env_model": "spline"})
+    with pytest.raises(ParamError, match="positions only needs env_model = bandlimited"):
+        fsf_table().resolve({"predictor.env_use_rate": False})
 
 
 def test_predictor_brings_latency_4_closer_to_26() -> None:

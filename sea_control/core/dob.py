@@ -273,7 +273,15 @@ def dob_table() -> ParamTable:
         S("latency_samples", 1, "loop latency d the DOB is designed for (set to the plant's)", "samples", 1, 50),
         S("v_supply", 48.0, "driver supply: V_cmd = V_des - V^_d is clipped at +-v_supply, and the latency-aware variants feed the clipped command back (anti-windup); set to the plant's", "V", 1.0, 1e4),
     ]
-    return ParamTable(SECTION, specs)
+    return ParamTable(SECTION, specs, checks=(_q_dc_applies,))
+
+
+def _q_dc_applies(v: Mapping[str, Any]) -> Optional[str]:
+    """q_dc shapes only the latency-aware variants; with the paper's (21) a value != 1 would be ignored."""
+    if v["variant"] == "paper" and v["q_dc"] != 1.0:
+        return (f"q_dc = {v['q_dc']} with variant = paper: expected 1.0 (the paper's Q (18) has unit DC gain and its "
+                "E(z) = Q/(1 - Q) has no leaky form here; set q_dc 1.0 together with variant paper)")
+    return None
 
 
 class DisturbanceObserver:

@@ -199,6 +199,9 @@ def _design_ok(v: Mapping[str, Any]) -> Optional[str]:
 def _env_model_ok(v: Mapping[str, Any]) -> Optional[str]:
     """The band-limited phi_j predictor needs taps beyond its exactness constraints, and has no low-pass."""
     if v["predictor.env_model"] != "bandlimited":
+        if not v["predictor.env_use_rate"]:
+            return ("predictor.env_use_rate = false with predictor.env_model = polynomial: expected true "
+                    "(the polynomial extrapolation always uses phi_j'; positions only needs env_model = bandlimited)")
         return None
     if v["predictor.env_window"] < 4:
         return (f"predictor.env_window = {v['predictor.env_window']} with predictor.env_model = bandlimited: "

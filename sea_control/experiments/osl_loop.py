@@ -210,7 +210,8 @@ def osl_configurations(params: Mapping[str, Mapping[str, Any]]) -> Dict[str, Dic
     off["fsf_controller"]["predictor.enable"] = False
     off["dob"]["enabled"] = False
     pap = copy.deepcopy(off)
-    pap["dob"].update({"enabled": True, "variant": "paper", "f_q_hz": ex["paper_f_q_hz"], "zeta": ex["paper_zeta"]})
+    pap["dob"].update({"enabled": True, "variant": "paper", "f_q_hz": ex["paper_f_q_hz"], "zeta": ex["paper_zeta"],
+                       "q_dc": 1.0})
     return {"dob_off": off, "dob_paper": pap, "dob_on": base}
 
 
