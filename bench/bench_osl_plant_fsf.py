@@ -39,7 +39,9 @@ def main() -> None:
     plant = OSLTestbed(plant_table().resolve())
     out["plant_measure_us"] = _per_call_us(lambda k: plant.measure(), n)
     m = OSLMeasurement(0.0, 0.01, 0.02, 0.1, 0.2)
-    for label, fx in (("paper", {}), ("predictor_d4", {"latency_samples": 4, "predictor.enable": True})):
+    bl = {"latency_samples": 4, "predictor.enable": True, "predictor.env_model": "bandlimited", "predictor.env_window": 16}
+    for label, fx in (("paper", {}), ("predictor_d4", {"latency_samples": 4, "predictor.enable": True}),
+                      ("predictor_d4_bandlimited", bl), ("predictor_d4_bandlimited_positions", {**bl, "predictor.env_use_rate": False})):
         fsf = FSFController(fsf_table().resolve(fx))
         out[f"fsf_update_us_{label}"] = _per_call_us(lambda k: fsf.update(m, 0.0, 0.0), n)
     gait = GaitTrajectory(gait_table().resolve())
