@@ -194,7 +194,13 @@ class OSLTestbed:
             stribeck_velocity_rad_s=p["friction.stribeck_velocity_rad_s"],
         )
         self._q = math.radians(p["encoder_resolution_deg"])
+        was_on = getattr(self, "_a_v", None) is not None
         self._a_v = math.exp(-2.0 * math.pi * p["velocity_filter_hz"] * h) if p["velocity_filter_hz"] > 0 else None
+        if self._a_v is not None:                          # exact one pole for a rate linear over the substep
+            g = 1.0 - (1.0 - self._a_v) / (2.0 * math.pi * p["velocity_filter_hz"] * h)
+            self._foh = (self._a_v, 1.0 - self._a_v - g, g)  # y1 = a y0 + c0 x0 + c1 x1
+        if self._a_v is not None and not was_on and hasattr(self, "_env"):   # switched on while running: start at the true rates
+            self._v_f = [self._phi_a_dot, self.true.N * self._env.theta_dot]
         self._vmax = p["v_supply"] if on["saturation"] else math.inf
         self._ilim = (tp.R * p["i_max_a"], tp.K_t) if p["enable.current_limit"] else None
         self._d = int(p["latency_samples"])
@@ -331,7 +337,8 @@ class OSLTestbed:
         tf_sum = 0.0
         tau_f = 0.0
         V_hold, V_sum, ilim = V, 0.0, self._ilim
-        for th1, _ in self._env.advance(theta_j_cmd, theta_j_dot_cmd):
+        thd0 = self._env.theta_dot
+        for th1, thd1 in self._env.advance(theta_j_cmd, theta_j_dot_cmd):
             if ilim is not None:                       # |V - K_t phi_a'| <= R I_max
                 emf = ilim[1] * v
                 V = min(max(V_hold, emf - ilim[0]), emf + ilim[0])
@@ -346,6 +353,7 @@ class OSLTestbed:
                 tau_x = Ks_N * st.delta
                 phi_free += b01 * tau_x
                 v_free += b11 * tau_x
+            v0 = v
             tau_f, stuck = fr.resolve_stick(v_free, v, b11)
             phi = phi_free + b01 * tau_f
             v = 0.0 if stuck else v_free + b11 * tau_f          # sticking: exactly at rest
@@ -353,8 +361,9 @@ class OSLTestbed:
                 st.solve(th1 - phi / N)                          # stage solved exactly for the new twist
             tf_sum += tau_f
             if self._a_v is not None:                            # driver's rate estimate, one pole
-                a = self._a_v
-                self._v_f = [a * self._v_f[0] + (1.0 - a) * v, a * self._v_f[1] + (1.0 - a) * N * r]
+                a, c0, c1 = self._foh
+                self._v_f = [a * self._v_f[0] + c0 * v0 + c1 * v, a * self._v_f[1] + N * (c0 * thd0 + c1 * thd1)]
+                thd0 = thd1
             th0 = th1
         self._phi_a, self._phi_a_dot = phi, v
         self._V_applied = V_sum / self._n

@@ -145,6 +145,32 @@ def test_position_only_taps_ignore_the_rate_and_stay_exact_on_cubics() -> None:
         assert np.allclose(M @ z, polynomial_response(p, 4.5, 3)[:, k], rtol=1e-6, atol=1e-9), k
 
 
+@pytest.mark.parametrize("use_rate", [True, False])
+def test_bandlimited_start_on_a_moving_joint_and_set_params_keep_the_prediction(use_rate: bool) -> None:
+    """From the first sample, with a short history, phi_j^ is exact on a ramp (the history is extended back at
+    constant rate; holding the first sample at rest gave 9 motor rad of error and 149 V). A set_params
+    rebuild carries the phi_j history over: V_c equals that of a controller that was never rebuilt."""
+    from sea_control.core.predictor import StatePredictor
+    p = OSLParams()
+    fx = {**BANDLIMITED, "latency_samples": 4, "predictor.env_use_rate": use_rate}
+    pr = StatePredictor(p, 4, env_model="bandlimited", design=design_fsf(50.0, 1.59, p), env_window=16, env_use_rate=use_rate)
+    v = 100.0                                                  # motor rad/s (2 rad/s at the joint)
+    for k in range(3):
+        x = pr.predict([0.0, 0.0, 1.0 + v * k * p.T_s, v])
+        assert x[2] == pytest.approx(1.0 + v * (k + pr.h) * p.T_s, rel=1e-9) and x[3] == pytest.approx(v, rel=1e-6), k
+        pr.push(0.0)
+    from sea_sim.osl_testbed import OSLMeasurement
+    a, b = FSFController(fsf_table().resolve(fx)), FSFController(fsf_table().resolve(fx))
+    V = []
+    for k in range(40):
+        t = k * p.T_s
+        m = OSLMeasurement(t, 0.1 * math.sin(9 * t), 0.5 * math.sin(20 * t), 0.9 * math.cos(9 * t), 10 * math.cos(20 * t))
+        if k == 20:
+            b.set_params({"K_k": 50.0})                        # rebuilds b's predictor
+        V.append((a.update(m, 0.0, 0.0), b.update(m, 0.0, 0.0)))
+    assert all(va == pytest.approx(vb, rel=1e-9, abs=1e-12) for va, vb in V), V[18:24]
+
+
 def test_bandlimited_settings_rejected_with_reasons() -> None:
     for bad, why in (({"predictor.env_window": 2}, "expected >= 4"),
                      ({"predictor.env_window": 16, "predictor.env_filter_hz": 5.0}, "polynomial model only"),

@@ -176,3 +176,18 @@ def test_velocity_filter_lags_the_rate_estimate_and_is_off_by_default() -> None:
     r = _rate_ratio(OSLTestbed(plant_table().resolve({**OFF, "velocity_filter_hz": 80.0})), 20.0)
     want = 1 / (1 + 1j * 20.0 / 80.0)
     assert abs(abs(r) / abs(want) - 1) < 0.01 and abs(math.degrees(np.angle(r / want))) < 1.0, (r, want)
+
+
+def test_velocity_filter_converges_to_the_true_rate_and_switches_on_without_a_jump() -> None:
+    """A very high cutoff must reproduce the unfiltered rate (both channels fed end-of-substep rates);
+    switching the filter on while the joint moves starts it at the true rates, not at stale ones."""
+    r = _rate_ratio(OSLTestbed(plant_table().resolve({**OFF, "velocity_filter_hz": 1e5})), 50.0)
+    assert abs(r - 1) < 2e-3, r
+    pl = OSLTestbed(plant_table().resolve(OFF))
+    T, w = pl.T_s, 2 * math.pi * 2.0
+    for k in range(100):
+        tn = (k + 1) * T
+        pl.step(0.0, 0.1 * math.sin(w * tn), 0.1 * w * math.cos(w * tn))
+    before = pl.measure().phi_j_dot
+    pl.set_params({"velocity_filter_hz": 10.0})
+    assert pl.measure().phi_j_dot == pytest.approx(before, rel=1e-12)

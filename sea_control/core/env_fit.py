@@ -49,6 +49,7 @@ Examples
 """
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any
 
@@ -122,13 +123,25 @@ def bandlimited_env_taps(p: OSLParams, design: Any, h: float, window: int = 16, 
     n_grid : int
         Frequencies in the band.
     use_rate : bool
-        False: the phi_j' taps are zero and only positions are used (immune to
-        a lagging rate estimate; exactness then needs window > exact_order).
+        False: the phi_j' taps are zero and only phi_j positions are used (a
+        lagging rate estimate of phi_j' cannot bend the extrapolation; the
+        knee's own phi_a' still enters the FSF). Exactness then needs
+        window > exact_order.
 
     Returns
     -------
     ndarray (4, 2 window)
+        A copy of a cached fit (a parameter change validates and then builds
+        the same predictor, so the fit runs once per setting; about 2 ms).
     """
+    return _fit_taps(p, design, float(h), int(window), float(band_hz), int(exact_order), float(noise_weight),
+                     float(sigma_phi), float(sigma_phi_dot), int(n_grid), bool(use_rate)).copy()
+
+
+@functools.lru_cache(maxsize=16)
+def _fit_taps(p: OSLParams, design: Any, h: float, window: int, band_hz: float, exact_order: int,
+              noise_weight: float, sigma_phi: float, sigma_phi_dot: float, n_grid: int, use_rate: bool) -> np.ndarray:
+    """The uncached fit of :func:`bandlimited_env_taps` (arguments normalised, hashable)."""
     m, T, hT = int(window), p.T_s, h * p.T_s
     if m < 2 or (2 if use_rate else 1) * m < exact_order + 1:
         raise ValueError(f"bandlimited_env_taps: window = {window}: expected >= 2 and {'2 ' if use_rate else ''}window > exact_order")
@@ -142,10 +155,11 @@ def bandlimited_env_taps(p: OSLParams, design: Any, h: float, window: int = 16, 
     Ac, Ec = _knee(p)
     eA = expm(Ac * hT)
     Tq = np.zeros((n_grid, 4), complex)
-    for i, wi in enumerate(w):
-        ejw = np.exp(1j * wi * hT)
-        Tq[i, :2] = np.linalg.solve(1j * wi * np.eye(2) - Ac, (ejw * np.eye(2) - eA) @ Ec)
-        Tq[i, 2:] = ejw, 1j * wi * ejw
+    ejw = np.exp(1j * w * hT)
+    lhs = 1j * w[:, None, None] * np.eye(2) - Ac                      # (j w I - A_c), batched over w
+    rhs = ejw[:, None] * Ec - (eA @ Ec)[None, :]
+    Tq[:, :2] = np.linalg.solve(lhs, rhs[:, :, None])[:, :, 0]
+    Tq[:, 2], Tq[:, 3] = ejw, 1j * w * ejw
     W = compliance_sensitivity(p, design, w) / math.sqrt(n_grid)
     A = np.vstack([(Z * W[:, None]).real, (Z * W[:, None]).imag])
     R = math.sqrt(noise_weight) * float(W.max()) * math.sqrt(n_grid) * np.diag(np.tile([sigma_phi, sigma_phi_dot], m))

@@ -249,7 +249,7 @@ def fsf_table() -> ParamTable:
         S("predictor.env_noise_weight", 0.1, "bandlimited: weight lambda of the noise gain against the band error (0: none)", "", 0.0, 1e6),
         S("predictor.env_sigma_phi_rad", 1.5e-4, "bandlimited: assumed noise of measured phi_j (motor frame; encoder LSB/sqrt(12) and noise)", "rad", 0.0, 1.0, min_exclusive=True),
         S("predictor.env_sigma_phi_dot_rad_s", 0.05, "bandlimited: assumed noise of measured phi_j' (motor frame)", "rad/s", 0.0, 100.0, min_exclusive=True),
-        S("predictor.env_use_rate", True, "bandlimited: use the measured phi_j' (false: positions only, immune to a lagging rate estimate)", ""),
+        S("predictor.env_use_rate", True, "bandlimited: use the measured phi_j' (false: phi_j positions only, robust to a lagging rate estimate)", ""),
     ]
     return ParamTable(SECTION, specs, checks=(_env_model_ok, _design_ok))
 
@@ -301,11 +301,13 @@ class FSFController:
             if name in self._table and self._table[name].read_only:
                 raise ParamError(f"{SECTION}.{name} is read-only: set it before starting the controller")
         old_buf = list(self.predictor.buffer) if self.predictor else None
+        old_env = self.predictor.env_history() if self.predictor else None
         self._p = self._table.resolve(dict(changes), base=self._p)
         self._configure()
         if self.predictor and old_buf is not None:
             for u in old_buf[-self.predictor.d:]:
                 self.predictor.push(u)
+            self.predictor.seed_env_history(old_env)              # keep the phi_j history: no transient
 
     def reset(self) -> None:
         if self.predictor:

@@ -93,7 +93,7 @@ class StatePredictor:
         phi_j' [rad/s] of the band-limited fit.
     env_use_rate : bool
         Band-limited fit only: False uses phi_j positions alone (a lagging
-        driver rate estimate then cannot disturb the prediction).
+        driver rate estimate of phi_j' then cannot bend the extrapolation).
 
     Attributes
     ----------
@@ -154,7 +154,17 @@ class StatePredictor:
         self.buffer: deque = deque([0.0] * self.d, maxlen=self.d)
         self._hist: deque = deque(maxlen=self.window - 1)
         self._c23 = (0.0, 0.0)
-        self._z: deque = deque(maxlen=2 * self.window)                  # band-limited: [phi_j, phi_j'] newest first
+        self._pairs: deque = deque(maxlen=self.window)                  # band-limited: (phi_j, phi_j'), newest first
+
+    def env_history(self) -> list:
+        """The (phi_j, phi_j') samples seen so far, newest first (to carry over to a rebuilt predictor)."""
+        return list(self._pairs if self._M is not None else self._hist)
+
+    def seed_env_history(self, pairs: Sequence) -> None:
+        """Start from ``pairs`` (newest first, e.g. another predictor's :meth:`env_history`)."""
+        hist = self._pairs if self._M is not None else self._hist
+        hist.clear()
+        hist.extend((float(a), float(b)) for a, b in list(pairs)[:hist.maxlen])
 
     def env_coefficients(self, phi_j: float, phi_j_dot: float) -> np.ndarray:
         """[c0..c3] of the phi_j extrapolation from this and past samples (updates the history).
@@ -206,12 +216,13 @@ class StatePredictor:
         return np.array([xa[0], xa[1], xj[0], xj[1]])
 
     def _predict_bandlimited(self, x: Sequence[float]) -> np.ndarray:
-        z = self._z
-        z.appendleft(float(x[3]))
-        z.appendleft(float(x[2]))
-        while len(z) < z.maxlen:                                          # start: the first sample, held
-            z.extend((float(x[2]), 0.0))
-        env = self._M @ np.fromiter(z, float, z.maxlen)                  # [x_a env; phi_j^; phi_j'^]
+        pairs = self._pairs
+        pairs.appendleft((float(x[2]), float(x[3])))
+        z = [c for pv in pairs for c in pv]
+        p_o, v_o = pairs[-1]
+        for i in range(1, self.window - len(pairs) + 1):                 # start: extend back at constant rate
+            z += [p_o - i * self.T * v_o, v_o]                           # (the taps are exact on ramps)
+        env = self._M @ np.array(z)                                      # [x_a env; phi_j^; phi_j'^]
         xa = self._Ah @ np.array([x[0], x[1]], dtype=float) + self._W @ np.fromiter(self.buffer, float, self.d) + env[:2]
         return np.array([xa[0], xa[1], env[2], env[3]])
 
