@@ -20,6 +20,7 @@ plant_sim:
     mismatch.R: 0.04
     mismatch.J: 0.05
     mismatch.b: 0.05
+    mismatch.K_s: 0.0          # spring-rate tolerance: invisible to the encoder metric (test_osl_plant), so not fitted
     # gearbox friction at the motor shaft (x N = 50 for joint frame) and loop latency:
     # calibrated against Table III (DOB off) and the paper's DOB limits by
     # `python -m sea_control.experiments.osl_calibrate --d 3 4 5` (docs/readme/osl_dob_experiments.md)

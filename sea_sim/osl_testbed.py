@@ -9,7 +9,7 @@ voltage driven,
 
 and the environment motor imposes theta_j (position controlled, see
 :mod:`sea_sim.osl_env`). The *true* parameters are ``nominal * (1 + mismatch)``
-(K_t, R, J, b); the controllers only ever get :attr:`OSLTestbed.nominal`.
+(K_t, R, J, b, and K_s, default 0); the controllers only ever get :attr:`OSLTestbed.nominal`.
 
 Unmodelled effects, each switchable (``enable.*``), all ON by default:
 
@@ -89,6 +89,7 @@ def plant_table() -> ParamTable:
         S("mismatch.R", 0.04, "true R = nominal.R * (1 + mismatch.R)", "", -0.9, 9.0),
         S("mismatch.J", 0.05, "true J = nominal.J * (1 + mismatch.J)", "", -0.9, 9.0),
         S("mismatch.b", 0.05, "true b = nominal.b * (1 + mismatch.b)", "", -0.5, 5.0),
+        S("mismatch.K_s", 0.0, "true K_s = nominal.K_s * (1 + mismatch.K_s) (spring-rate tolerance; 0: Table II's 191)", "", -0.9, 9.0),
         S("friction.coulomb_nm", 0.02, "gearbox Coulomb friction F_c, at the motor shaft (x N for joint frame)", "N m", 0.0, 5.0),
         S("friction.stiction_nm", 0.03, "gearbox breakaway friction F_s >= F_c, at the motor shaft", "N m", 0.0, 5.0),
         S("friction.stribeck_velocity_rad_s", 0.5, "Stribeck velocity v_s, motor frame", "rad/s", 1e-3, 1e3),
@@ -174,7 +175,7 @@ class OSLTestbed:
         self._on = on
         self.nominal: OSLParams = params_from(p)
         self.T_s: float = self.nominal.T_s
-        mm = {k: p[f"mismatch.{k}"] for k in ("K_t", "R", "J", "b")} if on["mismatch"] else {}
+        mm = {k: p[f"mismatch.{k}"] for k in ("K_t", "R", "J", "b", "K_s")} if on["mismatch"] else {}
         self.true: OSLParams = self.nominal.scaled(**mm)
         tp = self.true
         self._n = int(p["substeps"])

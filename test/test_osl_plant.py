@@ -191,3 +191,29 @@ def test_velocity_filter_converges_to_the_true_rate_and_switches_on_without_a_ju
     before = pl.measure().phi_j_dot
     pl.set_params({"velocity_filter_hz": 10.0})
     assert pl.measure().phi_j_dot == pytest.approx(before, rel=1e-12)
+
+
+def test_spring_rate_mismatch_is_invisible_to_the_encoder_metric() -> None:
+    """mismatch.K_s = -20 %: the FSF (paper law, d = 1, all other effects off) renders the same encoder-level
+    compliance (tau_s = K_s,nominal (phi_j - phi_a) / N, the paper's metric) within 0.5 % at 0.5 Hz, while the
+    true spring torque is 20 % lower, so the true compliance is 25 % higher. Neither the FSF nor the DOB can
+    see a spring-rate error: K_s must be calibrated (measured with the calibrated testbed: the DOB-off
+    column moves by <= 0.3 point for +-20 %)."""
+    pl = OSLTestbed(plant_table().resolve({**OFF, "enable.mismatch": True, "mismatch.K_t": 0.0, "mismatch.R": 0.0,
+                                           "mismatch.J": 0.0, "mismatch.b": 0.0, "mismatch.K_s": -0.2}))
+    fsf = FSFController(fsf_table().resolve())
+    T, f, A = pl.T_s, 0.5, 0.02
+    w, N, K_s = 2 * math.pi * f, pl.nominal.N, pl.nominal.K_s
+    t, th, enc, true = [], [], [], []
+    for k in range(int(round(3 / f / T))):
+        m = pl.measure()
+        if k * T >= 1 / f:
+            t.append(m.t); th.append(m.phi_j / N); enc.append(K_s * (m.phi_j - m.phi_a) / N); true.append(pl.truth()["tau_s"])
+        tn = (k + 1) * T
+        pl.step(fsf.update(m, 0.0, 0.0), A * math.sin(w * tn), A * w * math.cos(w * tn))
+    E = np.exp(-1j * w * np.array(t))
+    ph = lambda x: complex(np.dot(x, E))                      # noqa: E731
+    num, den = fsf.design.compliance_tf()
+    Cd = np.polyval(num, 1j * w) / np.polyval(den, 1j * w)
+    assert abs(abs(ph(th) / ph(enc) / Cd) - 1) < 0.005
+    assert abs(ph(th) / ph(true) / Cd) == pytest.approx(1.25, rel=0.01)
