@@ -54,7 +54,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
-from typing import Any, Dict, Mapping, Optional
+from typing import Any, Dict, Mapping, Optional, Tuple
 
 import numpy as np
 
@@ -195,12 +195,14 @@ class OSLTestbed:
             stribeck_velocity_rad_s=p["friction.stribeck_velocity_rad_s"],
         )
         self._q = math.radians(p["encoder_resolution_deg"])
-        was_on = getattr(self, "_a_v", None) is not None
-        self._a_v = math.exp(-2.0 * math.pi * p["velocity_filter_hz"] * h) if p["velocity_filter_hz"] > 0 else None
-        if self._a_v is not None:                          # exact one pole for a rate linear over the substep
-            g = 1.0 - (1.0 - self._a_v) / (2.0 * math.pi * p["velocity_filter_hz"] * h)
-            self._foh = (self._a_v, 1.0 - self._a_v - g, g)  # y1 = a y0 + c0 x0 + c1 x1
-        if self._a_v is not None and not was_on and hasattr(self, "_env"):   # switched on while running: start at the true rates
+        was_on = getattr(self, "_foh", None) is not None
+        self._foh: Optional[Tuple[float, float, float]] = None  # rate filter off
+        if p["velocity_filter_hz"] > 0:                    # exact one pole for a rate linear over the substep
+            wh = 2.0 * math.pi * p["velocity_filter_hz"] * h
+            a = math.exp(-wh)
+            g = 1.0 - (1.0 - a) / wh
+            self._foh = (a, 1.0 - a - g, g)                # y1 = a y0 + c0 x0 + c1 x1
+        if self._foh is not None and not was_on and hasattr(self, "_env"):   # switched on while running: start at the true rates
             self._v_f = [self._phi_a_dot, self.true.N * self._env.theta_dot]
         self._vmax = p["v_supply"] if on["saturation"] else math.inf
         self._ilim = (tp.R * p["i_max_a"], tp.K_t) if p["enable.current_limit"] else None
@@ -300,8 +302,8 @@ class OSLTestbed:
             t=self._k * self.T_s,
             phi_a=self._quantise(self._phi_a + na),
             phi_j=self._quantise(N * self._env.theta + nj),
-            phi_a_dot=(self._v_f[0] if self._a_v is not None else self._phi_a_dot) + nad,
-            phi_j_dot=(self._v_f[1] if self._a_v is not None else N * self._env.theta_dot) + njd,
+            phi_a_dot=(self._v_f[0] if self._foh is not None else self._phi_a_dot) + nad,
+            phi_j_dot=(self._v_f[1] if self._foh is not None else N * self._env.theta_dot) + njd,
         )
 
     def step(self, V_a: float, theta_j_cmd: float, theta_j_dot_cmd: Optional[float] = None) -> None:
@@ -361,7 +363,7 @@ class OSLTestbed:
             if st is not None:
                 st.solve(th1 - phi / N)                          # stage solved exactly for the new twist
             tf_sum += tau_f
-            if self._a_v is not None:                            # driver's rate estimate, one pole
+            if self._foh is not None:                            # driver's rate estimate, one pole
                 a, c0, c1 = self._foh
                 self._v_f = [a * self._v_f[0] + c0 * v0 + c1 * v, a * self._v_f[1] + N * (c0 * thd0 + c1 * thd1)]
                 thd0 = thd1

@@ -56,13 +56,7 @@ from typing import Any
 import numpy as np
 from scipy.linalg import expm
 
-from sea_control.core.osl_model import OSLParams
-
-
-def _knee(p: OSLParams) -> tuple:
-    Ac = np.array([[0.0, 1.0], [-p.alpha, p.beta]])
-    Ec = np.array([0.0, p.alpha])
-    return Ac, Ec
+from sea_control.core.osl_model import OSLParams, knee_ss
 
 
 def polynomial_response(p: OSLParams, h: float, order: int) -> np.ndarray:
@@ -71,11 +65,11 @@ def polynomial_response(p: OSLParams, h: float, order: int) -> np.ndarray:
     Rows: the environment's part of phi_a and phi_a' (through the spring, from
     rest), then phi_j and phi_j'.
     """
-    Ac, Ec = _knee(p)
+    Ac, _, Ec = knee_ss(p)
     hT = h * p.T_s
     n = order + 1
     M = np.zeros((2 + n, 2 + n))                      # [x_a; tau^0 .. tau^order / k!] chain of integrators
-    M[:2, :2], M[1, 2] = Ac, Ec[1]
+    M[:2, :2], M[:2, 2] = Ac, Ec[:, 0]
     for i in range(n - 1):
         M[2 + i, 3 + i] = 1.0
     E = expm(M * hT)[:2, 2:] * np.array([math.factorial(k) for k in range(n)])
@@ -152,7 +146,8 @@ def _fit_taps(p: OSLParams, design: Any, h: float, window: int, band_hz: float, 
     Z = np.zeros((n_grid, 2 * m), complex)
     Z[:, 0::2] = np.exp(-1j * np.outer(w, n * T))                     # phi_j taps
     Z[:, 1::2] = 1j * w[:, None] * Z[:, 0::2]                          # phi_j' taps
-    Ac, Ec = _knee(p)
+    Ac, _, Ec = knee_ss(p)
+    Ec = Ec[:, 0]
     eA = expm(Ac * hT)
     Tq = np.zeros((n_grid, 4), complex)
     ejw = np.exp(1j * w * hT)

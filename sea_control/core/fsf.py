@@ -30,7 +30,7 @@ from typing import Any, Dict, Mapping, Optional, Tuple
 
 import numpy as np
 
-from sea_control.core.osl_model import OSLParams, nominal_specs, params_from, zoh
+from sea_control.core.osl_model import OSLParams, knee_ss, nominal_specs, params_from, zoh
 from sea_control.core.predictor import StatePredictor
 from sea_control.params import ParamError, ParamSpec, ParamTable
 
@@ -159,8 +159,8 @@ def discrete_loop_poles(design: FSFDesign, p: OSLParams, latency_samples: int = 
     0.7673
     """
     dl = int(latency_samples)
-    Ac = np.array([[0.0, 1.0], [-p.alpha, p.beta]])
-    A, B = zoh(Ac, np.array([[0.0], [p.K_t / (p.J * p.R)]]), p.T_s)
+    Ac, Bc, _ = knee_ss(p)
+    A, B = zoh(Ac, Bc, p.T_s)
     G = design.state_gain(p)[:2]
     n = 2 + dl                                             # z = [x_k, V_{k-d}, ..., V_{k-1}]
     M = np.zeros((n, n))
@@ -214,11 +214,9 @@ def _env_model_ok(v: Mapping[str, Any]) -> Optional[str]:
     return None
 
 
-def _make_predictor(v: Mapping[str, Any], p: OSLParams, design: Optional[FSFDesign] = None) -> Optional[StatePredictor]:
+def _make_predictor(v: Mapping[str, Any], p: OSLParams, design: FSFDesign) -> Optional[StatePredictor]:
     if not v["predictor.enable"]:
         return None
-    if design is None and v["predictor.env_model"] == "bandlimited":
-        design = design_fsf(v["K_k"], v["B_k"], p, v["p2_hz"], v["limit_hz"])
     return StatePredictor(p, v["latency_samples"], v["predictor.offset_samples"], v["predictor.env_order"],
                           v["predictor.env_filter_hz"], v["predictor.env_window"], v["predictor.env_model"], design,
                           v["predictor.env_band_hz"], v["predictor.env_noise_weight"],

@@ -159,6 +159,19 @@ def testbed_ss(p: OSLParams, p_env: OSLParams | None = None) -> Tuple[Array, Arr
     return A, B, C
 
 
+def knee_ss(p: OSLParams) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The knee-motor rows of (7)-(8) with phi_j as an input: x_a' = A_c x_a + B_c V_a + E_c phi_j.
+
+    x_a = [phi_a, phi_a'] (motor frame). Returns A_c (2, 2), B_c (2, 1), E_c (2, 1).
+
+    >>> Ac, Bc, Ec = knee_ss(OSLParams())
+    >>> bool(Ac[1, 0] == -Ec[1, 0] == -OSLParams().alpha)
+    True
+    """
+    A, B, _ = testbed_ss(p)
+    return A[:2, :2], B[:2, :1], A[:2, 2:3]
+
+
 def zoh(A: Array, B: Array, T_s: float) -> Tuple[Array, Array]:
     """Zero-order-hold discretisation, eqs. (11)-(12).
 

@@ -49,16 +49,8 @@ from typing import Any, Sequence
 import numpy as np
 from scipy.linalg import expm
 
-from sea_control.core.env_fit import bandlimited_env_taps
-from sea_control.core.osl_model import OSLParams, zoh
-
-
-def _knee_matrices(p: OSLParams) -> tuple:
-    """Knee motor (7)-(8) as x_a' = Ac x_a + Bc V_a + Ec phi_j, x_a = [phi_a, phi_a']."""
-    Ac = np.array([[0.0, 1.0], [-p.alpha, p.beta]])
-    Bc = np.array([[0.0], [p.K_t / (p.J * p.R)]])
-    Ec = np.array([[0.0], [p.alpha]])
-    return Ac, Bc, Ec
+from sea_control.core.env_fit import bandlimited_env_taps, polynomial_response
+from sea_control.core.osl_model import OSLParams, knee_ss, zoh
 
 
 class StatePredictor:
@@ -126,7 +118,7 @@ class StatePredictor:
         self._L = self._fit_matrix()
         self.h = d + float(offset_samples)
         T, hT = p.T_s, self.h * p.T_s
-        Ac, Bc, Ec = _knee_matrices(p)
+        Ac, Bc, _ = knee_ss(p)
         self._Ah = expm(Ac * hT)
         # inputs: V_{k-d+i} held over [t_{k+i}, t_{k+i+1}) for i = 0..d-1, then V_k over [t_{k+d}, t_k + h T)
         self._W = np.zeros((2, d))
@@ -135,15 +127,9 @@ class StatePredictor:
             self._W[:, i] = (expm(Ac * (hT - (i + 1) * T)) @ Bi)[:, 0]
         rest = hT - d * T
         self._w = zoh(Ac, Bc, rest)[1][:, 0] if rest > 0 else np.zeros(2)
-        # phi_j(t_k + tau) = c0 + c1 tau + c2 tau^2 + c3 tau^3 -> chain of integrators driving the knee
-        M = np.zeros((6, 6))
-        M[:2, :2], M[:2, 2] = Ac, Ec[:, 0]
-        M[2, 3] = M[3, 4] = M[4, 5] = 1.0
-        E = expm(M * hT)[:2, 2:]
-        self._Ec = E @ np.diag([1.0, 1.0, 2.0, 6.0])       # multiplies [c0, c1, c2, c3]
-        self._pow = np.array([[1.0, hT, hT**2, hT**3], [0.0, 1.0, 2 * hT, 3 * hT**2]])
+        # phi_j(t_k + tau) = c0 + c1 tau + c2 tau^2 + c3 tau^3 -> [x_a env; phi_j^; phi_j'^] = P c
+        self._P = polynomial_response(p, self.h, 3)
         self.w = np.array([self._w[0], self._w[1], 0.0, 0.0])
-        self.env_model = env_model
         self._M = (bandlimited_env_taps(p, design, self.h, self.window, env_band_hz, self.order, env_noise_weight,
                                         env_sigma_phi, env_sigma_phi_dot, use_rate=env_use_rate)
                    if env_model == "bandlimited" else None)
@@ -208,23 +194,20 @@ class StatePredictor:
 
     def predict(self, x: Sequence[float]) -> np.ndarray:
         """x0 with x^ = x0 + w V_k, from x_k = [phi_a, phi_a', phi_j, phi_j'] (call once per sample)."""
-        if self._M is not None:
-            return self._predict_bandlimited(x)
-        c = self.env_coefficients(x[2], x[3])
-        xa = self._Ah @ np.array([x[0], x[1]], dtype=float) + self._W @ np.fromiter(self.buffer, float, self.d) + self._Ec @ c
-        xj = self._pow @ c
-        return np.array([xa[0], xa[1], xj[0], xj[1]])
+        env = (self._env_bandlimited(x[2], x[3]) if self._M is not None
+               else self._P @ self.env_coefficients(x[2], x[3]))            # [x_a env; phi_j^; phi_j'^]
+        xa = self._Ah @ np.array([x[0], x[1]], dtype=float) + self._W @ np.fromiter(self.buffer, float, self.d) + env[:2]
+        return np.array([xa[0], xa[1], env[2], env[3]])
 
-    def _predict_bandlimited(self, x: Sequence[float]) -> np.ndarray:
+    def _env_bandlimited(self, phi_j: float, phi_j_dot: float) -> np.ndarray:
+        """[x_a env; phi_j^; phi_j'^] from the band-limited taps (updates the history)."""
         pairs = self._pairs
-        pairs.appendleft((float(x[2]), float(x[3])))
+        pairs.appendleft((float(phi_j), float(phi_j_dot)))
         z = [c for pv in pairs for c in pv]
         p_o, v_o = pairs[-1]
         for i in range(1, self.window - len(pairs) + 1):                 # start: extend back at constant rate
             z += [p_o - i * self.T * v_o, v_o]                           # (the taps are exact on ramps)
-        env = self._M @ np.array(z)                                      # [x_a env; phi_j^; phi_j'^]
-        xa = self._Ah @ np.array([x[0], x[1]], dtype=float) + self._W @ np.fromiter(self.buffer, float, self.d) + env[:2]
-        return np.array([xa[0], xa[1], env[2], env[3]])
+        return self._M @ np.array(z)
 
     def push(self, V_a: float) -> None:
         """Record the command V_k that drives the nominal model at this sample (after :meth:`predict`).
