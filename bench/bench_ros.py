@@ -68,7 +68,7 @@ def _steal_s() -> float:
 
 
 def _offline_ratio(duration_s: float) -> float:
-    from sea_control.core.freq_id import log_frequencies, wavelet_schedule, wavelet_signal
+    from sea_control.core.freq_id import experiment_schedule, wavelet_signal
     from sea_control.experiments import osl_frequency_response as fr
     from sea_control.experiments.cli import resolve_params
     from sea_control.experiments.osl_loop import OSLLoop
@@ -77,8 +77,7 @@ def _offline_ratio(duration_s: float) -> float:
 
     cfg = fr.configurations(resolve_params(fr.tables(), load_params_file(config_path("osl_frequency_response"))))["dob_on"]
     ex = cfg["experiment"]
-    sched = wavelet_schedule(log_frequencies(ex["f_lo_hz"], ex["f_hi_hz"], ex["per_decade"]), ex["repetitions"],
-                             ex["cycles"], ex["min_wavelet_s"], ex["pause_s"])
+    sched = experiment_schedule(ex)
     loop = OSLLoop.build(cfg, seed=0)
     t0 = time.perf_counter()
     loop.run(duration_s, lambda t: wavelet_signal(t, sched, ex["amplitude_rad"]))

@@ -6,7 +6,9 @@ experiment:
   ros__parameters:
     f_lo_hz: 0.5
     f_hi_hz: 50.0
+    spacing: log             # the paper does not state its grid; linear: f_lo_hz, then every step_hz
     per_decade: 5            # 11 log-spaced wavelet frequencies, 0.5 ... 50 Hz
+    step_hz: 1.0             # spacing linear only: 0.5, 1, 2, ... 50 Hz
     repetitions: 5           # paper: 5 per frequency
     cycles: 6.0
     min_wavelet_s: 1.0

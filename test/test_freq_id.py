@@ -4,7 +4,7 @@ import pytest
 from scipy import signal
 
 from sea_control.core.freq_id import (
-    error_metrics, identify, log_frequencies, phasor_fit, table3_metrics, wavelet_schedule, wavelet_signal,
+    error_metrics, experiment_frequencies, experiment_schedule, identify, linear_frequencies, log_frequencies, phasor_fit, table3_metrics, wavelet_schedule, wavelet_signal,
 )
 from sea_control.core.walking_metrics import impedance_rmse, tracking_rmse
 
@@ -66,6 +66,21 @@ def test_phase_error_wraps():
 def test_log_frequencies_hits_band_edges():
     f = log_frequencies(0.5, 50.0, 5)
     assert f[0] == 0.5 and f[-1] == 50.0 and 5.0 in f
+
+
+def test_linear_grid_and_the_experiment_sections_choice():
+    """spacing linear: 0.5 Hz, then every multiple of step_hz; a section without ``spacing`` (a bag
+    recorded before it existed) is read as log spaced."""
+    f = linear_frequencies(0.5, 50.0, 1.0)
+    assert f.tolist() == [0.5] + [float(k) for k in range(1, 51)]
+    assert linear_frequencies(0.5, 50.0, 0.5).tolist()[:3] == [0.5, 1.0, 1.5] and linear_frequencies(0.5, 50.0, 0.5).size == 100
+    assert linear_frequencies(0.5, 12.0, 5.0).tolist() == [0.5, 5.0, 10.0]
+    ex = {"f_lo_hz": 0.5, "f_hi_hz": 50.0, "per_decade": 5, "step_hz": 2.0, "repetitions": 2, "cycles": 6.0,
+          "min_wavelet_s": 1.0, "pause_s": 2.0}
+    assert np.array_equal(experiment_frequencies(ex), log_frequencies(0.5, 50.0, 5))
+    assert np.array_equal(experiment_frequencies({**ex, "spacing": "linear"}), linear_frequencies(0.5, 50.0, 2.0))
+    sched = experiment_schedule({**ex, "spacing": "linear"})
+    assert [w.f_hz for w in sched[:4]] == [0.5, 0.5, 2.0, 2.0] and len(sched) == 2 * 26
 
 
 def test_impedance_rmse_zero_for_ideal_and_positive_for_off():

@@ -132,11 +132,13 @@ def test_walking_metrics_from_signals_picks_the_last_stride_pair():
     ("fsf_controller.p2_hz=80", "pole p2 at 80.00 Hz is above limit_hz"),
     ("fsf_controller.latency_samples=6", "conflicts with experiment.design_for_plant_latency"),
     ("experiment.paper_f_q_hz=40", "predicted unstable"),
+    ("experiment.spacing=linear --set experiment.step_hz=8", "expected <= 5 Hz, so that [0.5, 5] Hz holds more than 0.5 Hz"),
+    ("experiment.spacing=lin", "not allowed"),
 ])
 def test_invalid_set_exits_nonzero_without_summary(tmp_path, arg, reason):
     out = tmp_path / "o"
-    p = subprocess.run([sys.executable, "-m", "sea_control.experiments.cli", "osl_frequency_response", "--set", arg,
-                        "--out", str(out)], capture_output=True, text=True, timeout=120)
+    p = subprocess.run([sys.executable, "-m", "sea_control.experiments.cli", "osl_frequency_response",
+                        *[x for a in arg.split(" --set ") for x in ("--set", a)], "--out", str(out)], capture_output=True, text=True, timeout=120)
     assert p.returncode != 0
     assert reason in p.stderr and len(p.stderr.strip().splitlines()) == 1
     assert not (out / "summary.json").exists()

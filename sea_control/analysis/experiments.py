@@ -96,13 +96,12 @@ def _osl_common(sig: Mapping[str, Any], P: Mapping[str, Mapping[str, Any]]) -> D
 
 def osl_frequency_response(sig: Mapping[str, Any], P: Mapping[str, Mapping[str, Any]]) -> Tuple[Dict[str, Any], Dict[str, Any]]:
     """(metrics, series for plots) of a frequency-response bag."""
-    from sea_control.core.freq_id import identify, log_frequencies, table3_metrics, wavelet_schedule
+    from sea_control.core.freq_id import experiment_schedule, identify, table3_metrics
     from sea_control.core.fsf import FSFController, fsf_table
 
     g = _section(P, "gait_trajectory", "the wavelet schedule")
     s = _osl_common(sig, P)
-    f = log_frequencies(g["f_lo_hz"], g["f_hi_hz"], g["per_decade"])
-    sched = wavelet_schedule(f, g["repetitions"], g["cycles"], g["min_wavelet_s"], g["pause_s"])
+    sched = experiment_schedule(g)
     t_end = float(s["t"][-1]) if s["t"].size else 0.0
     done = [w for w in sched if w.t1 <= t_end]
     if not done:

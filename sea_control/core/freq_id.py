@@ -32,7 +32,7 @@ Examples
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -307,3 +307,37 @@ def log_frequencies(f_lo: float = 0.5, f_hi: float = 50.0, per_decade: int = 5) 
     """
     n = int(round(np.log10(f_hi / f_lo) * per_decade)) + 1
     return np.round(np.logspace(np.log10(f_lo), np.log10(f_hi), n), 2)
+
+
+def linear_frequencies(f_lo: float = 0.5, f_hi: float = 50.0, step_hz: float = 1.0) -> Array:
+    """f_lo [Hz], then every multiple of ``step_hz`` above f_lo up to f_hi inclusive.
+
+    The paper does not state its wavelet grid (Sec. III-A: "ranging from 0.5 to
+    50 Hz"); a linear grid weights the (0.5, 50] band towards its upper decade.
+
+    >>> linear_frequencies(0.5, 50.0, 10.0).tolist()
+    [0.5, 10.0, 20.0, 30.0, 40.0, 50.0]
+    """
+    k = np.arange(np.floor(f_lo / step_hz) + 1, np.floor(f_hi / step_hz + 1e-9) + 1)
+    return np.round(np.concatenate(([f_lo], k * step_hz)), 4)
+
+
+def experiment_frequencies(ex: Mapping[str, Any]) -> Array:
+    """The wavelet frequencies [Hz] of an ``experiment`` section.
+
+    Keys ``f_lo_hz``, ``f_hi_hz``, ``spacing`` (``"log"``, the default, or
+    ``"linear"``), ``per_decade`` (log) and ``step_hz`` (linear). A section
+    recorded before ``spacing`` existed is read as log spaced.
+
+    >>> experiment_frequencies({"f_lo_hz": 0.5, "f_hi_hz": 50.0, "per_decade": 1}).tolist()
+    [0.5, 5.0, 50.0]
+    """
+    if ex.get("spacing", "log") == "linear":
+        return linear_frequencies(ex["f_lo_hz"], ex["f_hi_hz"], ex.get("step_hz", 1.0))
+    return log_frequencies(ex["f_lo_hz"], ex["f_hi_hz"], ex["per_decade"])
+
+
+def experiment_schedule(ex: Mapping[str, Any]) -> List[Wavelet]:
+    """The wavelet schedule of an ``experiment`` section (:func:`experiment_frequencies`,
+    ``repetitions``, ``cycles``, ``min_wavelet_s``, ``pause_s``)."""
+    return wavelet_schedule(experiment_frequencies(ex), ex["repetitions"], ex["cycles"], ex["min_wavelet_s"], ex["pause_s"])

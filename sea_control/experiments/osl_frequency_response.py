@@ -31,7 +31,7 @@ from typing import Any, Dict, Mapping, Tuple
 import numpy as np
 
 from sea_control.core.dob_stability import max_stable_cutoff
-from sea_control.core.freq_id import identify, log_frequencies, table3_metrics, wavelet_schedule, wavelet_signal
+from sea_control.core.freq_id import experiment_schedule, identify, table3_metrics, wavelet_signal
 from sea_control.experiments.osl_loop import OSLLoop, osl_configurations, osl_tables, record_effective
 from sea_control.params import ParamError, ParamSpec, ParamTable
 
@@ -60,13 +60,23 @@ def table3_bands_covered(v: Mapping[str, Any]) -> Any:
     return None
 
 
+def linear_grid_fills_bands(v: Mapping[str, Any]) -> Any:
+    """A linear grid needs a frequency in (0.5, 5] Hz besides 0.5 Hz (the [0.5, 5] band)."""
+    if v.get("spacing") == "linear" and v["step_hz"] > 5.0:
+        return f"step_hz = {v['step_hz']} Hz with spacing linear: expected <= 5 Hz, so that [0.5, 5] Hz holds more than 0.5 Hz"
+    return None
+
+
 def experiment_table() -> ParamTable:
     """Section ``experiment`` of the frequency-response test."""
     S = ParamSpec
     return ParamTable("experiment", [
         S("f_lo_hz", 0.5, "lowest wavelet frequency", "Hz", 0.01, 200.0),
         S("f_hi_hz", 50.0, "highest wavelet frequency", "Hz", 0.01, 220.0),
-        S("per_decade", 5, "log-spaced frequencies per decade (0.5, 5, 50 Hz always included)", "", 1, 50),
+        S("spacing", "log", "wavelet frequency grid: log (per_decade) or linear (step_hz); the paper does not state its grid",
+          "", choices=("log", "linear")),
+        S("per_decade", 5, "log-spaced frequencies per decade (0.5, 5, 50 Hz always included); spacing log", "", 1, 50),
+        S("step_hz", 1.0, "linear grid: f_lo_hz, then every multiple of step_hz up to f_hi_hz; spacing linear", "Hz", 0.05, 50.0),
         S("repetitions", 5, "wavelets per frequency (paper: 5)", "", 1, 50),
         S("cycles", 6.0, "sine cycles per wavelet (first/last cycle tapered and not fitted)", "", 3.0, 100.0),
         S("min_wavelet_s", 1.0, "shortest wavelet duration", "s", 0.0, 100.0),
@@ -78,7 +88,7 @@ def experiment_table() -> ParamTable:
         S("cutoff_scan_max_hz", 220.0, "upper end of the max-stable-cutoff scan", "Hz", 1.0, 225.0),
         S("run_paper_configs", True, "also run dob_off and dob_paper (the paper's controller)", ""),
         S("compare_predictor", True, "also run dob_on_predictor: our DOB with the FSF on the d-step prediction", ""),
-    ], checks=(table3_bands_covered,))
+    ], checks=(table3_bands_covered, linear_grid_fills_bands))
 
 
 def tables() -> Dict[str, ParamTable]:
@@ -105,8 +115,7 @@ def frequency_response(cfg: Mapping[str, Mapping[str, Any]], seed: int = 0, chec
     ex = cfg["experiment"]
     loop = OSLLoop.build(cfg, seed=seed, check=check)
     rho = loop.spectral_radius()
-    f = log_frequencies(ex["f_lo_hz"], ex["f_hi_hz"], ex["per_decade"])
-    sched = wavelet_schedule(f, ex["repetitions"], ex["cycles"], ex["min_wavelet_s"], ex["pause_s"])
+    sched = experiment_schedule(ex)
     amp = ex["amplitude_rad"]
     r = loop.run(sched[-1].t1 + 0.1, lambda t: wavelet_signal(t, sched, amp))
     num, den = loop.fsf.design.compliance_tf()                       # (26)

@@ -83,13 +83,12 @@ def _osl_fr_table():
 
 def _osl_fr(values: Mapping[str, Any], section: Callable[[str], Dict[str, Any]]) -> OSLSource:
     """The wavelet schedule of :func:`sea_control.experiments.osl_frequency_response.frequency_response`."""
-    from sea_control.core.freq_id import log_frequencies, wavelet_schedule, wavelet_signal
+    from sea_control.core.freq_id import experiment_schedule, wavelet_signal
     from sea_control.core.osl_model import params_from
 
     ex = values
     p = params_from(dict(values))
-    f = log_frequencies(ex["f_lo_hz"], ex["f_hi_hz"], ex["per_decade"])
-    sched = wavelet_schedule(f, ex["repetitions"], ex["cycles"], ex["min_wavelet_s"], ex["pause_s"])
+    sched = experiment_schedule(ex)
     amp = ex["amplitude_rad"]
     return OSLSource(p.T_s, p.N, _osl_lead(section("fsf_controller")), lambda t: wavelet_signal(t, sched, amp),
                      None, sched[-1].t1 + 0.1)
