@@ -33,7 +33,7 @@ from __future__ import annotations
 import math
 import sys
 import time
-from typing import Any, Dict, List, Optional, Sequence, Tuple
+from typing import Any, Collection, Dict, List, Optional, Sequence, Tuple
 
 from sea_control.contract import Contract, load_contract
 from sea_control.nodes.diag import Faults, LoopStats, to_status_values
@@ -115,6 +115,35 @@ def _ros_args_overrides(argv: Sequence[str], node_name: str) -> Dict[str, Dict[s
 
             out["-p"][k] = yaml.safe_load(v) if v else ""
     return out
+
+
+def check_overrides(name: str, table: ParamTable, argv: Sequence[str], skip: Collection[str] = ("use_sim_time",),
+                    foreign: Sequence[ParamSpec] = (), hint: Optional[str] = None) -> None:
+    """Validate the params-file section of node ``name`` and its ``-p`` values against ``table``.
+
+    Names in ``skip`` and ``qos_overrides.*`` are not checked. ``foreign``: specs of
+    parameters another node uses (:attr:`SeaNode.FOREIGN_SPECS`), checked for type and
+    range when ``table`` lacks them. ``hint``: appended to the reason for a params-file
+    name ``table`` does not have.
+    Raises ParamError with the table's reason (unknown name, type, range) and where it came from.
+    """
+    ov = _ros_args_overrides(argv, name)
+    others = {s.name: s for s in foreign if s.name not in table}
+    for src, vals in (("params file", ov["node"]), ("-p", ov["-p"])):
+        for k, v in vals.items():
+            if k in skip or k.startswith("qos_overrides."):
+                continue
+            if k in others:
+                try:
+                    r = others[k].check_range(others[k].coerce(v), prefix=f"{name}.")
+                except ParamError as e:
+                    r = f"{name}.{e}"
+            else:
+                r = table.validate_one(k, v)
+                if r and hint is not None and k not in table and src == "params file":
+                    r += hint
+            if r:
+                raise ParamError(f"{src}: {r}")
 
 
 class SeaNode(Node):
@@ -208,29 +237,12 @@ class SeaNode(Node):
         return p.value
 
     def _check_overrides(self, argv: Sequence[str]) -> None:
+        model = getattr(self, "model", None)  # the read-only switch that chose this table (dob, plant_sim)
+        hint = None if model is None else f" (the table of model {model!r}: is the params file for another model?)"
         try:
-            ov = _ros_args_overrides(argv, self.NODE_NAME)
+            check_overrides(self.NODE_NAME, self.table, argv, skip=_COMMON, foreign=self.FOREIGN_SPECS, hint=hint)
         except ParamError as e:
             raise StartupError(str(e)) from None
-        foreign = {s.name: s for s in self.FOREIGN_SPECS if s.name not in self.table}
-        for src, vals in (("params file", ov["node"]), ("-p", ov["-p"])):
-            for k, v in vals.items():
-                if k in _COMMON or k.startswith("qos_overrides."):
-                    continue
-                if k in foreign:
-                    try:
-                        r = foreign[k].check_range(foreign[k].coerce(v), prefix=f"{self.NODE_NAME}.")
-                    except ParamError as e:
-                        r = f"{self.NODE_NAME}.{e}"
-                    if r:
-                        raise StartupError(f"{src}: {r}")
-                    continue
-                r = self.table.validate_one(k, v)
-                if r:
-                    model = getattr(self, "model", None)  # the read-only switch that chose this table (dob, plant_sim)
-                    if model is not None and k not in self.table and src == "params file":
-                        r += f" (the table of model {model!r}: is the params file for another model?)"
-                    raise StartupError(f"{src}: {r}")
 
     def _pre_set(self, params: List[Parameter]) -> List[Parameter]:
         """Runs before rclpy's descriptor checks: count (and log) a rejection those would make too."""

@@ -21,7 +21,7 @@ from typing import Any, List, Mapping, Optional, Sequence, Type
 import rclpy
 
 from sea_control.nodes import rt_sched
-from sea_control.nodes.base import COMMON_SPECS, SeaNode, StartupError, _ros_args_overrides
+from sea_control.nodes.base import COMMON_SPECS, SeaNode, StartupError, _ros_args_overrides, check_overrides
 from sea_control.params import ParamError, ParamSpec, ParamTable
 
 __all__ = ["run_nodes", "run_node", "offline_table", "usage", "usage_text", "wants_help", "check_overrides"]
@@ -85,21 +85,6 @@ def wants_help(argv: Sequence[str]) -> bool:
     """``-h``/``--help`` among the program's own arguments (before ``--ros-args``)."""
     own = _own_args(argv)
     return "-h" in own or "--help" in own
-
-
-def check_overrides(name: str, table: ParamTable, argv: Sequence[str], skip: Sequence[str] = ("use_sim_time",)) -> None:
-    """Validate the params-file section of node ``name`` and its ``-p`` values against ``table``.
-
-    Raises ParamError with the table's reason (unknown name, type, range) and where it came from.
-    """
-    ov = _ros_args_overrides(argv, name)
-    for src, vals in (("params file", ov["node"]), ("-p", ov["-p"])):
-        for k, v in vals.items():
-            if k in skip or k.startswith("qos_overrides."):
-                continue
-            r = table.validate_one(k, v)
-            if r:
-                raise ParamError(f"{src}: {r}")
 
 
 def _make_executor(kind: str) -> Any:
