@@ -34,6 +34,7 @@ import sys
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional, Tuple
 
+from sea_control.analysis import caveats
 from sea_control.bagio import BagError, BagReader, find_mcap
 from sea_control.params import writable_dir
 
@@ -192,19 +193,14 @@ def render(summaries: List[Dict[str, Any]], fmt: str = "table") -> str:
     th = ["bag", "topic", "count", "missing (k)", "missing (DDS seq)", "recv interval p99 [s]"]
     lines: List[str] = []
     for s in summaries:
-        rec = s["recovery"]
-        state = "bag file intact" if rec["complete"] else (f"TRUNCATED: {rec['reason']}; recovered {rec['messages_recovered']} messages "
-                                                    f"in {rec['chunks_read']} chunks, lost {rec['bytes_lost']} bytes"
-                                                    + (f" ({rec['chunks_damaged']} damaged chunk(s) skipped, the rest read)"
-                                                       if rec.get("chunks_damaged") else ""))
+        state = caveats.truncated(s["recovery"]) or "bag file intact"
         if s["experiment"] == "generic":
             state += "; no known experiment in the recorded parameters: run statistics only, no experiment metrics"
         cov = s.get("coverage") or {}
         if cov.get("complete"):
             state += f"; all {cov['samples_expected']} samples of the run"
-        elif cov.get("complete") is False:
-            state += (f"; INCOMPLETE RUN: {cov['samples_recorded']} of {cov['samples_expected']} samples recorded "
-                      f"(the run or the recorder stopped early)")
+        elif inc := caveats.incomplete(cov):
+            state += f"; {inc}"
         lt = s["loop_timing"].get("latency") or {}
         lines.append(f"{s['bag']}: {s['experiment']} / {s['model']} / {s['configuration'] or '-'}; {state}; "
                      f"loop latency p50 {_fmt(lt.get('p50_s'))} s p99 {_fmt(lt.get('p99_s'))} s; "

@@ -7,6 +7,8 @@ import json
 from pathlib import Path
 from typing import Any, List, Mapping, Sequence
 
+from sea_control.analysis import caveats
+
 
 def _md_table_to_html(md: str) -> str:
     out, rows = [], []
@@ -35,16 +37,9 @@ def write_report(path: Path, summaries: Sequence[Mapping[str, Any]], files: Sequ
                         f'(also {f.with_suffix(".svg").name})</figcaption></figure>')
     warn = ""
     for s in summaries:
-        r = s["recovery"]
-        if not r["complete"]:
-            skipped = (f' ({r["chunks_damaged"]} damaged chunk(s) skipped, the rest read)' if r.get("chunks_damaged") else "")
-            warn += (f'<p class="warn">{html.escape(s["bag"])} is TRUNCATED ({html.escape(r["reason"])}): analysed '
-                     f'{r["messages_recovered"]} messages in {r["chunks_read"]} complete chunks; {r["bytes_lost"]} bytes '
-                     f'were lost{skipped}.</p>')
-        cov = s.get("coverage") or {}
-        if cov.get("complete") is False:
-            warn += (f'<p class="warn">{html.escape(s["bag"])} holds {cov["samples_recorded"]} of the run\'s '
-                     f'{cov["samples_expected"]} samples: the run or the recorder stopped early.</p>')
+        for text in (caveats.truncated(s["recovery"]), caveats.incomplete(s.get("coverage") or {})):
+            if text:
+                warn += f'<p class="warn">{html.escape(s["bag"])}: {html.escape(text)}.</p>'
     params = "".join(f"<details><summary>recorded parameters of {html.escape(s['bag'])}</summary><pre>"
                      f"{html.escape(json.dumps(s.get('parameters', {}), indent=1, default=str))}</pre></details>" for s in summaries)
     doc = f"""<!DOCTYPE html>

@@ -1,0 +1,28 @@
+"""What a ``sea_analyze`` summary says about a bag cut short or a run stopped early.
+
+One wording, as plain text, for the table :func:`sea_control.analysis.cli.render`
+prints and the warnings of ``report.html`` (:func:`sea_control.analysis.report.write_report`,
+which escapes it): the ``recovery`` facts (why the bag is truncated, messages
+recovered, chunks read, bytes lost, damaged chunks skipped) and the ``coverage``
+facts (samples recorded of those the run should have).
+"""
+from __future__ import annotations
+
+from typing import Any, Mapping, Optional
+
+
+def truncated(rec: Mapping[str, Any]) -> Optional[str]:
+    """``TRUNCATED: ...`` from a summary's ``recovery``; None for an intact bag file."""
+    if rec["complete"]:
+        return None
+    skipped = f" ({rec['chunks_damaged']} damaged chunk(s) skipped, the rest read)" if rec.get("chunks_damaged") else ""
+    return (f"TRUNCATED: {rec['reason']}; recovered {rec['messages_recovered']} messages "
+            f"in {rec['chunks_read']} chunks, lost {rec['bytes_lost']} bytes{skipped}")
+
+
+def incomplete(cov: Mapping[str, Any]) -> Optional[str]:
+    """``INCOMPLETE RUN: ...`` from a summary's ``coverage``; None unless the bag is known to hold less than the run."""
+    if cov.get("complete") is not False:
+        return None
+    return (f"INCOMPLETE RUN: {cov['samples_recorded']} of {cov['samples_expected']} samples recorded "
+            f"(the run or the recorder stopped early)")
