@@ -24,10 +24,12 @@ fsf_controller:
     # V_des = V_ff + V_c (the DOB makes the plant act like the nominal model driven by
     # V_des). compare_predictor also runs it on the measured state (dob_on_no_predictor).
     predictor.enable: true
+    predictor.env_order: 2   # phi_j extrapolated at constant acceleration: with the DOB in the loop the cubic
+                             # Hermite's gain peak above 20 Hz costs 4-16 points in (0.5, 50] (session 6)
 dob:
   ros__parameters:
     enabled: true
     variant: zpet            # widest computed stable bandwidth (osl_dob_variants)
     f_q_hz: 120.0            # about half of Nyquist (225 Hz); the errors fall monotonically from 45 to 200 Hz
     zeta: 0.7
-    q_dc: 0.9                # leaky Q: no integral action, so stiction cannot sustain hunting
+    q_dc: 0.95               # leaky Q: no integral action, so stiction cannot sustain hunting (0.95: no hunting, tested)

@@ -17,10 +17,11 @@ gait_trajectory:
 fsf_controller:
   ros__parameters:
     predictor.enable: true   # as in osl_frequency_response.yaml (our default design)
+    predictor.env_order: 2
 dob:
   ros__parameters:
     enabled: true
     variant: zpet
     f_q_hz: 120.0            # about half of Nyquist (225 Hz); the errors fall monotonically from 45 to 200 Hz
     zeta: 0.7
-    q_dc: 0.9                # leaky Q: no integral action, so stiction cannot sustain hunting
+    q_dc: 0.95               # leaky Q: no integral action, so stiction cannot sustain hunting (0.95: no hunting, tested)

@@ -8,7 +8,8 @@ from sea_control.core.osl_model import OSLParams
 from sea_control.experiments import osl_frequency_response as fr
 from sea_control.experiments.cli import resolve_params
 from sea_control.experiments.osl_loop import OSLLoop
-from sea_control.params import ParamError
+from sea_control.params import ParamError, load_params_file
+from sea_control.share import config_path
 
 P = OSLParams()
 
@@ -76,16 +77,16 @@ def test_bad_parameters_rejected_with_reasons():
     with pytest.raises(ParamError, match="zeta"):
         obs.set_params({"zeta": -1.0})
     assert obs.params["zeta"] == 0.7           # nothing changed
-    with pytest.raises(ParamError, match="q_dc = 0.9 with variant = paper: expected 1.0"):
+    with pytest.raises(ParamError, match="q_dc = 0.95 with variant = paper: expected 1.0"):
         obs.set_params({"variant": "paper"})     # q_dc would be silently ignored by (21)
     obs.set_params({"variant": "paper", "q_dc": 1.0})
     assert obs.params["variant"] == "paper"
 
 
 def _params(plant=None, dob=None, fsf=None, exp=None):
-    """Calibrated testbed, our default design (FSF predictor on), short wavelet test."""
-    return resolve_params(fr.tables(), None, {
-        "plant_sim": dict(plant or {}), "dob": dict(dob or {}), "fsf_controller": dict({"predictor.enable": True}, **(fsf or {})),
+    """Calibrated testbed, our default design (config/osl_frequency_response.yaml), short wavelet test."""
+    return resolve_params(fr.tables(), load_params_file(config_path("osl_frequency_response")), {
+        "plant_sim": dict(plant or {}), "dob": dict(dob or {}), "fsf_controller": dict(fsf or {}),
         "experiment": dict({"per_decade": 1, "repetitions": 2, "pause_s": 0.5, "f_hi_hz": 5.01}, **(exp or {}))})
 
 
@@ -100,11 +101,11 @@ def test_dob_reduces_friction_induced_error():
     assert e_on < e_off / 3.0
 
 
-@pytest.mark.parametrize("q_dc,hunts", [(0.9, False), (1.0, True)])
+@pytest.mark.parametrize("q_dc,hunts", [(0.9, False), (0.95, False), (1.0, True)])
 def test_no_hunting_after_growing_burst_with_stiction(q_dc, hunts):
     """A perturbation burst of growing amplitude, then rest, on the calibrated testbed (stiction on).
 
-    Our default leaky DOB (q_dc 0.9) leaves no limit cycle; the integral DOB
+    Our default leaky DOB (q_dc 0.95; 0.9 before session 6) leaves no limit cycle; the integral DOB
     (q_dc = 1, Q(1) = 1 as in (18)) hunts: that case documents why the default is leaky.
     """
     params = _params(dob={"q_dc": q_dc})
@@ -123,6 +124,6 @@ def test_no_hunting_after_growing_burst_with_stiction(q_dc, hunts):
     print(f"q_dc = {q_dc}: residual oscillation amplitude after the burst: {amp:.4f} N m (spring torque)")
     assert not r["diverged"]
     if hunts:
-        assert amp > 0.05                         # 0.099 N m at f_q 120 Hz (0.16 at 60 Hz)
+        assert amp > 0.05                         # 0.21 N m (the Hermite extrapolation: 0.099; at 60 Hz 0.16)
     else:
         assert amp < 0.05

@@ -110,7 +110,7 @@ BAD = [
     ("fsf_controller", ["-p", "K_k:=stiff"], "K_k"),
     ("fsf_controller", ["-p", "predictor.enable:=true", "-p", "predictor.env_model:=bandlimited"], "expected >= 4, e.g. 16"),
     ("dob", ["-p", "variant:=paper", "-p", "q_dc:=1.0", "-p", "f_q_hz:=60.0"], "predicted unstable"),
-    ("dob", ["-p", "variant:=paper"], "q_dc = 0.9 with variant = paper: expected 1.0"),
+    ("dob", ["-p", "variant:=paper"], "q_dc = 0.95 with variant = paper: expected 1.0"),
     ("gait_trajectory", ["-p", "nominal.N:=0.5"], "nominal.N = 0.5 is out of range"),
     ("plant_sim", ["-p", "model:=osl"], "plant_sim.model = 'osl' is not allowed"),
     ("state_estimator", ["-p", "estimator:=kalman_rls"], "state_estimator.estimator = 'kalman_rls' is not allowed"),

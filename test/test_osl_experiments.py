@@ -54,10 +54,11 @@ def test_paper_dob_limits_and_validation(freq_summary):
 
 
 def test_default_design_targets(freq_summary):
-    """Targets of issue 2 sec. 8 for our default design (full run: 2.1 %, 3.8 %, 23.9 %).
+    """Targets of issue 2 sec. 8 for our default design (full run: 0.7 %, 4.5 %, 19.7 %).
 
-    The short run here has 5 frequencies instead of 11 and measures 2.1 %, 4.4 %, 24.6 %;
-    the targets themselves are asserted (with f_q = 60 Hz the short run gave 25.7 % here).
+    The short run here has 5 frequencies instead of 11 and measures 0.67 %, 6.1 %, 20.1 %;
+    the targets themselves are asserted (the session-5 default, Hermite extrapolation and
+    q_dc 0.9, gave 2.1 %, 4.4 %, 24.6 % here; with f_q = 60 Hz 25.7 %).
     """
     m = freq_summary["metrics"]
     assert freq_summary["parameters"]["fsf_controller"]["predictor.enable"]
@@ -68,24 +69,54 @@ def test_default_design_targets(freq_summary):
     assert m["dob_on"]["0.5-50"]["combined_rmspe_pct"] < 25.0
 
 
-def test_bandlimited_predictor_wins_at_plausible_friction_and_not_at_the_calibrated():
-    """The band-limited phi_j predictor (fsf_controller.predictor.env_model) against the default Hermite,
-    our DOB on, short run. At a dry friction of 0.5 / 0.6 N m at the motor (about 10x an ActPack's, still
-    plausible) it measures 0.37 % vs 4.51 % magnitude RMSPE over [0.5, 5] Hz and 18.4 % vs 21.9 % combined
-    over (0.5, 50]. On the calibrated testbed (4.15 / 4.64 N m) it loses: 8.1 % vs 4.5 % over [0.5, 5],
-    which is why the calibrated default keeps the Hermite (docs/readme/osl_plant_fsf_gait.md)."""
+def test_default_design_meets_the_high_band_target_on_a_linear_grid():
+    """The paper does not state its wavelet grid. On a linear one (experiment.spacing linear, every
+    2 Hz here, 1 repetition) the (0.5, 50] band leans on its upper decade: our default measures
+    18.3 % combined (target < 25 %); the session-5 default (Hermite extrapolation, q_dc 0.9) 27.7 %."""
+    ex = {"spacing": "linear", "step_hz": 2.0, "repetitions": 1, "pause_s": 1.0, "run_paper_configs": False,
+          "compare_predictor": False}
+    s = run_experiment("osl_frequency_response", {"experiment": ex})
+    assert s["parameters"]["experiment"]["spacing"] == "linear"
+    m = s["metrics"]["dob_on"]
+    assert m["0.5-50"]["combined_rmspe_pct"] < 25.0
+    assert m["0.5-5"]["magnitude_rmspe_pct"] < 7.7 and m["0.5"]["magnitude_rmspe_pct"] <= 3.0
+    old = run_experiment("osl_frequency_response", {"experiment": ex, "dob": {"q_dc": 0.9},
+                                                    "fsf_controller": {"predictor.env_order": 3}})
+    assert old["metrics"]["dob_on"]["0.5-50"]["combined_rmspe_pct"] > 25.0
+
+
+def test_phi_j_extrapolation_order_2_default_against_hermite_and_bandlimited():
+    """The phi_j extrapolation of the FSF predictor (fsf_controller.predictor.env_order / env_model), our
+    DOB on, short run (5 frequencies), at the calibrated friction (4.15 / 4.64 N m at the motor) and at a
+    plausible one (0.5 / 0.6 N m). Measured, magnitude RMSPE over [0.5, 5] Hz and combined over (0.5, 50]:
+
+    ============  ==================  ===================
+    extrapolation  calibrated           plausible
+    ============  ==================  ===================
+    order 2       6.1 % / 20.1 %      1.4 % / 11.5 %
+    Hermite (3)   3.1 % / 24.9 %      5.0 % / 22.0 %
+    band-limited  6.7 % / 26.5 %      0.8 % / 18.5 %
+    ============  ==================  ===================
+
+    With the DOB in the loop the cubic Hermite's gain peak above 20 Hz costs the high band; the
+    constant-acceleration extrapolation (the default since session 6) is best there at both frictions.
+    The Hermite keeps the lowest [0.5, 5] Hz error on the calibrated testbed, the band-limited predictor
+    at plausible friction (docs/readme/osl_plant_fsf_gait.md)."""
     ex = {**SHORT, "run_paper_configs": False}
-    bl = {"predictor.env_model": "bandlimited", "predictor.env_window": 16}
+    bl = {"predictor.env_model": "bandlimited", "predictor.env_window": 16, "predictor.env_order": 3}
     out = {}
-    for name, fx in (("hermite", {}), ("bandlimited", bl)):
+    for name, fx in (("order2", {}), ("hermite", {"predictor.env_order": 3}), ("bandlimited", bl)):
         for fric, (c, st) in (("plausible", (0.5, 0.6)), ("calibrated", (4.15, 4.64))):
             s = run_experiment("osl_frequency_response", {"experiment": ex, "fsf_controller": fx,
                                                           "plant_sim": {"friction.coulomb_nm": c, "friction.stiction_nm": st}})
+            assert s["parameters"]["fsf_controller"]["predictor.env_order"] == (2 if name == "order2" else 3)
             out[name, fric] = s["metrics"]["dob_on"]
-    h, b = out["hermite", "plausible"], out["bandlimited", "plausible"]
-    assert b["0.5-5"]["magnitude_rmspe_pct"] < 1.0 and b["0.5-5"]["magnitude_rmspe_pct"] < 0.25 * h["0.5-5"]["magnitude_rmspe_pct"]
-    assert b["0.5-50"]["combined_rmspe_pct"] < h["0.5-50"]["combined_rmspe_pct"] - 2.0
-    assert out["bandlimited", "calibrated"]["0.5-5"]["magnitude_rmspe_pct"] > out["hermite", "calibrated"]["0.5-5"]["magnitude_rmspe_pct"]
+    hi = {k: v["0.5-50"]["combined_rmspe_pct"] for k, v in out.items()}
+    lo = {k: v["0.5-5"]["magnitude_rmspe_pct"] for k, v in out.items()}
+    for fric in ("plausible", "calibrated"):
+        assert hi["order2", fric] < hi["hermite", fric] - 3.0 and hi["order2", fric] < hi["bandlimited", fric] - 3.0, hi
+    assert lo["order2", "calibrated"] < 7.7 and lo["hermite", "calibrated"] < lo["order2", "calibrated"], lo
+    assert lo["bandlimited", "plausible"] < lo["order2", "plausible"] < 0.5 * lo["hermite", "plausible"], lo
 
 
 def test_walking_runs_and_reports(tmp_path):
@@ -93,7 +124,7 @@ def test_walking_runs_and_reports(tmp_path):
     m, per = s["metrics"], s["metrics"]["per_config"]
     for k in ("impedance_rmse_nm", "angle_tracking_rmse_deg", "torque_tracking_rmse_nm"):
         assert math.isfinite(m[k]) and m[k] > 0.0, k
-    # measured (4 strides, seed 0): 0.71 Nm, 1.7e-4 deg, 1.12 Nm; paper's DOB 1.02, DOB off 1.10 Nm
+    # measured (4 strides, seed 0): 0.75 Nm, 1.7e-4 deg, 1.19 Nm (session 5 default: 0.71, 1.12); paper's DOB 1.02, DOB off 1.10 Nm
     assert m["impedance_rmse_nm"] < 1.0                     # target (paper: 4.17 Nm)
     assert m["angle_tracking_rmse_deg"] < 1e-3              # ideal environment motor: theta_j imposed
     assert m["torque_tracking_rmse_nm"] < 1.5
@@ -144,20 +175,22 @@ def test_invalid_set_exits_nonzero_without_summary(tmp_path, arg, reason):
     assert not (out / "summary.json").exists()
 
 
-def test_lagging_rate_estimate_breaks_the_hermite_not_the_position_only_predictor():
+def test_lagging_rate_estimate_breaks_the_hermite_not_the_default_or_position_only_predictor():
     """A one-pole lag of 80 Hz in the driver's rate estimate (plant_sim.velocity_filter_hz; the paper
     says the ActPack differentiates, not how) at friction 0.5 / 0.6 N m, our DOB on, short run.
-    The Hermite's phi_j extrapolation mixes positions and rates: [0.5, 5] Hz magnitude RMSPE goes from
-    4.5 % to 48 %. The band-limited predictor on positions only (predictor.env_use_rate false) does not
-    use the rate: 0.47 % -> 0.40 %."""
+    The Hermite's phi_j extrapolation (env_order 3) mixes positions and rates: [0.5, 5] Hz magnitude
+    RMSPE goes from 5.0 % to 48 %. The default constant-acceleration extrapolation (env_order 2) goes
+    from 1.4 % to 2.5 %. The band-limited predictor on positions only (predictor.env_use_rate false,
+    exact to cubics) does not use the rate: 0.47 % -> 0.40 %."""
     ex = {**SHORT, "run_paper_configs": False}
-    pos = {"predictor.env_model": "bandlimited", "predictor.env_window": 16, "predictor.env_use_rate": False}
+    pos = {"predictor.env_model": "bandlimited", "predictor.env_window": 16, "predictor.env_use_rate": False,
+           "predictor.env_order": 3}
     mag = {}
-    for name, fx in (("hermite", {}), ("positions", pos)):
+    for name, fx in (("hermite", {"predictor.env_order": 3}), ("default", {}), ("positions", pos)):
         for fv in (0.0, 80.0):
             s = run_experiment("osl_frequency_response", {"experiment": ex, "fsf_controller": fx, "plant_sim": {
                 "friction.coulomb_nm": 0.5, "friction.stiction_nm": 0.6, "velocity_filter_hz": fv}})
             mag[name, fv] = s["metrics"]["dob_on"]["0.5-5"]["magnitude_rmspe_pct"]
     assert mag["hermite", 80.0] > 3.0 * mag["hermite", 0.0] and mag["hermite", 80.0] > 15.0, mag
+    assert mag["default", 80.0] < 4.0 and mag["default", 80.0] < 0.2 * mag["hermite", 80.0], mag
     assert mag["positions", 80.0] < 1.0 and abs(mag["positions", 80.0] - mag["positions", 0.0]) < 0.5, mag
-

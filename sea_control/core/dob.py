@@ -268,7 +268,7 @@ def dob_table() -> ParamTable:
         S("enabled", True, "DOB on (V_cmd = V_des - V^_d) or off (V^_d = 0)", ""),
         S("f_q_hz", 120.0, "Q-filter cutoff f_q (18) (default: our design, about half of Nyquist at 450 Hz)", "Hz", 0.1, 220.0),
         S("zeta", 0.7, "Q-filter damping ratio zeta (18)", "", 0.05, 10.0),
-        S("q_dc", 0.9, "DC gain of Q (1 as in (18); < 1 leaky: no integral action, no stiction hunting; latency-aware variants only)", "", 0.0, 1.0, min_exclusive=True),
+        S("q_dc", 0.95, "DC gain of Q (1 as in (18); < 1 leaky: no integral action, no stiction hunting; latency-aware variants only)", "", 0.0, 1.0, min_exclusive=True),
         S("variant", "zpet", "discretisation: paper (21) as printed, or a latency-aware inverse", "", choices=VARIANTS),
         S("latency_samples", 1, "loop latency d the DOB is designed for (set to the plant's)", "samples", 1, 50),
         S("v_supply", 48.0, "driver supply: V_cmd = V_des - V^_d is clipped at +-v_supply, and the latency-aware variants feed the clipped command back (anti-windup); set to the plant's", "V", 1.0, 1e4),
