@@ -32,7 +32,8 @@ qos_profiles:
   # lockstep runs: nothing may be lost (the recorder's count must equal the publisher's).
   # keep_all: a reliable writer keeps every sample until each reader has it, so a slow
   # reader (the recorder under load) slows the run down instead of losing messages
-  # (keep_last 100 lost 43-206 of 3000 at 1.5 kHz on a loaded machine); depth is unused
+  # (keep_last 100 lost 43-206 of 3000 at 1.5 kHz on a loaded machine); depth is unused.
+  # Only while the writer lives: the plant exits once every sample is acknowledged
   control:       {reliability: reliable, history: keep_all, depth: 100, durability: volatile}
   # real-time runs: the latest value is all that matters (measured: best effort depth 1
   # keeps 450 Hz through 5 processes)

@@ -169,6 +169,13 @@ def test_drain_waits_for_the_last_sample_of_every_per_sample_topic(capsys) -> No
     t0 = time.monotonic()
     assert recorder.drain(node, spin_once) == ["/osl/reference"] and time.monotonic() - t0 >= 0.2
     assert "/osl/reference" in capsys.readouterr().err
+    # a topic with a matched publisher but nothing recorded yet (the recorder was behind from the start) lags too
+    node._sea_last.pop("/osl/reference")
+    node._sea_ps_subs = {"/osl/reference": SimpleNamespace(get_publisher_count=lambda: 1),
+                         "/osl/environment_command": SimpleNamespace(get_publisher_count=lambda: 0)}
+    assert recorder.lagging(node) == ["/osl/reference"]
+    assert recorder.drain(node, spin_once) == ["/osl/reference"]
+    assert "/osl/reference (last -1 ns)" in capsys.readouterr().err
     node._sea_drain["drain.final_stamp_ns"] = -1             # no final stamp: until quiet_s without a message
     node._sea_drain.update({"drain.quiet_s": 0.1, "drain.timeout_s": 5.0})
     node._sea_t_last = time.monotonic()

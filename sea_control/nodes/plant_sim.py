@@ -14,7 +14,8 @@ republish their cached outputs for a repeated stamp, see
 :mod:`sea_control.nodes.sampling`); after ``lockstep.timeout_s`` the run stops
 (exit 3) with an error diagnostic naming the silent node: the publisher of the
 first topic of the chain that has not reached stamp t_k although its own inputs
-have. The run ends after ``n_steps`` samples (exit 0).
+have. The run ends after ``n_steps`` samples (exit 0), once every subscriber
+has acknowledged every measurement (``lockstep.ack_timeout_s``, :meth:`PlantSim.shutdown`).
 
 Real-time mode: a wall-clock timer at 1/T_s; each tick steps the plant with
 the latest command and publishes t_{k+1}, y_{k+1}. With ``lockstep.expect_nodes``
@@ -368,6 +369,22 @@ class PlantSim(SeaNode):
         self.get_logger().info("summary: " + json.dumps(self.summary()))
         self.publish_diagnostics()
         request_stop(self, status)
+
+    def shutdown(self) -> None:
+        """After a run that ended by itself, before the process (and its writer) goes: wait until every
+        subscriber has acknowledged every measurement (``lockstep.ack_timeout_s`` at most). A reliable
+        writer's unacknowledged samples die with it: the recorder, behind the graph, lost the last
+        1-157 measurements of lockstep runs. Best effort (real time) returns at once."""
+        from rclpy.duration import Duration
+
+        if not self.done:  # stopped by a signal: the run is cut short anyway
+            return
+        t0, timeout = wall(), float(self.values["lockstep.ack_timeout_s"])
+        if self.meas_pub.wait_for_all_acked(Duration(nanoseconds=int(timeout * 1e9))):
+            self.get_logger().info(f"{self.meas_topic.name}: every sample acknowledged ({wall() - t0:.2f} s after the end)")
+        else:
+            self.get_logger().warning(f"{self.meas_topic.name}: not acknowledged by every subscriber within "
+                                      f"lockstep.ack_timeout_s = {timeout} s: one may lack the last samples")
 
     def extra_status(self) -> list:
         from diagnostic_msgs.msg import KeyValue

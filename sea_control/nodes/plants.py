@@ -115,6 +115,10 @@ def node_specs() -> List[ParamSpec]:
         S("lockstep.settle_s", 0.25, "lockstep: once every expected node and every per-sample endpoint is seen, hold this long "
           "before sample 0 (DDS matching between the other nodes, e.g. estimator -> recorder, completes too)", "s", 0.0, 60.0,
           read_only=True),
+        S("lockstep.ack_timeout_s", 10.0, "end of the run: keep the process up until every subscriber has acknowledged every "
+          "measurement, this long at most (unacknowledged samples of a reliable writer die with its process; a DDS "
+          "heartbeat, every 3 s, brings the acknowledgements); best effort (real time): no wait", "s", 0.0, 600.0,
+          read_only=True),
         S("watchdog.timeout_s", 0.02, "realtime: command older than this (wall clock) -> watchdog action", "s", 1e-4, 10.0),
         S("watchdog.action", "zero_voltage", "realtime watchdog action: zero_voltage or damping", "", choices=("zero_voltage", "damping")),
         S("watchdog.damping_v_s_per_rad", 0.01, "damping mode: V_a = -gain * phi_a_dot (motor frame)", "V s/rad", 0.0, 10.0),

@@ -57,8 +57,8 @@ TABLE = ParamTable("recorder", [
     ParamSpec("executor", "single_threaded", "rclpy executor: single_threaded (records DDS sequence numbers and source "
               "times) or events (EventsExecutor: cannot deliver MessageInfo in rclpy 7.1)", read_only=True,
               choices=("single_threaded", "events")),
-    ParamSpec("drain.final_stamp_ns", -1, "on stop, keep recording until every per-sample topic seen has its message "
-              "stamped this (the run's last sample; sea_run sets it in lockstep); -1: until drain.quiet_s without a "
+    ParamSpec("drain.final_stamp_ns", -1, "on stop, keep recording until every per-sample topic seen, or with a matched "
+              "publisher, has its message stamped this (the run's last sample; sea_run sets it in lockstep); -1: until drain.quiet_s without a "
               "message", "ns", -1, 2**62, read_only=True),
     ParamSpec("drain.quiet_s", 0.5, "on stop without drain.final_stamp_ns: drained after this long without a message",
               "s", 0.0, 60.0, read_only=True),
@@ -76,12 +76,14 @@ def _stamp_ns(data: bytes) -> int:
 
 
 def lagging(node: Any) -> List[str]:
-    """Per-sample topics not yet recorded up to ``drain.final_stamp_ns`` (or all, before a quiet period)."""
+    """Per-sample topics not yet recorded up to ``drain.final_stamp_ns`` (or all, before a quiet period):
+    those recorded so far and those with a matched publisher but nothing recorded yet."""
     final = int(node._sea_drain["drain.final_stamp_ns"])
     if final < 0:
         quiet = time.monotonic() - node._sea_t_last >= float(node._sea_drain["drain.quiet_s"])
         return [] if quiet else sorted(node._sea_last)
-    return sorted(t for t, s in node._sea_last.items() if s < final)
+    published = {t for t, sub in getattr(node, "_sea_ps_subs", {}).items() if sub.get_publisher_count() > 0}
+    return sorted(t for t in set(node._sea_last) | published if node._sea_last.get(t, -1) < final)
 
 
 def drain(node: Any, spin_once: Callable[[float], None]) -> List[str]:
@@ -97,7 +99,7 @@ def drain(node: Any, spin_once: Callable[[float], None]) -> List[str]:
     late = lagging(node)
     if late:
         print(f"recorder: drain timeout after {node._sea_drain['drain.timeout_s']} s: "
-              f"{', '.join(f'{t} (last {node._sea_last[t]} ns)' for t in late)} not complete", file=sys.stderr)
+              f"{', '.join(f'{t} (last {node._sea_last.get(t, -1)} ns)' for t in late)} not complete", file=sys.stderr)
     return late
 
 
@@ -172,6 +174,7 @@ def make_node(overrides: Optional[Dict[str, Any]] = None, cli_args: Optional[Lis
     node.get_logger().info(f"recording {len(topics)} contract topics to {out}")
     with_info = p["executor"] != "events"
     node._sea_subs = []
+    node._sea_ps_subs = {}                                 # per-sample topic -> its subscription (drain: matched publishers)
     node._sea_counts = {}
     node._sea_last = {}                                    # per-sample topic -> highest header.stamp recorded [ns]
     node._sea_t_last = time.monotonic()
@@ -209,6 +212,8 @@ def make_node(overrides: Optional[Dict[str, Any]] = None, cli_args: Optional[Lis
                 note(_name, data, _ps)
 
         node._sea_subs.append(node.create_subscription(msg_class(t.type), t.name, cb, qos, raw=True))
+        if t.per_sample:
+            node._sea_ps_subs[t.name] = node._sea_subs[-1]
     node.create_timer(max(0.005, float(p["flush_period_s"]) / 2), writer.maybe_flush)
     _diagnostics(node, writer, contract)
 
