@@ -33,7 +33,8 @@ qos_profiles:
   # keep_all: a reliable writer keeps every sample until each reader has it, so a slow
   # reader (the recorder under load) slows the run down instead of losing messages
   # (keep_last 100 lost 43-206 of 3000 at 1.5 kHz on a loaded machine); depth is unused.
-  # Only while the writer lives: the plant exits once every sample is acknowledged
+  # Only from the writer's match with the reader (volatile) and while the writer lives:
+  # nodes hold their first outputs until matched, the plant exits once all is acknowledged
   control:       {reliability: reliable, history: keep_all, depth: 100, durability: volatile}
   # real-time runs: the latest value is all that matters (measured: best effort depth 1
   # keeps 450 Hz through 5 processes)

@@ -217,11 +217,12 @@ def resolve_run(scenario_file: str, sets: List[str], out: Path) -> Tuple[Dict[st
     g.update({k: v for k, v in nominal.items() if k not in g})
     p = nodes.setdefault("plant_sim", {})
     p["model"] = run["model"]
-    p["lockstep.expect_nodes"] = [n for n in run["nodes"] if n != "plant_sim"] or [""]
     nodes["recorder"] = {"output": str(out / "bag"), "model": run["model"], **nodes.get("recorder", {})}
     for n in run["nodes"]:
         nodes.setdefault(n, {})
         nodes[n]["mode"] = run["mode"]
+        if n != "recorder":  # the plant waits for them before sample 0, every node's outputs for their subscriptions
+            nodes[n]["lockstep.expect_nodes"] = [m for m in run["nodes"] if m != n] or [""]
         # the recorder's MessageInfo callbacks (DDS sequence numbers) fail under rclpy 7.1's
         # EventsExecutor ("SystemError: null argument to internal routine"): in lockstep, where
         # the counts are checked from sequence numbers, it runs single-threaded; in real time it

@@ -1,9 +1,12 @@
-"""A lockstep run loses no message at its end (real nodes, real DDS).
+"""A lockstep run loses no message at its start or its end (real nodes, real DDS).
 
-In ``test_equivalence.py``'s separate-process runs, about one run in three to four, the bag
-lacked the last 1-157 ``/osl/measurement`` messages: the plant's process ended with them not
-yet acknowledged by the recorder, and they died with its writer. The test provokes the case
-on purpose, so that it fails every time on the code before the fix.
+Both ends lost messages in ``test_equivalence.py``'s separate-process runs, about one run
+in three: the bag lacked the first 200-1242 ``/osl/voltage_desired`` messages (the FSF's
+publisher had not yet matched the recorder's subscription when it published sample 0; a
+volatile reliable writer sends a reader only what it writes after the match), or the last
+1-157 ``/osl/measurement`` messages (the plant's process ended with them not yet
+acknowledged by the recorder, and they died with its writer). These tests provoke each
+case on purpose, so that they fail every time on the code before the fix.
 """
 from __future__ import annotations
 
@@ -32,6 +35,45 @@ def _wait_for_line(p: subprocess.Popen, text: str, lines: List[str], timeout: fl
         if text in line:
             return
     raise AssertionError(f"no {text!r} in the output: {''.join(lines)[-3000:]}")
+
+
+def test_first_output_waits_until_its_subscriber_has_matched(ros_domain: int):
+    """dob computes sample 0 before anything subscribes to its output: the command is held, and
+    a subscription that matches 1 s later still receives it (before the fix it was never sent to it)."""
+    import rclpy
+    from sensor_msgs.msg import JointState
+
+    from sea_control.contract import load_contract, qos_profile
+    from sea_control.nodes.sampling import codec
+
+    c = load_contract()
+    proc = _start("dob", ["-p", "lockstep.expect_nodes:=[plant_sim]"])  # plant_sim subscribes to /osl/motor_command
+    rclpy.init(domain_id=int(os.environ["ROS_DOMAIN_ID"]))
+    node = rclpy.create_node("plant_sim")
+    got: List[int] = []
+    try:
+        ins = {"/osl/measurement": {"phi_a": 0.0, "phi_j": 0.0, "phi_a_dot": 0.0, "phi_j_dot": 0.0},
+               "/osl/voltage_desired": {"V_des": 1.0}}
+        pubs = {t: node.create_publisher(JointState, t, qos_profile(t)) for t in ins}
+        t_end = time.monotonic() + 30
+        while any(p.get_subscription_count() < 1 for p in pubs.values()) and time.monotonic() < t_end:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        for t, vals in ins.items():
+            pubs[t].publish(codec(c.topic(t)).encode(vals, 0))
+        time.sleep(1.0)  # dob has computed sample 0 by now, with no subscriber to send it to
+        node.create_subscription(JointState, "/osl/motor_command", lambda m: got.append(m.header.stamp.nanosec),
+                                 qos_profile("/osl/motor_command"))
+        t_end = time.monotonic() + 10
+        while not got and time.monotonic() < t_end:
+            rclpy.spin_once(node, timeout_sec=0.1)
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()
+        proc.send_signal(signal.SIGINT)
+        out = proc.communicate(timeout=15)[0]
+    assert proc.returncode == 0, out[-2000:]
+    assert got == [0], (got, out[-2000:])
+    assert "first sample(s) held" in out, out[-2000:]
 
 
 class _ClockProbe:

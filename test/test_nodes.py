@@ -157,9 +157,13 @@ def test_bad_params_files(tmp_path: Path, ros_domain: int):
 
 
 def test_lockstep_timeout_names_the_silent_node(tmp_path: Path, ros_domain: int):
-    """fsf_controller is not started: the plant stops (status 3) naming it."""
+    """fsf_controller is not started: the plant stops (status 3) naming it. (The run is told it has
+    plant_sim, gait_trajectory and dob only: with fsf_controller and the recorder expected, gait_trajectory
+    and dob would hold their outputs for those nodes' subscriptions and be the silent ones.)"""
     params = _resolved_params("config/run_osl_frequency_response.yaml", tmp_path)
-    others = {n: _start(n, ["--params-file", str(params)]) for n in ("gait_trajectory", "dob")}
+    run = ["plant_sim", "gait_trajectory", "dob"]
+    others = {n: _start(n, ["--params-file", str(params), "-p", f"lockstep.expect_nodes:=[{','.join(m for m in run if m != n)}]"])
+              for n in ("gait_trajectory", "dob")}
     plant = _start("plant_sim", ["--params-file", str(params), "-p", "lockstep.expect_nodes:=[gait_trajectory,dob]",
                                  "-p", "lockstep.timeout_s:=2.0"])
     try:

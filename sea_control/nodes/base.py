@@ -52,6 +52,10 @@ COMMON_SPECS = [
     ParamSpec("realtime.sched_priority", 50, "realtime mode: SCHED_FIFO priority of every thread of the node's process once its nodes are built "
               "(0: time-sharing SCHED_OTHER; without the rtprio right: a warning, and SCHED_OTHER)", "", 0, 98, read_only=True),
     ParamSpec("stale_timeout_s", 0.05, "realtime mode: a lag-1 input (the FSF's previous V_a) older than this (wall clock) is a stale-input fault", "s", 1e-4, 10.0),
+    ParamSpec("lockstep.expect_nodes", [""], "the run's other nodes ('' entries ignored; sea_run sets them): lockstep: a node's "
+              "first output waits until each output topic's publisher has matched the subscription of every one of them the "
+              "contract names as a subscriber; plant_sim also waits for them to be up before sample 0 (real time: for their "
+              "commands of sample 0)", "", read_only=True),
 ]
 _COMMON = {s.name for s in COMMON_SPECS} | {"use_sim_time"}
 

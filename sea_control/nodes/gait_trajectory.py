@@ -81,8 +81,7 @@ class GaitNode(SampleNode):
                 lead.append((p, c.encode(now, stamp)))
             lead.append((p, c.encode(nxt, stamp_next)))
         sent = cmds + lead  # the commands of sample k first (the plant needs them by its next tick), then the lead
-        for p, m in sent:
-            p.publish(m)
+        self._send(sent)
         self._record_sample(stamp, t_arr, sent)
 
 

@@ -7,15 +7,16 @@ own parameters (:func:`sea_control.nodes.plants.node_specs`).
 Lockstep mode (default): publish ``/clock`` = t_k and y_k (stamp t_k); wait
 until every command topic has a message stamped t_k; ``step`` the plant with
 exactly those floats; k += 1. Before sample 0 it waits until the nodes of
-``lockstep.expect_nodes`` exist and every per-sample topic of the model has its
-expected subscribers (the recorder's too) and publisher, then ``lockstep.settle_s``. While
-command k is missing, y_k is re-sent every ``lockstep.resend_s`` (consumers
-republish their cached outputs for a repeated stamp, see
-:mod:`sea_control.nodes.sampling`); after ``lockstep.timeout_s`` the run stops
-(exit 3) with an error diagnostic naming the silent node: the publisher of the
-first topic of the chain that has not reached stamp t_k although its own inputs
-have. The run ends after ``n_steps`` samples (exit 0), once every subscriber
-has acknowledged every measurement (``lockstep.ack_timeout_s``, :meth:`PlantSim.shutdown`).
+``lockstep.expect_nodes`` exist, every per-sample topic of the model has its
+expected subscribers (the recorder's too) and publisher and its measurement
+publisher has matched its own (the other nodes hold their first outputs until
+theirs have), then ``lockstep.settle_s``. While command k is missing, y_k is
+re-sent every ``lockstep.resend_s`` (consumers republish their cached outputs for
+a repeated stamp: :mod:`sea_control.nodes.sampling`); after ``lockstep.timeout_s``
+the run stops (exit 3) with an error diagnostic naming the silent node: the
+publisher of the first topic of the chain that has not reached stamp t_k although
+its own inputs have. The run ends after ``n_steps`` samples (exit 0), once every
+subscriber has acknowledged every measurement (:meth:`PlantSim.shutdown`).
 
 Real-time mode: a wall-clock timer at 1/T_s; each tick steps the plant with
 the latest command and publishes t_{k+1}, y_{k+1}. With ``lockstep.expect_nodes``
@@ -176,7 +177,8 @@ class PlantSim(SeaNode):
         for t in self.cmd_topics:
             if expect and self.count_publishers(t.name) < 1:
                 return False
-        return True
+        # DDS matches of its own writer (a volatile one sends a reader only what it writes after the match)
+        return self.meas_pub.get_subscription_count() >= sum(1 for s in self.meas_topic.subscribers if s in expect)
 
     def _lockstep_tick(self) -> None:
         if self.done:
@@ -371,10 +373,9 @@ class PlantSim(SeaNode):
         request_stop(self, status)
 
     def shutdown(self) -> None:
-        """After a run that ended by itself, before the process (and its writer) goes: wait until every
-        subscriber has acknowledged every measurement (``lockstep.ack_timeout_s`` at most). A reliable
-        writer's unacknowledged samples die with it: the recorder, behind the graph, lost the last
-        1-157 measurements of lockstep runs. Best effort (real time) returns at once."""
+        """After a run that ended by itself: wait until every subscriber has acknowledged every measurement
+        (``lockstep.ack_timeout_s`` at most; best effort returns at once). A reliable writer's unacknowledged
+        samples die with its process: the recorder, behind the graph, lost the last 1-157 of lockstep runs."""
         from rclpy.duration import Duration
 
         if not self.done:  # stopped by a signal: the run is cut short anyway
@@ -383,8 +384,7 @@ class PlantSim(SeaNode):
         if self.meas_pub.wait_for_all_acked(Duration(nanoseconds=int(timeout * 1e9))):
             self.get_logger().info(f"{self.meas_topic.name}: every sample acknowledged ({wall() - t0:.2f} s after the end)")
         else:
-            self.get_logger().warning(f"{self.meas_topic.name}: not acknowledged by every subscriber within "
-                                      f"lockstep.ack_timeout_s = {timeout} s: one may lack the last samples")
+            self.get_logger().warning(f"{self.meas_topic.name}: not all acknowledged within {timeout} s: a subscriber may lack the last")
 
     def extra_status(self) -> list:
         from diagnostic_msgs.msg import KeyValue

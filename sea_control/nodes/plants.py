@@ -111,9 +111,8 @@ def node_specs() -> List[ParamSpec]:
         S("n_steps", 0, "run length in samples (0: until stopped)", "samples", 0, 2**62, read_only=True),
         S("lockstep.timeout_s", 5.0, "lockstep: stop the run if command k is missing this long (wall clock); real time: the same for the commands of sample 0", "s", 0.01, 3600.0),
         S("lockstep.resend_s", 0.25, "lockstep (and real-time priming of sample 0): re-send y_k (same stamp) after this long without command k", "s", 0.01, 60.0),
-        S("lockstep.expect_nodes", [""], "node names that must be up before sample 0 ('' entries ignored); real time: also wait for their commands of sample 0", "", read_only=True),
         S("lockstep.settle_s", 0.25, "lockstep: once every expected node and every per-sample endpoint is seen, hold this long "
-          "before sample 0 (DDS matching between the other nodes, e.g. estimator -> recorder, completes too)", "s", 0.0, 60.0,
+          "before sample 0 (the other nodes' outputs wait for their own subscribers to match: SampleNode)", "s", 0.0, 60.0,
           read_only=True),
         S("lockstep.ack_timeout_s", 10.0, "end of the run: keep the process up until every subscriber has acknowledged every "
           "measurement, this long at most (unacknowledged samples of a reliable writer die with its process; a DDS "

@@ -12,7 +12,14 @@ previous trigger (its values before the first sample are ``initial``). The
 outputs carry ``s_k``. A repeated trigger stamp (the plant re-sends y_k at
 start-up, before every subscription has matched) republishes the cached
 outputs of that sample without computing again, so the chain is idempotent
-and deterministic.
+and deterministic. Nothing is published before every output topic's publisher
+has matched the subscription of each node of ``lockstep.expect_nodes`` that the
+contract names as its subscriber (:meth:`SampleNode._outputs_matched`): a
+volatile reliable writer sends a reader only what it writes after the match, and
+the plant seeing every endpoint says nothing about this node's matches (the
+recorder once lost the first 200-1242 samples of ``/osl/voltage_desired``: the FSF
+had not discovered its subscription 0.25 s after the plant had). Outputs computed
+meanwhile are held, in order, and go out once matched.
 
 Real-time mode: sample k is computed as soon as every lag-0 input stamped
 ``s_k`` has arrived (the DOB waits for the FSF's V_des of the same sample,
@@ -85,6 +92,16 @@ class SampleNode(SeaNode):
             self.stats.deadline_s = float(T_s or 0.0)
         for idx, t in enumerate(self._in_topics):
             self.create_subscription(msg_class(t.type), t.name, lambda m, i=idx: self._on_msg(i, m), self.qos(t.name), raw=True)
+        self._held: List[List[Tuple[Any, Any]]] = []  # lockstep: outputs computed before the match, in order
+        others = {n for n in self.values.get("lockstep.expect_nodes", []) if n and n != self.NODE_NAME}
+        self._gate = [(p, t, [s for s in t.subscribers if s in others]) for p, t in zip(self._pubs, self._out_topics)
+                      if self.mode == "lockstep" and any(s in others for s in t.subscribers)]
+        self._gate_since = 0.0  # when the first sample was held
+        self._gate_warned = False
+        if self._gate:
+            from rclpy.clock import Clock, ClockType
+
+            self._gate_timer = self.create_timer(0.01, self._release, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     # ---- to override ------------------------------------------------------------
     def compute(self, stamp_ns: int, x: Dict[str, float]) -> Dict[str, float]:  # pragma: no cover - abstract
@@ -104,7 +121,7 @@ class SampleNode(SeaNode):
             return
         self._latest[i] = (stamp, vals, t_arr)
         if i == 0 and self._last_stamp is not None and stamp <= self._last_stamp:
-            if stamp == self._last_stamp and self._cache is not None:
+            if stamp == self._last_stamp and self._cache is not None and not self._held:
                 for p, m in self._cache:
                     p.publish(m)
             return
@@ -206,9 +223,48 @@ class SampleNode(SeaNode):
             self.fault("compute_error", f"sample at stamp {stamp} ns: {e}: nothing published for it")
             return
         sent = [(p, c.encode(out, stamp)) for p, c in zip(self._pubs, self._out_codecs)]
+        self._send(sent)
+        self._record_sample(stamp, t_arr, sent)
+
+    def _send(self, sent: List[Tuple[Any, Any]]) -> None:
+        """Publish one sample's ``(publisher, bytes)`` pairs, or hold them until :meth:`_outputs_matched`."""
+        if self._held or not self._outputs_matched():
+            if not self._held:
+                self._gate_since = wall()
+            self._held.append(sent)
+            return
         for p, m in sent:
             p.publish(m)
-        self._record_sample(stamp, t_arr, sent)
+
+    def _outputs_matched(self) -> bool:
+        """Lockstep: has every output's publisher matched as many subscriptions as the expected nodes
+        the contract lists for its topic? (DDS matching, ``get_subscription_count``.) Once true it
+        stays true: from the match on, reliable delivery keeps every sample."""
+        if self._gate and all(p.get_subscription_count() >= len(want) for p, _, want in self._gate):
+            self._gate = []
+        return not self._gate
+
+    def _release(self) -> None:
+        """Timer until the outputs have matched their subscribers: then publish the held samples. A
+        sample held for 2 s is logged once, with the expected subscriptions not yet discovered."""
+        if not self._outputs_matched():
+            if self._held and not self._gate_warned and wall() - self._gate_since > 2.0:
+                self._gate_warned = True
+                for p, t, want in self._gate:
+                    seen = {i.node_name for i in self.get_subscriptions_info_by_topic(t.name)}
+                    self.get_logger().warning(
+                        f"lockstep: holding the first outputs: {t.name} has matched {p.get_subscription_count()} of the "
+                        f"{len(want)} subscriptions of {', '.join(want)} (not discovered: "
+                        f"{', '.join(n for n in want if n not in seen) or 'none'})")
+            return
+        self._gate_timer.cancel()
+        held, self._held = self._held, []
+        if held:
+            self.get_logger().info(f"lockstep: {len(held)} first sample(s) held {wall() - self._gate_since:.2f} s "
+                                   "until every subscription had matched")
+        for sent in held:
+            for p, m in sent:
+                p.publish(m)
 
     def _record_sample(self, stamp: int, t_arr: float, sent: List[Tuple[Any, Any]]) -> None:
         """Bookkeeping after sample ``stamp`` was published as ``sent`` (publisher, bytes) pairs."""
