@@ -9,7 +9,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 COMPAT_VENV := .venv-compat
 COMPAT_STAMP := $(COMPAT_VENV)/.installed
 # Core tests: everything that needs neither rclpy nor bag libraries.
-ROS_TESTS_RE := nodes|contract|bringup|colcon|equivalence|recorder|bagio|analysis|replay|realtime
+ROS_TESTS_RE := nodes|contract|bringup|colcon|equivalence|recorder|bagio|analysis|replay|realtime|lockstep
 CORE_TESTS = $(shell ls test/test_*.py | grep -vE '$(ROS_TESTS_RE)')
 
 .PHONY: setup demo demo-all readme test test-main test-compat bench clean
