@@ -224,6 +224,16 @@ class SeaNode(Node):
         """Called once on a clean stop, before the node is destroyed."""
 
     # ---- helpers -------------------------------------------------------------
+    def expected_nodes(self) -> List[str]:
+        """``lockstep.expect_nodes``: the run's other nodes (``''`` entries and this node left out)."""
+        return [n for n in self.values["lockstep.expect_nodes"] if n and n != self.NODE_NAME]
+
+    def expected_subscribers(self, topic: Any) -> List[str]:
+        """The nodes of :meth:`expected_nodes` that the contract names as subscribers of ``topic``:
+        the subscriptions its publisher must match before a lockstep run may rely on delivery."""
+        expect = set(self.expected_nodes())
+        return [s for s in topic.subscribers if s in expect]
+
     def qos(self, topic: str) -> Any:
         from sea_control.contract import qos_profile
 

@@ -159,7 +159,7 @@ class PlantSim(SeaNode):
 
     # ---- lockstep ------------------------------------------------------------------
     def _ready(self) -> bool:
-        expect = [n for n in self.values["lockstep.expect_nodes"] if n]
+        expect = self.expected_nodes()
         names = set(self.get_node_names())
         if any(n not in names for n in expect):
             return False
@@ -169,8 +169,7 @@ class PlantSim(SeaNode):
         for t in self.contract.for_model(self.model):
             if not t.per_sample:
                 continue
-            want = sum(1 for s in t.subscribers if s in expect)
-            if self.count_subscribers(t.name) < want:
+            if self.count_subscribers(t.name) < len(self.expected_subscribers(t)):
                 return False
             if t.publisher in expect and self.count_publishers(t.name) < 1:
                 return False
@@ -178,7 +177,7 @@ class PlantSim(SeaNode):
             if expect and self.count_publishers(t.name) < 1:
                 return False
         # DDS matches of its own writer (a volatile one sends a reader only what it writes after the match)
-        return self.meas_pub.get_subscription_count() >= sum(1 for s in self.meas_topic.subscribers if s in expect)
+        return self.meas_pub.get_subscription_count() >= len(self.expected_subscribers(self.meas_topic))
 
     def _lockstep_tick(self) -> None:
         if self.done:
@@ -271,7 +270,7 @@ class PlantSim(SeaNode):
         counted as missed steps; after ``realtime.settle_s`` more the run free-runs on
         the timer. No command within
         ``lockstep.timeout_s``: the run stops (exit 3) naming the missing topics."""
-        expect = [n for n in self.values["lockstep.expect_nodes"] if n]
+        expect = self.expected_nodes()
         if self._t_prime is None:
             if not self._ready():
                 return

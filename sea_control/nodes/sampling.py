@@ -93,9 +93,8 @@ class SampleNode(SeaNode):
         for idx, t in enumerate(self._in_topics):
             self.create_subscription(msg_class(t.type), t.name, lambda m, i=idx: self._on_msg(i, m), self.qos(t.name), raw=True)
         self._held: List[List[Tuple[Any, Any]]] = []  # lockstep: outputs computed before the match, in order
-        others = {n for n in self.values.get("lockstep.expect_nodes", []) if n and n != self.NODE_NAME}
-        self._gate = [(p, t, [s for s in t.subscribers if s in others]) for p, t in zip(self._pubs, self._out_topics)
-                      if self.mode == "lockstep" and any(s in others for s in t.subscribers)]
+        gate = [(p, t, self.expected_subscribers(t)) for p, t in zip(self._pubs, self._out_topics)]
+        self._gate = [g for g in gate if g[2]] if self.mode == "lockstep" else []
         self._gate_since = 0.0  # when the first sample was held
         self._gate_warned = False
         if self._gate:
