@@ -194,3 +194,27 @@ def test_lagging_rate_estimate_breaks_the_hermite_not_the_default_or_position_on
     assert mag["hermite", 80.0] > 3.0 * mag["hermite", 0.0] and mag["hermite", 80.0] > 15.0, mag
     assert mag["default", 80.0] < 4.0 and mag["default", 80.0] < 0.2 * mag["hermite", 80.0], mag
     assert mag["positions", 80.0] < 1.0 and abs(mag["positions", 80.0] - mag["positions", 0.0]) < 0.5, mag
+
+
+def test_table3_is_read_on_the_admittance(freq_summary):
+    """Sec. III-A says the combined error subtracts "desired and measured impedance values". Read on
+    tau_s / theta_j (``form="impedance"``), the cells need less friction (the refit of
+    ``osl_calibrate --form impedance``: F_c 3.0 against 4.15 N m at d = 4), but the paper's DOB at
+    10 Hz / 0.7 then measures about twice Table III's 31.1 % magnitude RMSPE over (0.5, 50] Hz, at
+    the calibrated friction (61.6 % on this 5-frequency run) and at the refitted one (64.5 %; the
+    refit's DOB-off 0.5 Hz cell is 26.8 %, paper 28.0). On the admittance it is 30.1 % in both."""
+    from sea_control.experiments import osl_calibrate as cal
+
+    target = fr.PAPER["dob_paper"]["0.5-50"]["magnitude_rmspe_pct"]
+    m = freq_summary["metrics"]
+    calibrated = {"bode": m["bode"]["dob_paper"]}
+    assert cal.reread(calibrated, "admittance") is calibrated
+    assert m["dob_paper"]["0.5-50"]["magnitude_rmspe_pct"] == pytest.approx(target, abs=6.0)
+    assert cal.reread(calibrated, "impedance")["0.5-50"]["magnitude_rmspe_pct"] > 1.5 * target
+    refit = cal.base_params(4, {"friction.coulomb_nm": 3.005, "friction.stiction_nm": 3.493}, SHORT)
+    cfgs = fr.configurations(refit)
+    off = cal.reread(fr.frequency_response(cfgs["dob_off"], check=False), "impedance")
+    assert off["0.5"]["magnitude_rmspe_pct"] == pytest.approx(fr.PAPER["dob_off"]["0.5"]["magnitude_rmspe_pct"], abs=4.0)
+    paper = fr.frequency_response(cfgs["dob_paper"], check=False)
+    assert paper["0.5-50"]["magnitude_rmspe_pct"] == pytest.approx(target, abs=6.0)
+    assert cal.reread(paper, "impedance")["0.5-50"]["magnitude_rmspe_pct"] > 1.5 * target

@@ -11,6 +11,15 @@ percent error (RMSPE) against the desired transfer function:
 - phase RMSE [deg]: errors of the phases alone, angle(H) - angle(H_d);
 - combined RMSPE: the magnitude of the complex difference, |H - H_d| / |H_d|.
 
+The errors are read on the admittance theta_j / tau_s, the transfer function
+the paper identifies and plots (Fig. 3). Its text says the combined error
+subtracts "desired and measured impedance values"; ``form="impedance"`` reads
+all three metrics on tau_s / theta_j instead. That reading is not the paper's:
+on the calibrated testbed it puts the paper's DOB at 10 Hz over (0.5, 50] Hz
+at about twice Table III's 31.1 % magnitude RMSPE, even after refitting the
+friction in that form (``tools/table3_impedance_reading.py``,
+``test_osl_experiments.py::test_table3_is_read_on_the_admittance``).
+
 Table III's bands: ``"0.5"`` = the f = 0.5 Hz point, ``"0.5-5"`` =
 f in [0.5, 5] Hz, ``"0.5-50"`` = f in (0.5, 50] Hz.
 
@@ -263,7 +272,7 @@ def error_metrics(H_meas: Array, H_des: Array) -> Dict[str, float]:
     }
 
 
-def table3_metrics(f_hz: Array, H_meas: Array, H_des: Array) -> Dict[str, Dict[str, float]]:
+def table3_metrics(f_hz: Array, H_meas: Array, H_des: Array, form: str = "admittance") -> Dict[str, Dict[str, float]]:
     """Table III metrics in its three bands.
 
     Parameters
@@ -273,6 +282,9 @@ def table3_metrics(f_hz: Array, H_meas: Array, H_des: Array) -> Dict[str, Dict[s
         Measured theta_j / tau_s (per-frequency estimates, or every repetition).
     H_des : (n,) complex array
         Desired (designed) compliance at ``f_hz``, e.g. (26).
+    form : {"admittance", "impedance"}
+        ``"admittance"`` (the paper's, default): errors of theta_j / tau_s;
+        ``"impedance"``: errors of the reciprocals tau_s / theta_j (module docstring).
 
     Returns
     -------
@@ -283,11 +295,23 @@ def table3_metrics(f_hz: Array, H_meas: Array, H_des: Array) -> Dict[str, Dict[s
     Raises
     ------
     ValueError
-        If a band holds no frequency.
+        If a band holds no frequency, or ``form`` is neither reading.
+
+    Examples
+    --------
+    A measured compliance 20 % low is a 25 % stiff impedance:
+
+    >>> f = np.array([0.5, 5.0, 50.0])
+    >>> round(table3_metrics(f, 0.8 * np.ones(3), np.ones(3), form="impedance")["0.5"]["magnitude_rmspe_pct"], 6)
+    25.0
     """
+    if form not in ("admittance", "impedance"):
+        raise ValueError(f"table3_metrics: form = {form!r}: expected 'admittance' or 'impedance'")
     f = np.asarray(f_hz, float)
     Hm = np.atleast_2d(np.asarray(H_meas, complex))
     Hd = np.asarray(H_des, complex)
+    if form == "impedance":
+        Hm, Hd = 1.0 / Hm, 1.0 / Hd
     if Hm.shape[-1] != f.size or Hd.shape != f.shape:
         raise ValueError(f"table3_metrics: shapes f {f.shape}, H_meas {np.shape(H_meas)}, H_des {Hd.shape} do not agree")
     out: Dict[str, Dict[str, float]] = {}

@@ -18,9 +18,14 @@ test, not the wavelet test), plus a large penalty if the paper's DOB at
 For each latency d in the range, (F_c, F_s - F_c, b_g) is fitted by
 Nelder-Mead in log coordinates; the best d wins.
 
+``--form impedance`` fits the cells read on tau_s / theta_j instead of the
+admittance (:func:`sea_control.core.freq_id.table3_metrics`); it reports the
+paper's DOB at 10 Hz / 0.7 in both readings at the fitted friction, the check
+that rules that reading out (docs/readme/issue2_audit.md, "Session 7").
+
 Usage::
 
-    python -m sea_control.experiments.osl_calibrate [--d 2 3 4 5] [--out runs/calibration.json]
+    python -m sea_control.experiments.osl_calibrate [--d 2 3 4 5] [--form admittance|impedance] [--out runs/calibration.json]
 
 The result (JSON) holds the fitted values, the per-cell fit and the limits;
 the fitted values are written into ``config/osl_testbed.yaml`` by hand (the
@@ -38,6 +43,7 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence
 import numpy as np
 from scipy.optimize import minimize
 
+from sea_control.core.freq_id import table3_metrics
 from sea_control.experiments import osl_frequency_response as fr
 from sea_control.experiments.cli import resolve_params
 
@@ -64,9 +70,18 @@ def evaluate(d: int, F_c: float, F_s: float, b_g: float, seed: int = 0, limits: 
     return out
 
 
-def cost(ev: Mapping[str, Any], w_limits: float = 1.0) -> float:
+def reread(res: Mapping[str, Any], form: str) -> Mapping[str, Any]:
+    """A frequency_response result with its Table III cells read in ``form`` (from its Bode points)."""
+    if form == "admittance" or res.get("diverged"):
+        return res
+    b = res["bode"]
+    r = np.asarray(b["mag_ratio"]) * np.exp(1j * np.radians(b["phase_err_deg"]))  # H / H_d per frequency
+    return {**res, **table3_metrics(np.asarray(b["f_hz"]), r, np.ones_like(r), form=form)}
+
+
+def cost(ev: Mapping[str, Any], w_limits: float = 1.0, form: str = "admittance") -> float:
     """Fit cost of one evaluation (see module docstring); inf if the loop diverged."""
-    off = ev["dob_off"]
+    off = reread(ev["dob_off"], form)
     if off.get("diverged"):
         return math.inf
     c = 0.0
@@ -83,8 +98,9 @@ def cost(ev: Mapping[str, Any], w_limits: float = 1.0) -> float:
     return c
 
 
-def fit_latency(d: int, x0: Sequence[float] = (3.5, 0.5, 2e-3), maxiter: int = 40, w_limits: float = 1.0) -> Dict[str, Any]:
-    """Nelder-Mead over log(F_c), log(F_s - F_c), log(b_g) at fixed latency d."""
+def fit_latency(d: int, x0: Sequence[float] = (3.5, 0.5, 2e-3), maxiter: int = 40, w_limits: float = 1.0,
+                form: str = "admittance") -> Dict[str, Any]:
+    """Nelder-Mead over log(F_c), log(F_s - F_c), log(b_g) at fixed latency d, cells read in ``form``."""
     lim = fr.stability_limits(fr.configurations(base_params(d, {})))  # limits do not depend on Coulomb/stiction
     cache: Dict[tuple, float] = {}
 
@@ -96,14 +112,20 @@ def fit_latency(d: int, x0: Sequence[float] = (3.5, 0.5, 2e-3), maxiter: int = 4
         if key not in cache:
             ev = evaluate(d, F_c, F_c + dF, b_g, limits=False)
             ev["limits"] = fr.stability_limits(fr.configurations(base_params(d, {"friction.viscous_nms": b_g})))["paper"]
-            cache[key] = cost(ev, w_limits)
+            cache[key] = cost(ev, w_limits, form)
         return cache[key]
 
     res = minimize(f, np.log(np.asarray(x0, float)), method="Nelder-Mead",
                    options={"maxiter": maxiter, "xatol": 0.02, "fatol": 1e-3})
     F_c, dF, b_g = (float(np.exp(v)) for v in res.x)
     best = evaluate(d, F_c, F_c + dF, b_g)
-    best["cost"] = cost(best, w_limits)
+    best["cost"] = cost(best, w_limits, form)
+    best["form"] = form
+    best["dob_off"] = reread(best["dob_off"], form)
+    if form != "admittance":                  # the validation in both readings, at the fitted friction
+        paper = fr.frequency_response(fr.configurations(base_params(d, {
+            "friction.coulomb_nm": F_c, "friction.stiction_nm": F_c + dF, "friction.viscous_nms": b_g}))["dob_paper"], check=False)
+        best["dob_paper"] = {"admittance": reread(paper, "admittance"), form: reread(paper, form)}
     best["n_evaluations"] = len(cache)
     best["limits_at_x0"] = lim["paper"]
     return best
@@ -116,6 +138,10 @@ def fit_report(best: Mapping[str, Any]) -> List[str]:
     for m in fr.METRICS:
         cells = [f"{b}: {best['dob_off'][b][m]:.1f} ({fr.PAPER['dob_off'][b][m]:.1f})" for b in fr.BANDS]
         lines.append(f"  {m:20s} " + ", ".join(cells))
+    for form, res in best.get("dob_paper", {}).items():
+        cells = [f"{b}: {res[b]['magnitude_rmspe_pct']:.1f} ({fr.PAPER['dob_paper'][b]['magnitude_rmspe_pct']:.1f})"
+                 for b in fr.BANDS] if not res.get("diverged") else ["diverged"]
+        lines.append(f"  paper DOB 10 Hz, magnitude_rmspe_pct read as {form}: " + ", ".join(cells))
     if "limits" in best:
         lines.append(f"  paper-DOB max stable f_q: zeta 0.7 -> {best['limits']['0.7']:.1f} Hz (10), "
                      f"zeta 1.5 -> {best['limits']['1.5']:.1f} Hz (5)")
@@ -128,11 +154,13 @@ def main(argv: Optional[List[str]] = None) -> int:
     ap.add_argument("--maxiter", type=int, default=40)
     ap.add_argument("--x0", type=float, nargs=3, default=[3.5, 0.5, 2e-3], metavar=("F_C", "F_S_MINUS_F_C", "B_G"))
     ap.add_argument("--w-limits", type=float, default=1.0)
+    ap.add_argument("--form", choices=("admittance", "impedance"), default="admittance",
+                    help="read the Table III cells on theta_j/tau_s (the paper's) or on tau_s/theta_j")
     ap.add_argument("--out", default="runs/calibration.json")
     args = ap.parse_args(argv)
     results = []
     for d in args.d:
-        best = fit_latency(d, x0=args.x0, maxiter=args.maxiter, w_limits=args.w_limits)
+        best = fit_latency(d, x0=args.x0, maxiter=args.maxiter, w_limits=args.w_limits, form=args.form)
         results.append(best)
         print("\n".join(fit_report(best)), flush=True)
     winner = min(results, key=lambda r: r["cost"])
