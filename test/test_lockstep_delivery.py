@@ -17,6 +17,8 @@ import time
 from pathlib import Path
 from typing import Dict, List
 
+import pytest
+
 from conftest import PY, REPO
 
 
@@ -37,9 +39,16 @@ def _wait_for_line(p: subprocess.Popen, text: str, lines: List[str], timeout: fl
     raise AssertionError(f"no {text!r} in the output: {''.join(lines)[-3000:]}")
 
 
-def test_first_output_waits_until_its_subscriber_has_matched(ros_domain: int):
-    """dob computes sample 0 before anything subscribes to its output: the command is held, and
-    a subscription that matches 1 s later still receives it (before the fix it was never sent to it)."""
+@pytest.mark.parametrize("extra_subscriber", ["", "compatible", "incompatible"],
+                         ids=["alone", "with-topic-echo", "with-incompatible-echo"])
+def test_first_output_waits_until_its_subscriber_has_matched(ros_domain: int, extra_subscriber: str):
+    """dob computes sample 0 before its expected subscriber (plant_sim) subscribes to its output:
+    the command is held, and a subscription that matches 1 s later still receives it (before the
+    fix it was never sent to it). ``with-topic-echo``: another node (as ``ros2 topic echo`` would)
+    subscribes before sample 0, and that match must not open the gate (it did until session 7:
+    the gate counted matches, not whose). ``with-incompatible-echo``: its subscription asks for
+    transient-local durability, which dob's volatile writer cannot offer; it never matches and
+    must not hold the gate either."""
     import rclpy
     from sensor_msgs.msg import JointState
 
@@ -47,32 +56,47 @@ def test_first_output_waits_until_its_subscriber_has_matched(ros_domain: int):
     from sea_control.nodes.sampling import codec
 
     c = load_contract()
+    qos = qos_profile("/osl/motor_command")
     proc = _start("dob", ["-p", "lockstep.expect_nodes:=[plant_sim]"])  # plant_sim subscribes to /osl/motor_command
     rclpy.init(domain_id=int(os.environ["ROS_DOMAIN_ID"]))
     node = rclpy.create_node("plant_sim")
+    echo = rclpy.create_node("topic_echo")
     got: List[int] = []
+    echoed: List[int] = []
+    if extra_subscriber:
+        from rclpy.qos import DurabilityPolicy, QoSProfile
+
+        eq = qos if extra_subscriber == "compatible" else QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        echo.create_subscription(JointState, "/osl/motor_command", lambda m: echoed.append(m.header.stamp.nanosec), eq)
+
+    def spin(until, timeout: float) -> None:
+        t_end = time.monotonic() + timeout
+        while not until() and time.monotonic() < t_end:
+            rclpy.spin_once(node, timeout_sec=0.05)
+            rclpy.spin_once(echo, timeout_sec=0.0)
+
     try:
         ins = {"/osl/measurement": {"phi_a": 0.0, "phi_j": 0.0, "phi_a_dot": 0.0, "phi_j_dot": 0.0},
                "/osl/voltage_desired": {"V_des": 1.0}}
         pubs = {t: node.create_publisher(JointState, t, qos_profile(t)) for t in ins}
-        t_end = time.monotonic() + 30
-        while any(p.get_subscription_count() < 1 for p in pubs.values()) and time.monotonic() < t_end:
-            rclpy.spin_once(node, timeout_sec=0.1)
+        spin(lambda: all(p.get_subscription_count() >= 1 for p in pubs.values()), 30)
+        if extra_subscriber:  # dob's publisher is known to topic_echo before it computes sample 0
+            spin(lambda: echo.count_publishers("/osl/motor_command") >= 1, 30)
+            time.sleep(0.5)
         for t, vals in ins.items():
             pubs[t].publish(codec(c.topic(t)).encode(vals, 0))
-        time.sleep(1.0)  # dob has computed sample 0 by now, with no subscriber to send it to
-        node.create_subscription(JointState, "/osl/motor_command", lambda m: got.append(m.header.stamp.nanosec),
-                                 qos_profile("/osl/motor_command"))
-        t_end = time.monotonic() + 10
-        while not got and time.monotonic() < t_end:
-            rclpy.spin_once(node, timeout_sec=0.1)
+        time.sleep(1.0)  # dob has computed sample 0 by now, with its expected subscriber absent
+        node.create_subscription(JointState, "/osl/motor_command", lambda m: got.append(m.header.stamp.nanosec), qos)
+        spin(lambda: bool(got) and (bool(echoed) or extra_subscriber != "compatible"), 10)
     finally:
+        echo.destroy_node()
         node.destroy_node()
         rclpy.shutdown()
         proc.send_signal(signal.SIGINT)
         out = proc.communicate(timeout=15)[0]
     assert proc.returncode == 0, out[-2000:]
     assert got == [0], (got, out[-2000:])
+    assert echoed == ([0] if extra_subscriber == "compatible" else []), (echoed, out[-2000:])
     assert "first sample(s) held" in out, out[-2000:]
 
 

@@ -42,6 +42,7 @@ from sea_control.contract import msg_class, sample_stamp_ns
 from sea_control.nodes.base import SeaNode, request_stop, wall
 from sea_control.nodes.runner import run_node
 from sea_control.nodes.cdr import stamp_of
+from sea_control.nodes.match_gate import SubscriberGate, missing_subscribers
 from sea_control.nodes.plants import ADAPTERS, finite, node_specs
 from sea_control.nodes.sampling import codec
 from sea_control.params import ParamError, ParamSpec, ParamTable
@@ -75,6 +76,7 @@ class PlantSim(SeaNode):
         self.clock_pub = self.create_publisher(Clock, "/clock", self.qos("/clock"))
         self.meas_pub = self.create_publisher(msg_class(self.meas_topic.type), self.meas_topic.name, self.qos(self.meas_topic.name))
         self.meas_codec = codec(self.meas_topic)
+        self._meas_gate = SubscriberGate(self, self.meas_pub, self.meas_topic.name, self.expected_subscribers(self.meas_topic))
         self.cmd_codecs = [codec(t) for t in self.cmd_topics]
         self.cmd: List[Dict[int, Dict[str, float]]] = [dict() for _ in self.cmd_topics]
         self.latest: List[Optional[tuple]] = [None for _ in self.cmd_topics]
@@ -169,7 +171,7 @@ class PlantSim(SeaNode):
         for t in self.contract.for_model(self.model):
             if not t.per_sample:
                 continue
-            if self.count_subscribers(t.name) < len(self.expected_subscribers(t)):
+            if missing_subscribers(self.get_subscriptions_info_by_topic(t.name), self.expected_subscribers(t)):
                 return False
             if t.publisher in expect and self.count_publishers(t.name) < 1:
                 return False
@@ -177,7 +179,7 @@ class PlantSim(SeaNode):
             if expect and self.count_publishers(t.name) < 1:
                 return False
         # DDS matches of its own writer (a volatile one sends a reader only what it writes after the match)
-        return self.meas_pub.get_subscription_count() >= len(self.expected_subscribers(self.meas_topic))
+        return self._meas_gate.open(wall())
 
     def _lockstep_tick(self) -> None:
         if self.done:

@@ -14,7 +14,9 @@ start-up, before every subscription has matched) republishes the cached
 outputs of that sample without computing again, so the chain is idempotent
 and deterministic. Nothing is published before every output topic's publisher
 has matched the subscription of each node of ``lockstep.expect_nodes`` that the
-contract names as its subscriber (:meth:`SampleNode._outputs_matched`): a
+contract names as its subscriber (:meth:`SampleNode._outputs_matched`, by
+:class:`~sea_control.nodes.match_gate.SubscriberGate`, which an extra subscriber
+such as ``ros2 topic echo`` does not open early): a
 volatile reliable writer sends a reader only what it writes after the match, and
 the plant seeing every endpoint says nothing about this node's matches (the
 recorder once lost the first 200-1242 samples of ``/osl/voltage_desired``: the FSF
@@ -48,6 +50,7 @@ from sea_control.contract import Topic, msg_class
 from sea_control.nodes.base import SeaNode, wall
 from sea_control.params import ParamError
 from sea_control.nodes.cdr import JointStateCodec
+from sea_control.nodes.match_gate import SubscriberGate
 
 
 def codec(t: Topic) -> JointStateCodec:
@@ -93,8 +96,8 @@ class SampleNode(SeaNode):
         for idx, t in enumerate(self._in_topics):
             self.create_subscription(msg_class(t.type), t.name, lambda m, i=idx: self._on_msg(i, m), self.qos(t.name), raw=True)
         self._held: List[List[Tuple[Any, Any]]] = []  # lockstep: outputs computed before the match, in order
-        gate = [(p, t, self.expected_subscribers(t)) for p, t in zip(self._pubs, self._out_topics)]
-        self._gate = [g for g in gate if g[2]] if self.mode == "lockstep" else []
+        gate = [SubscriberGate(self, p, t.name, self.expected_subscribers(t)) for p, t in zip(self._pubs, self._out_topics)]
+        self._gate = [g for g in gate if not g.is_open] if self.mode == "lockstep" else []
         self._gate_since = 0.0  # when the first sample was held
         self._gate_warned = False
         if self._gate:
@@ -236,11 +239,11 @@ class SampleNode(SeaNode):
             p.publish(m)
 
     def _outputs_matched(self) -> bool:
-        """Lockstep: has every output's publisher matched as many subscriptions as the expected nodes
-        the contract lists for its topic? (DDS matching, ``get_subscription_count``.) Once true it
-        stays true: from the match on, reliable delivery keeps every sample."""
-        if self._gate and all(p.get_subscription_count() >= len(want) for p, _, want in self._gate):
-            self._gate = []
+        """Lockstep: has every output's publisher matched the subscriptions of the expected nodes the
+        contract lists for its topic (:class:`SubscriberGate`)? Once true it stays true: from the
+        match on, reliable delivery keeps every sample."""
+        now = wall()
+        self._gate = [g for g in self._gate if not g.open(now)]
         return not self._gate
 
     def _release(self) -> None:
@@ -249,12 +252,8 @@ class SampleNode(SeaNode):
         if not self._outputs_matched():
             if self._held and not self._gate_warned and wall() - self._gate_since > 2.0:
                 self._gate_warned = True
-                for p, t, want in self._gate:
-                    seen = {i.node_name for i in self.get_subscriptions_info_by_topic(t.name)}
-                    self.get_logger().warning(
-                        f"lockstep: holding the first outputs: {t.name} has matched {p.get_subscription_count()} of the "
-                        f"{len(want)} subscriptions of {', '.join(want)} (not discovered: "
-                        f"{', '.join(n for n in want if n not in seen) or 'none'})")
+                for g in self._gate:
+                    self.get_logger().warning(f"lockstep: holding the first outputs: {g.describe()}")
             return
         self._gate_timer.cancel()
         held, self._held = self._held, []
