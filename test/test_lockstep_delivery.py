@@ -6,7 +6,10 @@ publisher had not yet matched the recorder's subscription when it published samp
 volatile reliable writer sends a reader only what it writes after the match), or the last
 1-157 ``/osl/measurement`` messages (the plant's process ended with them not yet
 acknowledged by the recorder, and they died with its writer). These tests provoke each
-case on purpose, so that they fail every time on the code before the fix.
+case on purpose, so that they fail every time on the code before the fix. Session 7 added
+two more: an extra subscriber matched first must not open a node's start gate, and every
+sample-driven node, stopped as ``ros2 launch`` stops it, keeps its unacknowledged outputs
+until its subscribers have them.
 """
 from __future__ import annotations
 
@@ -180,3 +183,81 @@ def test_measurements_outlive_the_plant_until_the_recorder_has_them(tmp_path: Pa
     have = {t: sorted(sample_index(x, T_s) for x in s[t]["stamp_ns"]) for t in topics}
     assert {t: len(v) for t, v in have.items()} == {t: n for t in topics}, (out[-1500:], rec_out[-1500:])
     assert all(v == list(range(n)) for v in have.values())
+
+
+_SUBSCRIBER = """
+import os, signal, sys, rclpy
+from sensor_msgs.msg import JointState
+from sea_control.contract import qos_profile
+rclpy.init(domain_id=int(os.environ["ROS_DOMAIN_ID"]))
+node = rclpy.create_node("plant_sim")
+got = set()
+node.create_subscription(JointState, "/osl/motor_command", lambda m: got.add(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec), qos_profile("/osl/motor_command"))
+stop = []
+signal.signal(signal.SIGINT, lambda *a: stop.append(1))
+print("ready", flush=True)
+while not stop:
+    rclpy.spin_once(node, timeout_sec=0.05)
+print("received", len(got), flush=True)
+"""
+
+
+def test_outputs_outlive_a_stopped_node_until_acknowledged(ros_domain: int):
+    """dob publishes 3000 commands while their subscriber is stopped (SIGSTOP), so that they cannot all
+    reach it, and dob itself is stopped (SIGINT) at once, as ``ros2 launch`` stops every node together.
+    dob's shutdown waits (SHUTDOWN_ACK_S at most) until the subscriber, resumed 0.3 s later, has
+    acknowledged them: it receives all 3000. Before session 7 dob exited at once and they died with
+    its writer."""
+    import rclpy
+    from sensor_msgs.msg import JointState
+
+    from sea_control.contract import load_contract, qos_profile, sample_stamp_ns
+    from sea_control.nodes.sampling import codec
+
+    n = 3000
+    c = load_contract()
+    sub = subprocess.Popen([PY, "-c", _SUBSCRIBER], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    dob = _start("dob", ["-p", "lockstep.expect_nodes:=[plant_sim]"])
+    rclpy.init(domain_id=int(os.environ["ROS_DOMAIN_ID"]))
+    feeder = rclpy.create_node("feeder")
+    lines: List[str] = []
+    try:
+        _wait_for_line(sub, "ready", lines)
+        ins = {"/osl/measurement": {"phi_a": 0.0, "phi_j": 0.0, "phi_a_dot": 0.0, "phi_j_dot": 0.0},
+               "/osl/voltage_desired": {"V_des": 1.0}}
+        pubs = {t: feeder.create_publisher(JointState, t, qos_profile(t)) for t in ins}
+        seen = set()
+        feeder.create_subscription(JointState, "/osl/motor_command", lambda m: seen.add(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec),
+                                   qos_profile("/osl/motor_command"))
+        t_end = time.monotonic() + 30
+        while (any(p.get_subscription_count() < 1 for p in pubs.values())
+               or feeder.count_publishers("/osl/motor_command") < 1) and time.monotonic() < t_end:
+            rclpy.spin_once(feeder, timeout_sec=0.1)
+        time.sleep(1.0)                      # dob's publisher has matched plant_sim's subscription
+        os.kill(sub.pid, signal.SIGSTOP)
+        try:
+            codecs = {t: codec(c.topic(t)) for t in ins}
+            for k in range(n):
+                for t, vals in ins.items():
+                    pubs[t].publish(codecs[t].encode(vals, sample_stamp_ns(k, 1.0 / 450)))
+            t_end = time.monotonic() + 60    # until dob has published them all (the feeder sees them)
+            while len(seen) < n and time.monotonic() < t_end:
+                rclpy.spin_once(feeder, timeout_sec=0.05)
+            assert len(seen) == n, f"dob published {len(seen)} of {n}"
+            dob.send_signal(signal.SIGINT)
+            time.sleep(0.3)
+        finally:
+            os.kill(sub.pid, signal.SIGCONT)
+        dob_out = dob.communicate(timeout=30)[0]
+        time.sleep(1.0)
+        sub.send_signal(signal.SIGINT)
+        sub_out = "".join(lines) + sub.communicate(timeout=30)[0]
+    finally:
+        feeder.destroy_node()
+        rclpy.shutdown()
+        for p in (dob, sub):
+            if p.poll() is None:
+                p.kill()
+                p.communicate()
+    assert dob.returncode == 0, dob_out[-2000:]
+    assert f"received {n}" in sub_out, (sub_out[-1000:], dob_out[-2000:])

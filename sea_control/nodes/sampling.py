@@ -53,6 +53,11 @@ from sea_control.nodes.cdr import JointStateCodec
 from sea_control.nodes.match_gate import SubscriberGate
 
 
+#: On a stop, how long [s] a node waits at most for its subscribers to acknowledge its outputs: longer
+#: than Fast DDS's 3 s heartbeat period, after which a reader that fell behind gets its repairs.
+SHUTDOWN_ACK_S = 4.0
+
+
 def codec(t: Topic) -> JointStateCodec:
     """The serialized-bytes codec of a per-sample contract topic."""
     return JointStateCodec(t.joints, {f: fl.symbols for f, fl in t.fields.items()})
@@ -273,6 +278,19 @@ class SampleNode(SeaNode):
         self._prev_stamp = stamp
         self._last_stamp = stamp
         self.samples_done += 1
+
+    def shutdown(self) -> None:
+        """Wait, :data:`SHUTDOWN_ACK_S` at most, until the subscribers have acknowledged every output: a
+        reliable writer's unacknowledged samples die with its process, and under ``ros2 launch`` every
+        node is stopped at once, without ``sea_run``'s order. Returns at once when nothing is pending."""
+        from rclpy.duration import Duration
+
+        t_end = wall() + SHUTDOWN_ACK_S
+        for p, t in zip(self._pubs, self._out_topics):
+            left = Duration(nanoseconds=int(max(t_end - wall(), 0.0) * 1e9))
+            if not p.wait_for_all_acked(left):
+                self.get_logger().warning(f"{t.name}: not every output acknowledged {SHUTDOWN_ACK_S} s after the stop: "
+                                          "a subscriber may lack the last")
 
     def extra_status(self) -> list:
         from diagnostic_msgs.msg import KeyValue
