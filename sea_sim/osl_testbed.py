@@ -28,6 +28,11 @@ Unmodelled effects, each switchable (``enable.*``), all ON by default:
   figure and the calibration is done without it) a driver current limit
   |I_a| <= ``i_max_a``, applied per substep as
   V in [K_t phi_a' - R I_max, K_t phi_a' + R I_max];
+- optionally (``driver.deadband_v`` > 0, 0 by default) a driver voltage dead
+  band, V -> sign(V) max(abs(V) - V_db, 0) after the supply clip: no
+  published figure; tried for issue 2's 7.4, where 8 V (a sixth of the
+  supply) stands in for the calibrated 4.15 N m of friction, and is no more
+  plausible (docs/readme/issue2_audit.md, "Session 7");
 - K_t, R, J, b mismatch;
 - optionally (``enable.transmission_hysteresis``, OFF by default) a massless
   hysteretic output stage between the motor encoder and the spring
@@ -150,6 +155,7 @@ class OSLTestbed:
         if self._foh is not None and not was_on and hasattr(self, "_env"):   # switched on while running: start at the true rates
             self._v_f = [self._phi_a_dot, self.true.N * self._env.theta_dot]
         self._vmax = p["v_supply"] if on["saturation"] else math.inf
+        self._v_db = float(p["driver.deadband_v"])
         self._ilim = (tp.R * p["i_max_a"], tp.K_t) if p["enable.current_limit"] else None
         self._d = int(p["latency_samples"])
         self._stage = (TransmissionStage(tp.K_s, p["transmission.stiffness_nm_rad"], p["transmission.breakaway_nm"],
@@ -275,6 +281,8 @@ class OSLTestbed:
         V = self._fifo[0]
         self._fifo.append(float(V_a))
         V = min(max(V, -self._vmax), self._vmax)
+        if self._v_db:
+            V = math.copysign(max(abs(V) - self._v_db, 0.0), V)
         (a00, a01, a02), (a10, a11, a12) = self._Ad
         (b00, b01, b02), (b10, b11, b12) = self._Bd
         fr, st = self._friction, self._stage                  # st: hysteretic output stage or None

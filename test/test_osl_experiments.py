@@ -218,3 +218,22 @@ def test_table3_is_read_on_the_admittance(freq_summary):
     paper = fr.frequency_response(cfgs["dob_paper"], check=False)
     assert paper["0.5-50"]["magnitude_rmspe_pct"] == pytest.approx(target, abs=6.0)
     assert cal.reread(paper, "impedance")["0.5-50"]["magnitude_rmspe_pct"] > 1.5 * target
+
+
+def test_a_driver_deadband_stands_in_for_the_friction_and_is_no_more_plausible():
+    """Issue 2, 7.4: the DOB-off 0.5 Hz cell (paper 28.0 %) needs 4.15 N m of motor friction, about
+    30 A of the 0.14 N m/A motor. A driver dead band does the same with 0.3 N m: 8 V, a sixth of the
+    48 V supply, no more plausible (PWM dead time costs a few percent). The high band stays short.
+    Measured on the calibration's run (11 frequencies, 1 repetition), magnitude RMSPE at 0.5 Hz /
+    over (0.5, 50] Hz: 0.9 / 24.8 % without the dead band, 28.4 / 32.0 % with it (paper 28.0 / 46.2;
+    the calibrated 4.15 N m: 29.2 / 32.3)."""
+    from sea_control.experiments import osl_calibrate as cal
+
+    paper = fr.PAPER["dob_off"]["0.5"]["magnitude_rmspe_pct"]
+    cells = {}
+    for v_db in (0.0, 8.0):
+        params = cal.base_params(4, {"friction.coulomb_nm": 0.3, "friction.stiction_nm": 0.4, "driver.deadband_v": v_db})
+        cells[v_db] = fr.frequency_response(fr.configurations(params)["dob_off"], check=False)
+    assert cells[0.0]["0.5"]["magnitude_rmspe_pct"] < 3.0
+    assert cells[8.0]["0.5"]["magnitude_rmspe_pct"] == pytest.approx(paper, abs=2.0)
+    assert cells[8.0]["0.5-50"]["magnitude_rmspe_pct"] < fr.PAPER["dob_off"]["0.5-50"]["magnitude_rmspe_pct"] - 10.0

@@ -153,6 +153,21 @@ def test_optional_current_limit() -> None:
     assert not plant_table().defaults()["enable.current_limit"]
 
 
+def test_optional_driver_deadband() -> None:
+    """driver.deadband_v: V -> sign(V) max(abs(V) - V_db, 0) after the supply clip; 0 (none) by default."""
+    assert plant_table().defaults()["driver.deadband_v"] == 0.0
+    pl = OSLTestbed(plant_table().resolve({**OFF, "enable.saturation": True, "v_supply": 48.0, "driver.deadband_v": 2.5}))
+    applied = []
+    for V in (0.0, 2.0, -2.0, 10.0, -10.0, 60.0):    # latency 1: each applied one step later
+        pl.step(V, 0.0)
+        applied.append(pl.truth()["V_applied"])
+    pl.step(0.0, 0.0)
+    applied.append(pl.truth()["V_applied"])
+    assert applied == [0.0, 0.0, 0.0, 0.0, 7.5, -7.5, 45.5]
+    with pytest.raises(ParamError, match="deadband_v"):
+        plant_table().resolve({"driver.deadband_v": -1.0})
+
+
 def _rate_ratio(pl: OSLTestbed, f: float, cycles: int = 6) -> complex:
     """Measured phi_j' over true N theta_j' at f Hz (phasors over the last cycles), ideal env motor."""
     T, w, A = pl.T_s, 2 * math.pi * f, 0.02

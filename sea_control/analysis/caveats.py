@@ -4,20 +4,20 @@ One wording, as plain text, for the table :func:`sea_control.analysis.cli.render
 prints and the warnings of ``report.html`` (:func:`sea_control.analysis.report.write_report`,
 which escapes it): the ``recovery`` facts (why the bag is truncated, messages
 recovered, chunks read, bytes lost, damaged chunks skipped) and the ``coverage``
-facts (samples recorded of those the run should have).
+facts (samples recorded of those the run should have). The truncation wording is the bag
+reader's own, so ``sea_replay``'s ``source_recovery`` says the same.
 """
 from __future__ import annotations
 
 from typing import Any, Mapping, Optional
 
+from sea_control.bagio.reader import truncation_text
+
 
 def truncated(rec: Mapping[str, Any]) -> Optional[str]:
-    """``TRUNCATED: ...`` from a summary's ``recovery``; None for an intact bag file."""
-    if rec["complete"]:
-        return None
-    skipped = f" ({rec['chunks_damaged']} damaged chunk(s) skipped, the rest read)" if rec.get("chunks_damaged") else ""
-    return (f"TRUNCATED: {rec['reason']}; recovered {rec['messages_recovered']} messages "
-            f"in {rec['chunks_read']} chunks, lost {rec['bytes_lost']} bytes{skipped}")
+    """``TRUNCATED: ...`` from a summary's ``recovery``; None for an intact bag file (the wording of
+    :func:`sea_control.bagio.reader.truncation_text`, which ``sea_replay`` reports too)."""
+    return truncation_text(rec)
 
 
 def incomplete(cov: Mapping[str, Any]) -> Optional[str]:

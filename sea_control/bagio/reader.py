@@ -45,15 +45,10 @@ class Recovery:
         return max(0, self.bytes_total - self.bytes_read) + self.bytes_damaged
 
     def describe(self) -> str:
+        """One line: ``complete: ...``, or the :func:`truncation_text` of :meth:`as_dict`."""
         if self.complete:
             return f"complete: {self.messages} messages in {self.chunks_read} chunks"
-        skipped = (f"; {self.chunks_damaged} damaged chunk(s) of {self.bytes_damaged} bytes skipped"
-                   if self.chunks_damaged else "")
-        if self.messages_unknown_channel:
-            skipped += (f"; {self.messages_unknown_channel} messages lost with their channel definitions "
-                        f"(in a damaged chunk)")
-        return (f"TRUNCATED ({self.reason}): recovered {self.messages} messages in {self.chunks_read} complete "
-                f"chunks ({self.bytes_read} of {self.bytes_total} bytes scanned){skipped}; {self.bytes_lost} bytes lost")
+        return str(truncation_text(self.as_dict()))
 
     def as_dict(self) -> Dict[str, Any]:
         return {"complete": self.complete, "chunks_read": self.chunks_read, "messages_recovered": self.messages,
@@ -62,6 +57,26 @@ class Recovery:
                 "chunks_damaged": self.chunks_damaged, "bytes_damaged": self.bytes_damaged,
                 "messages_unknown_channel": self.messages_unknown_channel,
                 "metadata_yaml_counts": self.metadata_counts}
+
+
+def truncation_text(rec: Mapping[str, Any]) -> Optional[str]:
+    """``TRUNCATED: ...`` from a :meth:`Recovery.as_dict` (as a ``sea_analyze`` summary holds it); None
+    for an intact file. The one wording of ``sea_replay``, ``sea_analyze`` and ``report.html``.
+
+    >>> truncation_text({"complete": False, "reason": "no footer", "messages_recovered": 9, "chunks_read": 2,
+    ...                  "bytes_lost": 40, "bytes_read": 960, "bytes_total": 1000})
+    'TRUNCATED: no footer; recovered 9 messages in 2 complete chunks (960 of 1000 bytes scanned), lost 40 bytes'
+    """
+    if rec["complete"]:
+        return None
+    scanned = f" ({rec['bytes_read']} of {rec['bytes_total']} bytes scanned)" if "bytes_total" in rec else ""
+    text = (f"TRUNCATED: {rec['reason']}; recovered {rec['messages_recovered']} messages in {rec['chunks_read']} "
+            f"complete chunks{scanned}, lost {rec['bytes_lost']} bytes")
+    if rec.get("chunks_damaged"):
+        text += f"; {rec['chunks_damaged']} damaged chunk(s) of {rec.get('bytes_damaged', 0)} bytes skipped, the rest read"
+    if rec.get("messages_unknown_channel"):
+        text += f"; {rec['messages_unknown_channel']} messages lost with their channel definitions (in a damaged chunk)"
+    return text
 
 
 class BagMessage(NamedTuple):
