@@ -155,7 +155,7 @@ def test_drain_waits_for_the_last_sample_of_every_per_sample_topic(capsys) -> No
     final = 9_000_000
     backlog = [("/osl/measurement", final), ("/osl/motor_command", final - 1_000_000), ("/osl/motor_command", final)]
     node = SimpleNamespace(_sea_last={"/osl/measurement": final - 1_000_000, "/osl/motor_command": final - 2_000_000},
-                           _sea_t_last=time.monotonic(),
+                           _sea_t_last=time.monotonic(), _sea_ps_subs={},
                            _sea_drain={"drain.final_stamp_ns": final, "drain.quiet_s": 0.5, "drain.timeout_s": 5.0})
 
     def spin_once(timeout: float) -> None:  # delivers one queued message per spin

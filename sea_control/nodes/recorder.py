@@ -82,7 +82,7 @@ def lagging(node: Any) -> List[str]:
     if final < 0:
         quiet = time.monotonic() - node._sea_t_last >= float(node._sea_drain["drain.quiet_s"])
         return [] if quiet else sorted(node._sea_last)
-    published = {t for t, sub in getattr(node, "_sea_ps_subs", {}).items() if sub.get_publisher_count() > 0}
+    published = {t for t, sub in node._sea_ps_subs.items() if sub.get_publisher_count() > 0}
     return sorted(t for t in set(node._sea_last) | published if node._sea_last.get(t, -1) < final)
 
 

@@ -63,6 +63,12 @@ def codec(t: Topic) -> JointStateCodec:
     return JointStateCodec(t.joints, {f: fl.symbols for f, fl in t.fields.items()})
 
 
+def _publish(sent: List[Tuple[Any, Any]]) -> None:
+    """Publish one sample's ``(publisher, serialized message)`` pairs."""
+    for p, m in sent:
+        p.publish(m)
+
+
 @dataclass
 class Input:
     """One per-sample input: a contract topic, its lag in samples, initial values."""
@@ -129,8 +135,7 @@ class SampleNode(SeaNode):
         self._latest[i] = (stamp, vals, t_arr)
         if i == 0 and self._last_stamp is not None and stamp <= self._last_stamp:
             if stamp == self._last_stamp and self._cache is not None and not self._held:
-                for p, m in self._cache:
-                    p.publish(m)
+                _publish(self._cache)
             return
         if self.mode == "realtime":
             self._realtime_msg(i, stamp, vals, t_arr)
@@ -240,15 +245,15 @@ class SampleNode(SeaNode):
                 self._gate_since = wall()
             self._held.append(sent)
             return
-        for p, m in sent:
-            p.publish(m)
+        _publish(sent)
 
     def _outputs_matched(self) -> bool:
         """Lockstep: has every output's publisher matched the subscriptions of the expected nodes the
         contract lists for its topic (:class:`SubscriberGate`)? Once true it stays true: from the
         match on, reliable delivery keeps every sample."""
-        now = wall()
-        self._gate = [g for g in self._gate if not g.open(now)]
+        if self._gate:
+            now = wall()
+            self._gate = [g for g in self._gate if not g.open(now)]
         return not self._gate
 
     def _release(self) -> None:
@@ -266,8 +271,7 @@ class SampleNode(SeaNode):
             self.get_logger().info(f"lockstep: {len(held)} first sample(s) held {wall() - self._gate_since:.2f} s "
                                    "until every subscription had matched")
         for sent in held:
-            for p, m in sent:
-                p.publish(m)
+            _publish(sent)
 
     def _record_sample(self, stamp: int, t_arr: float, sent: List[Tuple[Any, Any]]) -> None:
         """Bookkeeping after sample ``stamp`` was published as ``sent`` (publisher, bytes) pairs."""
