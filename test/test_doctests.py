@@ -8,7 +8,7 @@ import pytest
 import sea_control.core
 import sea_sim
 
-MODULES = ["sea_control.params"] + [
+MODULES = ["sea_control.params", "sea_control.nodes.match_gate"] + [
     f"{pkg.__name__}.{m.name}"
     for pkg in (sea_control.core, sea_sim)
     for m in pkgutil.iter_modules(pkg.__path__)
@@ -20,3 +20,9 @@ def test_docstring_examples(name: str) -> None:
     mod = importlib.import_module(name)
     result = doctest.testmod(mod, optionflags=doctest.NORMALIZE_WHITESPACE)
     assert result.failed == 0, f"{result.failed} docstring example(s) failed in {name}"
+
+
+def test_bag_reader_docstring_examples() -> None:
+    """``sea_control.bagio.reader`` needs mcap, which the compat venv (Ubuntu's numbers stack) lacks."""
+    pytest.importorskip("mcap")
+    test_docstring_examples("sea_control.bagio.reader")

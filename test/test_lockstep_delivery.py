@@ -14,6 +14,7 @@ until its subscribers have them.
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import time
@@ -30,6 +31,17 @@ def _start(name: str, args: List[str]) -> subprocess.Popen:
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
+_OTHER_TYPE = """
+import os, rclpy
+from std_msgs.msg import String
+rclpy.init(domain_id=int(os.environ["ROS_DOMAIN_ID"]))
+node = rclpy.create_node("other_type_echo")
+node.create_subscription(String, "/osl/motor_command", lambda m: None, 10)
+print("ready", flush=True)
+rclpy.spin(node)
+"""
+
+
 def _wait_for_line(p: subprocess.Popen, text: str, lines: List[str], timeout: float = 60.0) -> None:
     t_end = time.monotonic() + timeout
     while time.monotonic() < t_end:
@@ -42,16 +54,17 @@ def _wait_for_line(p: subprocess.Popen, text: str, lines: List[str], timeout: fl
     raise AssertionError(f"no {text!r} in the output: {''.join(lines)[-3000:]}")
 
 
-@pytest.mark.parametrize("extra_subscriber", ["", "compatible", "incompatible"],
-                         ids=["alone", "with-topic-echo", "with-incompatible-echo"])
+@pytest.mark.parametrize("extra_subscriber", ["", "compatible", "incompatible", "other-type"],
+                         ids=["alone", "with-topic-echo", "with-incompatible-echo", "with-other-type"])
 def test_first_output_waits_until_its_subscriber_has_matched(ros_domain: int, extra_subscriber: str):
     """dob computes sample 0 before its expected subscriber (plant_sim) subscribes to its output:
     the command is held, and a subscription that matches 1 s later still receives it (before the
     fix it was never sent to it). ``with-topic-echo``: another node (as ``ros2 topic echo`` would)
     subscribes before sample 0, and that match must not open the gate (it did until session 7:
     the gate counted matches, not whose). ``with-incompatible-echo``: its subscription asks for
-    transient-local durability, which dob's volatile writer cannot offer; it never matches and
-    must not hold the gate either."""
+    transient-local durability, which dob's volatile writer cannot offer, and ``with-other-type``
+    subscribes with another message type: neither ever matches, and neither may hold the gate
+    (without the QoS and type filters they would, for the gate's 5 s grace)."""
     import rclpy
     from sensor_msgs.msg import JointState
 
@@ -66,10 +79,14 @@ def test_first_output_waits_until_its_subscriber_has_matched(ros_domain: int, ex
     echo = rclpy.create_node("topic_echo")
     got: List[int] = []
     echoed: List[int] = []
-    if extra_subscriber:
+    other = None
+    if extra_subscriber == "other-type":  # in its own process: one participant takes one type per topic
+        other = subprocess.Popen([PY, "-c", _OTHER_TYPE], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        _wait_for_line(other, "ready", [])
+    elif extra_subscriber:
         from rclpy.qos import DurabilityPolicy, QoSProfile
 
-        eq = qos if extra_subscriber == "compatible" else QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        eq = QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL) if extra_subscriber == "incompatible" else qos
         echo.create_subscription(JointState, "/osl/motor_command", lambda m: echoed.append(m.header.stamp.nanosec), eq)
 
     def spin(until, timeout: float) -> None:
@@ -83,7 +100,7 @@ def test_first_output_waits_until_its_subscriber_has_matched(ros_domain: int, ex
                "/osl/voltage_desired": {"V_des": 1.0}}
         pubs = {t: node.create_publisher(JointState, t, qos_profile(t)) for t in ins}
         spin(lambda: all(p.get_subscription_count() >= 1 for p in pubs.values()), 30)
-        if extra_subscriber:  # dob's publisher is known to topic_echo before it computes sample 0
+        if extra_subscriber:  # dob's publisher is known to the graph before it computes sample 0
             spin(lambda: echo.count_publishers("/osl/motor_command") >= 1, 30)
             time.sleep(0.5)
         for t, vals in ins.items():
@@ -97,10 +114,15 @@ def test_first_output_waits_until_its_subscriber_has_matched(ros_domain: int, ex
         rclpy.shutdown()
         proc.send_signal(signal.SIGINT)
         out = proc.communicate(timeout=15)[0]
+        if other is not None:
+            other.kill()
+            other.communicate()
     assert proc.returncode == 0, out[-2000:]
     assert got == [0], (got, out[-2000:])
     assert echoed == ([0] if extra_subscriber == "compatible" else []), (echoed, out[-2000:])
-    assert "first sample(s) held" in out, out[-2000:]
+    held = re.search(r"first sample\(s\) held ([0-9.]+) s", out)
+    assert held, out[-2000:]
+    assert float(held.group(1)) < 4.0 and "opening the start gate" not in out, out[-2000:]
 
 
 class _ClockProbe:
@@ -261,3 +283,55 @@ def test_outputs_outlive_a_stopped_node_until_acknowledged(ros_domain: int):
                 p.communicate()
     assert dob.returncode == 0, dob_out[-2000:]
     assert f"received {n}" in sub_out, (sub_out[-1000:], dob_out[-2000:])
+
+
+def test_gate_counts_only_the_subscriptions_that_can_match(ros_domain: int):
+    """SubscriberGate.can_match on a real graph: of a JointState publisher's listed subscriptions on
+    its topic, a compatible one counts; one asking for transient-local durability (the writer is
+    volatile) and one of another message type do not. Taking the QoS from ``Publisher.qos_profile``
+    instead of the graph counted none at all (an unset deadline is 0 ns there, which
+    ``qos_check_compatible`` calls an error against the subscription's infinite one)."""
+    import rclpy
+    from rclpy.qos import DurabilityPolicy, QoSProfile
+    from sensor_msgs.msg import JointState
+
+    from sea_control.contract import qos_profile
+    from sea_control.nodes.base import wall
+    from sea_control.nodes.match_gate import SubscriberGate
+
+    topic, qos = "/osl/motor_command", qos_profile("/osl/motor_command")
+    other = subprocess.Popen([PY, "-c", _OTHER_TYPE], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    rclpy.init(domain_id=int(os.environ["ROS_DOMAIN_ID"]))
+    nodes = [rclpy.create_node(n) for n in ("dob", "topic_echo", "late_joiner", "plant_sim")]
+    try:
+        _wait_for_line(other, "ready", [])
+        pub_node, echo, late, expected = nodes
+        pub = pub_node.create_publisher(JointState, topic, qos)
+        echo.create_subscription(JointState, topic, lambda m: None, qos)
+        late.create_subscription(JointState, topic, lambda m: None, QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        gate = SubscriberGate(pub_node, pub, topic, ["plant_sim"], "sensor_msgs/msg/JointState", extra_grace_s=60.0)
+
+        def settle(names: List[str], n_matched: int) -> list:
+            """Until the graph lists exactly ``names`` (node names known) and ``n_matched`` have matched."""
+            t_end = time.monotonic() + 30
+            while time.monotonic() < t_end:
+                for n in nodes:
+                    rclpy.spin_once(n, timeout_sec=0.01)
+                info = pub_node.get_subscriptions_info_by_topic(topic)
+                if sorted(e.node_name for e in info) == names and pub.get_subscription_count() >= n_matched:
+                    return info
+            raise AssertionError(f"graph: {[(e.node_name, e.topic_type) for e in info]}, matched {pub.get_subscription_count()}")
+
+        info = settle(["late_joiner", "other_type_echo", "topic_echo"], 1)
+        assert gate.can_match(info) == 1
+        assert not gate.open(wall())                 # plant_sim is not listed, whatever the count
+        expected.create_subscription(JointState, topic, lambda m: None, qos)
+        info = settle(["late_joiner", "other_type_echo", "plant_sim", "topic_echo"], 2)
+        assert gate.can_match(info) == 2
+        assert gate.open(wall())
+    finally:
+        for n in nodes:
+            n.destroy_node()
+        rclpy.shutdown()
+        other.kill()
+        other.communicate()

@@ -16,8 +16,9 @@ the paper identifies and plots (Fig. 3). Its text says the combined error
 subtracts "desired and measured impedance values"; ``form="impedance"`` reads
 all three metrics on tau_s / theta_j instead. That reading is not the paper's:
 on the calibrated testbed it puts the paper's DOB at 10 Hz over (0.5, 50] Hz
-at about twice Table III's 31.1 % magnitude RMSPE, even after refitting the
-friction in that form (``tools/table3_impedance_reading.py``,
+at two to three and a half times Table III's 31.1 % magnitude RMSPE, also after
+refitting the friction in that form (``python -m
+sea_control.experiments.osl_calibrate --form impedance``,
 ``test_osl_experiments.py::test_table3_is_read_on_the_admittance``).
 
 Table III's bands: ``"0.5"`` = the f = 0.5 Hz point, ``"0.5-5"`` =

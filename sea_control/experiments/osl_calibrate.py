@@ -134,7 +134,8 @@ def fit_latency(d: int, x0: Sequence[float] = (3.5, 0.5, 2e-3), maxiter: int = 4
 def fit_report(best: Mapping[str, Any]) -> List[str]:
     """Per-cell comparison lines (ours vs paper) of a fitted evaluation."""
     lines = [f"d = {best['d']} samples, F_c = {best['F_c']:.3f} N m, F_s = {best['F_s']:.3f} N m, "
-             f"b_g = {best['b_g']:.2e} N m s/rad (motor frame), cost = {best.get('cost', float('nan')):.3f}"]
+             f"b_g = {best['b_g']:.2e} N m s/rad (motor frame), cost = {best.get('cost', float('nan')):.3f}"
+             + (f", DOB-off cells read as {best['form']}" if best.get("form", "admittance") != "admittance" else "")]
     for m in fr.METRICS:
         cells = [f"{b}: {best['dob_off'][b][m]:.1f} ({fr.PAPER['dob_off'][b][m]:.1f})" for b in fr.BANDS]
         lines.append(f"  {m:20s} " + ", ".join(cells))

@@ -202,10 +202,7 @@ class SeaNode(Node):
         from diagnostic_msgs.msg import DiagnosticArray
 
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", self.qos("/diagnostics"))
-        from rclpy.clock import Clock, ClockType
-
-        self._diag_timer = self.create_timer(float(self.values["diagnostics_period_s"]), self.publish_diagnostics,
-                                             clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._diag_timer = self.steady_timer(float(self.values["diagnostics_period_s"]), self.publish_diagnostics)
 
     # ---- to override ---------------------------------------------------------
     def make_table(self) -> ParamTable:  # pragma: no cover - abstract
@@ -224,6 +221,12 @@ class SeaNode(Node):
         """Called once on a clean stop, before the node is destroyed."""
 
     # ---- helpers -------------------------------------------------------------
+    def steady_timer(self, period_s: float, callback: Any) -> Any:
+        """A timer on the steady (wall) clock: it runs whatever ``/clock`` does (``use_sim_time``)."""
+        from rclpy.clock import Clock, ClockType
+
+        return self.create_timer(period_s, callback, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
     def expected_nodes(self) -> List[str]:
         """``lockstep.expect_nodes``: the run's other nodes (``''`` entries and this node left out)."""
         return [n for n in self.values["lockstep.expect_nodes"] if n and n != self.NODE_NAME]

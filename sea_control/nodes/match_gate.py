@@ -14,12 +14,15 @@ first, would open the gate before the recorder had matched, and the bag would
 lack the first samples. So the gate opens only when
 
 1. every expected node is among the topic's subscriptions in the ROS graph, and
-2. the match count covers every subscription the graph lists whose QoS is
-   compatible with the publisher's (``rclpy.qos.qos_check_compatible``).
+2. the match count covers every subscription the graph lists that can match:
+   of the publisher's message type, with a QoS compatible with its own
+   (``rclpy.qos.qos_check_compatible``).
 
-A listed subscription that has not matched ``extra_grace_s`` after the expected
-ones were seen (one being destroyed, say) holds the gate no longer; the count
-must still reach the number of expected nodes.
+If the count still falls short ``extra_grace_s`` (5 s) after the expected nodes
+were listed with at least as many matches as they are (a subscription being
+destroyed, say, still listed), the gate opens with a warning. The count names
+nobody, so the shortfall may then be an expected node's subscription, and the
+warning says that its first samples may be missing.
 
 Examples
 --------
@@ -51,34 +54,60 @@ class SubscriberGate:
         The publisher's topic name.
     want : sequence of str
         Node names whose subscriptions must have matched.
+    msg_type : str
+        The publisher's message type as the graph names it, e.g. ``sensor_msgs/msg/JointState``.
     extra_grace_s : float
-        How long [s] a listed subscription of another node may stay unmatched
-        before it no longer holds the gate.
+        How long [s] the count may fall short of the listed subscriptions that can
+        match before the gate opens anyway, with a warning.
     """
 
-    def __init__(self, node: Any, publisher: Any, topic: str, want: Sequence[str], extra_grace_s: float = 1.0) -> None:
+    def __init__(self, node: Any, publisher: Any, topic: str, want: Sequence[str], msg_type: str,
+                 extra_grace_s: float = 5.0) -> None:
         self.node, self.publisher, self.topic, self.want = node, publisher, topic, list(want)
+        self.msg_type = msg_type
         self.extra_grace_s = float(extra_grace_s)
         self.is_open = not self.want
-        self._since: Optional[float] = None  # when the expected subscriptions were first all matched
+        self._since: Optional[float] = None  # when the expected subscriptions were first listed and counted
 
     def open(self, now: float) -> bool:
         """Whether the gate is open at wall time ``now`` [s]; once open it stays open."""
         if self.is_open:
             return True
-        from rclpy.qos import QoSCompatibility, qos_check_compatible
-
         info = self.node.get_subscriptions_info_by_topic(self.topic)
         matched = self.publisher.get_subscription_count()
-        if missing_subscribers(info, self.want) or matched < len(self.want):
+        listed = self.can_match(info)
+        if missing_subscribers(info, self.want) or matched < len(self.want) or listed is None:
             self._since = None
             return False
-        qos = self.publisher.qos_profile
-        listed = sum(1 for e in info if qos_check_compatible(qos, e.qos_profile)[0] != QoSCompatibility.ERROR)
         if self._since is None:
             self._since = now
-        self.is_open = matched >= listed or now - self._since >= self.extra_grace_s
+        if matched >= listed:
+            self.is_open = True
+        elif now - self._since >= self.extra_grace_s:
+            self.is_open = True
+            self.node.get_logger().warning(
+                f"lockstep: opening the start gate of {self.topic} after {self.extra_grace_s} s with {matched} of the "
+                f"{listed} listed subscriptions matched; the match count names nobody, so one of "
+                f"{', '.join(self.want)} may lack the first samples")
         return self.is_open
+
+    def can_match(self, info: Sequence[Any]) -> Optional[int]:
+        """How many of the subscriptions ``info`` (``TopicEndpointInfo``) can match the publisher: of its
+        message type, with a compatible QoS. None while the graph does not list the publisher yet.
+
+        The publisher's QoS is taken from its own graph entry, not ``Publisher.qos_profile``: there
+        an unset deadline or lease is 0 ns, which ``qos_check_compatible`` calls an error against
+        a subscription's "infinite" one, so every subscription would seem unable to match.
+        """
+        from rclpy.qos import QoSCompatibility, qos_check_compatible
+
+        me = (self.node.get_name(), self.node.get_namespace())
+        own = [e for e in self.node.get_publishers_info_by_topic(self.topic) if (e.node_name, e.node_namespace) == me]
+        if not own:
+            return None
+        qos = own[0].qos_profile
+        return sum(1 for e in info if e.topic_type == self.msg_type
+                   and qos_check_compatible(qos, e.qos_profile)[0] != QoSCompatibility.ERROR)
 
     def describe(self) -> str:
         """Why the gate is still closed, for a log line."""

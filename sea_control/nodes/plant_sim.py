@@ -76,7 +76,8 @@ class PlantSim(SeaNode):
         self.clock_pub = self.create_publisher(Clock, "/clock", self.qos("/clock"))
         self.meas_pub = self.create_publisher(msg_class(self.meas_topic.type), self.meas_topic.name, self.qos(self.meas_topic.name))
         self.meas_codec = codec(self.meas_topic)
-        self._meas_gate = SubscriberGate(self, self.meas_pub, self.meas_topic.name, self.expected_subscribers(self.meas_topic))
+        self._meas_gate = SubscriberGate(self, self.meas_pub, self.meas_topic.name, self.expected_subscribers(self.meas_topic),
+                                         self.meas_topic.type)
         self.cmd_codecs = [codec(t) for t in self.cmd_topics]
         self.cmd: List[Dict[int, Dict[str, float]]] = [dict() for _ in self.cmd_topics]
         self.latest: List[Optional[tuple]] = [None for _ in self.cmd_topics]
@@ -106,16 +107,11 @@ class PlantSim(SeaNode):
                 if t.per_sample and t.publisher != self.NODE_NAME and t not in self.cmd_topics:
                     self.create_subscription(msg_class(t.type), t.name, lambda m, n=t.name: self._watch(n, m), self.qos(t.name),
                                              raw=True)
-            self.create_timer(0.01, self._lockstep_tick, clock=self._steady())
+            self.steady_timer(0.01, self._lockstep_tick)
             self.stats.deadline_s = 0.0
         else:
             self.stats.deadline_s = self.T_s
-            self.create_timer(self.T_s, self._realtime_tick, clock=self._steady())
-
-    def _steady(self) -> Any:
-        from rclpy.clock import Clock, ClockType
-
-        return Clock(clock_type=ClockType.STEADY_TIME)
+            self.steady_timer(self.T_s, self._realtime_tick)
 
     def apply_params(self, changes: Dict[str, Any], values: Dict[str, Any]) -> None:
         plant_names = set(self.adapter_cls.table().names())

@@ -107,14 +107,12 @@ class SampleNode(SeaNode):
         for idx, t in enumerate(self._in_topics):
             self.create_subscription(msg_class(t.type), t.name, lambda m, i=idx: self._on_msg(i, m), self.qos(t.name), raw=True)
         self._held: List[List[Tuple[Any, Any]]] = []  # lockstep: outputs computed before the match, in order
-        gate = [SubscriberGate(self, p, t.name, self.expected_subscribers(t)) for p, t in zip(self._pubs, self._out_topics)]
+        gate = [SubscriberGate(self, p, t.name, self.expected_subscribers(t), t.type) for p, t in zip(self._pubs, self._out_topics)]
         self._gate = [g for g in gate if not g.is_open] if self.mode == "lockstep" else []
         self._gate_since = 0.0  # when the first sample was held
         self._gate_warned = False
         if self._gate:
-            from rclpy.clock import Clock, ClockType
-
-            self._gate_timer = self.create_timer(0.01, self._release, clock=Clock(clock_type=ClockType.STEADY_TIME))
+            self._gate_timer = self.steady_timer(0.01, self._release)
 
     # ---- to override ------------------------------------------------------------
     def compute(self, stamp_ns: int, x: Dict[str, float]) -> Dict[str, float]:  # pragma: no cover - abstract
@@ -290,9 +288,14 @@ class SampleNode(SeaNode):
         from rclpy.duration import Duration
 
         t_end = wall() + SHUTDOWN_ACK_S
-        for p, t in zip(self._pubs, self._out_topics):
+        for p, t in zip(getattr(self, "_pubs", []), getattr(self, "_out_topics", [])):
             left = Duration(nanoseconds=int(max(t_end - wall(), 0.0) * 1e9))
-            if not p.wait_for_all_acked(left):
+            try:
+                acked = p.wait_for_all_acked(left)
+            except Exception as e:  # an RMW without it: the others still wait
+                self.get_logger().warning(f"{t.name}: cannot wait for acknowledgements: {e}")
+                continue
+            if not acked:
                 self.get_logger().warning(f"{t.name}: not every output acknowledged {SHUTDOWN_ACK_S} s after the stop: "
                                           "a subscriber may lack the last")
 
