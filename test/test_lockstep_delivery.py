@@ -335,3 +335,35 @@ def test_gate_counts_only_the_subscriptions_that_can_match(ros_domain: int):
         rclpy.shutdown()
         other.kill()
         other.communicate()
+
+
+def test_a_node_stopped_with_held_outputs_says_so(ros_domain: int):
+    """dob computes sample 0, but its expected subscriber (plant_sim) never comes, so the start gate
+    never opens: stopped, dob names the sample it never published and the gate that held it."""
+    import rclpy
+    from sensor_msgs.msg import JointState
+
+    from sea_control.contract import load_contract, qos_profile
+    from sea_control.nodes.sampling import codec
+
+    c = load_contract()
+    proc = _start("dob", ["-p", "lockstep.expect_nodes:=[plant_sim]"])
+    rclpy.init(domain_id=int(os.environ["ROS_DOMAIN_ID"]))
+    feeder = rclpy.create_node("feeder")
+    try:
+        ins = {"/osl/measurement": {"phi_a": 0.0, "phi_j": 0.0, "phi_a_dot": 0.0, "phi_j_dot": 0.0},
+               "/osl/voltage_desired": {"V_des": 1.0}}
+        pubs = {t: feeder.create_publisher(JointState, t, qos_profile(t)) for t in ins}
+        t_end = time.monotonic() + 30
+        while any(p.get_subscription_count() < 1 for p in pubs.values()) and time.monotonic() < t_end:
+            rclpy.spin_once(feeder, timeout_sec=0.1)
+        for t, vals in ins.items():
+            pubs[t].publish(codec(c.topic(t)).encode(vals, 0))
+        time.sleep(1.0)
+    finally:
+        feeder.destroy_node()
+        rclpy.shutdown()
+        proc.send_signal(signal.SIGINT)
+        out = proc.communicate(timeout=15)[0]
+    assert proc.returncode == 0, out[-2000:]
+    assert "stopped with 1 computed sample(s) never published" in out and "expected plant_sim" in out, out[-2000:]

@@ -284,9 +284,14 @@ class SampleNode(SeaNode):
     def shutdown(self) -> None:
         """Wait, :data:`SHUTDOWN_ACK_S` at most, until the subscribers have acknowledged every output: a
         reliable writer's unacknowledged samples die with its process, and under ``ros2 launch`` every
-        node is stopped at once, without ``sea_run``'s order. Returns at once when nothing is pending."""
+        node is stopped at once, without ``sea_run``'s order. Returns at once when nothing is pending.
+        Samples still held by a start gate that never opened are not published; they are named."""
         from rclpy.duration import Duration
 
+        held = getattr(self, "_held", [])
+        if held:
+            self.get_logger().warning(f"stopped with {len(held)} computed sample(s) never published: the lockstep start "
+                                      f"gate had not opened ({'; '.join(g.describe() for g in self._gate)})")
         t_end = wall() + SHUTDOWN_ACK_S
         for p, t in zip(getattr(self, "_pubs", []), getattr(self, "_out_topics", [])):
             left = Duration(nanoseconds=int(max(t_end - wall(), 0.0) * 1e9))
