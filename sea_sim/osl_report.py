@@ -145,12 +145,9 @@ def feedforward_md() -> str:
     n = int(round(2 * 1.2 / p.T_s)) + 1
     r = g.sample(np.arange(n) * p.T_s)
     ff = ModelInversionFF(p)
-    Va, Vj = ff.trajectory(r["tau_k"], r["tau_k_dot"], r["theta_j"], r["theta_j_dot"])
-    y0 = [r["tau_k"][0], r["tau_k_dot"][0], r["theta_j"][0], r["theta_j_dot"][0]]
-    Y = ff.simulate(ff.state(y0), Va, Vj)
-    tau_rmse = math.sqrt(np.mean((Y[:, 0] - r["tau_k"]) ** 2))
-    ang_rmse = math.degrees(math.sqrt(np.mean((Y[:, 2] - r["theta_j"]) ** 2)))
-    x0 = ff.state(y0)
+    tr = ff.track(r)
+    Va, Vj, tau_rmse, ang_rmse = tr["V_a"], tr["V_j"], tr["tau_rmse_nm"], tr["angle_rmse_deg"]
+    x0 = ff.state(tr["y0"])
     plant = OSLTestbed(plant_table().resolve({**OFF, "latency_samples": 2}))
     plant.set_state(x0[0], x0[1], r["theta_j"][0], r["theta_j_dot"][0], commands_in_flight=list(Va[:2]))
     err = []

@@ -36,12 +36,8 @@ def test_two_step_inversion_reaches_y_k2_exactly() -> None:
 
 def test_feedforward_alone_tracks_gait_on_nominal_model(gait_ref) -> None:
     p, r = gait_ref
-    ff = ModelInversionFF(p)
-    Va, Vj = ff.trajectory(r["tau_k"], r["tau_k_dot"], r["theta_j"], r["theta_j_dot"])
-    y0 = [r["tau_k"][0], r["tau_k_dot"][0], r["theta_j"][0], r["theta_j_dot"][0]]
-    Y = ff.simulate(ff.state(y0), Va, Vj)
-    tau_rmse = math.sqrt(np.mean((Y[:, 0] - r["tau_k"]) ** 2))
-    ang_rmse = math.degrees(math.sqrt(np.mean((Y[:, 2] - r["theta_j"]) ** 2)))
+    tr = ModelInversionFF(p).track(r)
+    Y, Va, tau_rmse, ang_rmse = tr["Y"], tr["V_a"], tr["tau_rmse_nm"], tr["angle_rmse_deg"]
     assert tau_rmse < TAU_RMSE_NM and ang_rmse < ANGLE_RMSE_DEG, (tau_rmse, ang_rmse)
     assert np.max(np.abs(Y[::2, 0] - r["tau_k"][::2])) < 1e-8      # exact at every second sample
     assert np.max(np.abs(Va)) < 48.0                              # within the assumed supply

@@ -27,7 +27,7 @@ Examples
 """
 from __future__ import annotations
 
-from typing import Sequence, Tuple
+from typing import Any, Dict, Mapping, Sequence, Tuple
 
 import numpy as np
 
@@ -112,3 +112,26 @@ class ModelInversionFF:
             out[i] = self.C @ x
             x = self.A_k @ x + self.B_k @ np.asarray(u)
         return out
+
+    def track(self, ref: Mapping[str, Sequence[float]]) -> Dict[str, Any]:
+        """Feedforward alone on the nominal model: the voltages of :meth:`trajectory` for a gait
+        reference, simulated from its first sample.
+
+        Parameters
+        ----------
+        ref : mapping
+            ``tau_k`` [N m], ``tau_k_dot`` [N m/s], ``theta_j`` [rad], ``theta_j_dot`` [rad/s] per
+            sample (e.g. :meth:`sea_control.core.gait.GaitTrajectory.sample`).
+
+        Returns
+        -------
+        dict
+            ``V_a``, ``V_j`` [V], ``y0`` (the first output), ``Y`` (n x 4 outputs),
+            ``tau_rmse_nm`` and ``angle_rmse_deg`` (tau_s and theta_j against ``ref``).
+        """
+        V_a, V_j = self.trajectory(ref["tau_k"], ref["tau_k_dot"], ref["theta_j"], ref["theta_j_dot"])
+        y0 = [float(ref[k][0]) for k in ("tau_k", "tau_k_dot", "theta_j", "theta_j_dot")]
+        Y = self.simulate(self.state(y0), V_a, V_j)
+        return {"V_a": V_a, "V_j": V_j, "y0": y0, "Y": Y,
+                "tau_rmse_nm": float(np.sqrt(np.mean((Y[:, 0] - np.asarray(ref["tau_k"])) ** 2))),
+                "angle_rmse_deg": float(np.degrees(np.sqrt(np.mean((Y[:, 2] - np.asarray(ref["theta_j"])) ** 2))))}
