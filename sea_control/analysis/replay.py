@@ -114,7 +114,7 @@ def _columns(reader: BagReader, names: List[str]) -> Dict[str, Dict[int, Dict[st
 
 def _known_sections() -> set:
     """Every section name a sea_control params file may hold: the nodes and the experiments' tables."""
-    from sea_control.bringup import NODE_MODULES
+    from sea_control.run_config import NODE_MODULES
     from sea_control.experiments.cli import EXPERIMENTS, load_experiment
 
     out = set(NODE_MODULES)
