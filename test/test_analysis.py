@@ -263,3 +263,18 @@ def test_progress_bar_on_a_terminal_only(rf_bag: Path, tmp_path: Path) -> None:
     assert p.returncode == 0 and "100.0%" in tty_err and "messages" in tty_err
     r = _analyze(str(rf_bag), "--out", str(tmp_path / "b"), "--no-plots")
     assert r.returncode == 0 and "%" not in r.stderr  # not a terminal: no bar
+
+
+def test_timing_histogram_keeps_its_scale_and_counts_the_outliers(tmp_path: Path) -> None:
+    """A lockstep run's start-up wait (seconds) once squeezed every bar of the timing plot into its
+    first bin (docs/img, session 8): the axis now ends at 3 x p99 and the legend counts what lies
+    beyond, with its maximum."""
+    from sea_control.analysis import plots
+
+    rng = np.random.default_rng(0)
+    lat = np.r_[rng.gamma(4.0, 0.2e-3, 20000), 2.0]            # s; one 2 s wait
+    per = rng.normal(2.2e-3, 0.1e-3, 20001)
+    files = plots.timing([{"loop": {"latency_s": lat, "period_s": per}}], [{"bag": "b", "configuration": "c"}], tmp_path)
+    svg = next(f for f in files if f.suffix == ".svg").read_text()
+    assert "1 beyond the axis, max 2000 ms" in svg
+    assert svg.count("beyond the axis") == 1                   # the period has no outlier

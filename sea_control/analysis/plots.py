@@ -143,23 +143,34 @@ def time_series(series: Sequence[Mapping[str, Any]], summaries: Sequence[Mapping
 
 
 def timing(series: Sequence[Mapping[str, Any]], summaries: Sequence[Mapping[str, Any]], out: Path) -> List[Path]:
+    """Histograms of the loop latency and the measurement period [ms], one per run.
+
+    The axis ends at three times the largest p99 (a lockstep run's start-up wait or a
+    stall would otherwise squeeze every bar into the first bin); the samples beyond it
+    are counted in the legend with their maximum, not dropped silently."""
     plt = _plt()
     fig, ax = plt.subplots(1, 2, figsize=(9.0, 3.5))
-    for s, summ in zip(series, summaries):
-        lp = s.get("loop") or {}
-        for a, key, name in ((ax[0], "latency_s", "loop latency"), (ax[1], "period_s", "measurement period")):
-            x = np.asarray(lp.get(key, [])) * 1e3
-            if x.size:
-                a.hist(x, bins=60, alpha=0.6, label=f"{_label(summ)}: p50 {np.percentile(x, 50):.3g}, p99 {np.percentile(x, 99):.3g} ms")
-                a.axvline(np.percentile(x, 99), ls="--", lw=0.8, color="k")
-            a.set_xlabel(f"{name} [ms]")
+    for a, key, name in ((ax[0], "latency_s", "loop latency"), (ax[1], "period_s", "measurement period")):
+        xs = [np.asarray((s.get("loop") or {}).get(key, []), float) * 1e3 for s in series]
+        xs = [x[np.isfinite(x)] for x in xs]
+        sized = [x for x in xs if x.size]
+        hi = max((min(float(x.max()), 3.0 * float(np.percentile(x, 99))) for x in sized), default=1.0) or 1.0
+        for x, summ in zip(xs, summaries):
+            if not x.size:
+                continue
+            beyond = int(np.count_nonzero(x > hi))
+            more = f"\n{beyond} beyond the axis, max {x.max():.4g} ms" if beyond else ""
+            a.hist(x, bins=60, range=(min(0.0, float(x.min())), hi), alpha=0.6,
+                   label=f"{_label(summ)}\np50 {np.percentile(x, 50):.3g}, p99 {np.percentile(x, 99):.3g} ms{more}")
+            a.axvline(np.percentile(x, 99), ls="--", lw=0.8, color="k")
+        a.set_xlabel(f"{name} [ms]")
     ax[0].set_ylabel("samples")
     ax[0].set_title("measurement -> command (recorder receive times)", fontsize=9)
     ax[1].set_title("between measurements (dashed: p99)", fontsize=9)
     for a in ax:
         a.grid(True, alpha=0.3)
         if a.get_legend_handles_labels()[0]:
-            a.legend(fontsize=7)
+            a.legend(fontsize=6.5, loc="upper right")
     return _save(fig, out, "timing")
 
 
