@@ -54,8 +54,8 @@ session 8, one process, with a second job on the other core.
 
 Result (session 8, the defaults; ``docs/readme/issue2_audit.md``, session 8)
 ---------------------------------------------------------------------------
-- plausible bounds: best cost 2.383 (d = 4) and 2.964 (d = 3), every effect at
-  or near its upper bound (F_c 0.5 N m, V_db 2 V, J +93 to +98 %), and the
+- plausible bounds: best cost 2.383 (d = 4) and 2.964 (d = 3), with F_c, V_db
+  and J at or near their upper bounds (0.5 N m, 2 V, +93 to +98 %), and the
   0.5 Hz magnitude error 9.0 / 8.3 % against the paper's 28.0 %;
 - declared ranges: d = 4 ends at the friction-only calibration (F_c 4.14 N m,
   no dead band, ideal environment, cost 0.931, as ``config/osl_testbed.yaml``);
