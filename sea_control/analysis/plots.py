@@ -40,7 +40,8 @@ def _save(fig: Any, out: Path, name: str) -> List[Path]:
 def _label(s: Mapping[str, Any]) -> str:
     from sea_control.analysis.cli import run_name
 
-    return f"{run_name(s)}: {s.get('configuration') or s['experiment']}"
+    name, what = run_name(s), s.get("configuration") or s["experiment"]
+    return name if name == what else f"{name}: {what}"      # a bag named after its configuration once
 
 
 def bode(series: Sequence[Mapping[str, Any]], summaries: Sequence[Mapping[str, Any]], out: Path) -> List[Path]:
