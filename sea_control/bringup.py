@@ -35,7 +35,7 @@ from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional
 
 from sea_control.params import ParamError, writable_dir
-from sea_control.run_config import (  # noqa: F401  (re-exported: tests, replay and launch/*.launch.py import them from here)
+from sea_control.run_config import (  # noqa: F401  (re-exported: tests and launch/*.launch.py import them from here)
     NODE_MODULES, RUN_TABLE, _node_class, launch_description, launch_nodes, resolve_run, write_params)
 
 

@@ -268,13 +268,19 @@ def test_progress_bar_on_a_terminal_only(rf_bag: Path, tmp_path: Path) -> None:
 def test_timing_histogram_keeps_its_scale_and_counts_the_outliers(tmp_path: Path) -> None:
     """A lockstep run's start-up wait (seconds) once squeezed every bar of the timing plot into its
     first bin (docs/img, session 8): the axis now ends at 3 x p99 and the legend counts what lies
-    beyond, with its maximum."""
+    outside it, with the extreme value, and the non-finite samples."""
     from sea_control.analysis import plots
 
     rng = np.random.default_rng(0)
     lat = np.r_[rng.gamma(4.0, 0.2e-3, 20000), 2.0]            # s; one 2 s wait
-    per = rng.normal(2.2e-3, 0.1e-3, 20001)
+    per = np.r_[rng.normal(2.2e-3, 0.1e-3, 20000), np.nan, -1.5]
+    lo, hi = plots.hist_range([lat * 1e3])
+    assert lo == 0.0 and hi == pytest.approx(3.0 * np.percentile(lat * 1e3, 99))
+    fin = per[np.isfinite(per)] * 1e3
+    lo, hi = plots.hist_range([fin])                            # the -1.5 s sample is cut at -3 x p99 of |x|
+    assert lo == pytest.approx(-3.0 * np.percentile(np.abs(fin), 99)) and hi == pytest.approx(fin.max())
     files = plots.timing([{"loop": {"latency_s": lat, "period_s": per}}], [{"bag": "b", "configuration": "c"}], tmp_path)
     svg = next(f for f in files if f.suffix == ".svg").read_text()
     assert "1 beyond the axis, max 2000 ms" in svg
-    assert svg.count("beyond the axis") == 1                   # the period has no outlier
+    assert "1 below the axis, min -1500 ms" in svg and "1 not finite" in svg
+    assert svg.count("beyond the axis") == 1                   # the period has no high outlier

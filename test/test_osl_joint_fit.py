@@ -1,11 +1,12 @@
-"""Issue 2, 7.4: the joint fit of every modelled effect (``tools/osl_joint_fit.py``).
+"""Issue 2, 7.4: the joint fit of friction, inertia error, dead band and environment motor (``tools/osl_joint_fit.py``).
 
 The fit itself takes about half an hour (``PYTHONPATH=. .venv/bin/python tools/osl_joint_fit.py``);
 its stored result is ``docs/readme/data/osl_joint_fit_session8.json``. These tests hold what the
-README concludes from it, on the fit's own reduced experiment (about 10 s):
+README concludes from it, on the fit's own reduced experiment (about 10 s in all):
 - the search stays inside the plausible bounds it claims;
 - the best plausible combination leaves the 0.5 Hz cell at a third of the paper's 28 %, and its
-  cost is far above the friction-only calibration's.
+  cost is far above the friction-only calibration's;
+- a minimal fit (one population, no iterations) runs end to end.
 """
 from __future__ import annotations
 
@@ -66,3 +67,15 @@ def test_the_best_plausible_combination_misses_the_papers_low_band() -> None:
     assert off["0.5-50"]["magnitude_rmspe_pct"] < jf.fr.PAPER["dob_off"]["0.5-50"]["magnitude_rmspe_pct"] - 10.0
     c_cal, _ = ev({})                                   # the calibrated default testbed
     assert c > c_cal + 1.0, (c, c_cal)
+
+
+def test_a_minimal_fit_runs_end_to_end_inside_the_bounds() -> None:
+    """fit_case with the smallest budget (one DE population, no iterations, 2 Nelder-Mead steps):
+    it returns a summarised point inside the plausible bounds, with its cells and validation."""
+    r = jf.fit_case("plausible", 4, "ideal", popsize=1, maxiter=0, nm_maxfev=2)
+    p, b = r["params"], jf.BOUNDS["plausible"]
+    assert p["env.mode"] == "ideal" and p["friction.coulomb_nm"] <= b["F_c"] * 1.001
+    assert p["driver.deadband_v"] <= b["V_db"] and b["J"][0] - 1e-3 <= p["mismatch.J"] <= b["J"][1] + 1e-3
+    assert math.isfinite(r["cost"]) and r["cost"] >= r["cells_cost"] > 0.0
+    assert set(r["cells"]) == set(jf.fr.BANDS) and "0.5-50" in r["dob_paper"]
+    assert r["n_evaluations"] >= 7 and r["failures"] == 0

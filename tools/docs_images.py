@@ -43,6 +43,17 @@ def _run(cmd: Sequence[str], env: Dict[str, str]) -> None:
         sys.exit(f"docs_images: {cmd[0]} exited with status {r.returncode}:\n{r.stdout[-2000:]}\n{r.stderr[-2000:]}")
 
 
+def safe_work_dir(work: Path) -> Path:
+    """``work`` resolved, if replacing it cannot delete the repository or tracked files."""
+    w = work.resolve()
+    if w == REPO or w in REPO.parents:
+        sys.exit(f"docs_images: --work {work} is the repository or holds it: expected a scratch directory such as runs/docs_img")
+    tracked = subprocess.run(["git", "ls-files", "--", str(w)], cwd=REPO, capture_output=True, text=True).stdout.strip()
+    if tracked:
+        sys.exit(f"docs_images: --work {work} holds files git tracks ({tracked.splitlines()[0]} ...): expected a scratch directory")
+    return w
+
+
 def record(work: Path, env: Dict[str, str]) -> None:
     """The runs and the replay, into a fresh ``work``."""
     if work.exists():
@@ -100,9 +111,10 @@ def main(argv: Optional[List[str]] = None) -> int:
     ap.add_argument("--analyse-only", action="store_true", help="reuse the bags already in --work (after a plot change)")
     args = ap.parse_args(argv)
     env = dict(os.environ, ROS_DOMAIN_ID=str(args.domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    work = safe_work_dir(REPO / args.work)
     if not args.analyse_only:
-        record(REPO / args.work, env)
-    a = analyse(REPO / args.work, env)
+        record(work, env)
+    a = analyse(work, env)
     out = REPO / args.out
     out.mkdir(parents=True, exist_ok=True)
     for src, dst in ((a["fr"] / "bode.png", "sea_analyze_bode.png"), (a["walking"] / "time.png", "sea_analyze_walking.png"),

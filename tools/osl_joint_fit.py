@@ -40,7 +40,7 @@ reached at all?
 Optimiser: ``scipy.optimize.differential_evolution`` (small budget, no polish,
 seed 0, the env mode as an integer variable), then bounded Nelder-Mead from its
 best point with the env mode fixed. Every evaluation runs osl_calibrate's
-reduced experiment (11 frequencies, 1 repetition, seed 0), about 0.7 s.
+reduced experiment (11 frequencies, 1 repetition, seed 0).
 
 Usage::
 
@@ -58,7 +58,9 @@ Result (session 8, the defaults; ``docs/readme/issue2_audit.md``, session 8)
   and J at or near their upper bounds (0.5 N m, 2 V, +93 to +98 %), and the
   0.5 Hz magnitude error 9.0 / 8.3 % against the paper's 28.0 %;
 - declared ranges: d = 4 ends at the friction-only calibration (F_c 4.14 N m,
-  no dead band, ideal environment, cost 0.931, as ``config/osl_testbed.yaml``);
+  no dead band, ideal environment, cost 0.931, as ``config/osl_testbed.yaml``).
+  The search is short, not global: the 8 V dead band with F_c 0.3 / F_s 0.4 N m
+  (session 7) costs 0.923;
   d = 3 needs a 7.9 V dead band with 4.7 N m of breakaway (cost 1.089);
 - (0.5, 50] Hz magnitude 24.6-32.3 % in every case, against the paper's 46.2 %.
 ``test/test_osl_joint_fit.py`` holds the plausible point's miss.

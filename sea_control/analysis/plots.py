@@ -13,7 +13,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Dict, List, Mapping, Sequence
+from typing import Any, Dict, List, Mapping, Sequence, Tuple
 
 import numpy as np
 
@@ -143,26 +143,52 @@ def time_series(series: Sequence[Mapping[str, Any]], summaries: Sequence[Mapping
     return _save(fig, out, "time")
 
 
+def hist_range(xs: Sequence[np.ndarray]) -> Tuple[float, float]:
+    """Common histogram range of finite samples ``xs`` (one array per run).
+
+    It spans the data but at most three times the largest p99 of abs(x) on either
+    side of zero, so that a lockstep run's start-up wait of seconds does not squeeze
+    every bar of a millisecond histogram into one bin.
+
+    >>> hist_range([np.r_[np.ones(999), 2000.0]])
+    (0.0, 3.0)
+    >>> hist_range([np.array([-2.0, -1.0])])
+    (-2.0, 0.0)
+    """
+    sized = [x for x in xs if x.size]
+    if not sized:
+        return 0.0, 1.0
+    lim = max(3.0 * float(np.percentile(np.abs(x), 99)) for x in sized)
+    if lim <= 0.0:                                   # p99 zero: the data themselves decide
+        lim = max(float(np.abs(x).max()) for x in sized) or 1.0
+    lo = max(min(0.0, min(float(x.min()) for x in sized)), -lim)
+    hi = min(max(0.0, max(float(x.max()) for x in sized)), lim)
+    return (lo, hi) if hi > lo else (lo, lo + lim)
+
+
 def timing(series: Sequence[Mapping[str, Any]], summaries: Sequence[Mapping[str, Any]], out: Path) -> List[Path]:
     """Histograms of the loop latency and the measurement period [ms], one per run.
 
-    The axis ends at three times the largest p99 (a lockstep run's start-up wait or a
-    stall would otherwise squeeze every bar into the first bin); the samples beyond it
-    are counted in the legend with their maximum, not dropped silently."""
+    The axis is :func:`hist_range`; the samples outside it and the non-finite ones are
+    counted in the legend (with the extreme value), not dropped silently."""
     plt = _plt()
     fig, ax = plt.subplots(1, 2, figsize=(9.0, 3.5))
     for a, key, name in ((ax[0], "latency_s", "loop latency"), (ax[1], "period_s", "measurement period")):
-        xs = [np.asarray((s.get("loop") or {}).get(key, []), float) * 1e3 for s in series]
-        xs = [x[np.isfinite(x)] for x in xs]
-        sized = [x for x in xs if x.size]
-        hi = max((min(float(x.max()), 3.0 * float(np.percentile(x, 99))) for x in sized), default=1.0) or 1.0
-        for x, summ in zip(xs, summaries):
+        raw = [np.asarray((s.get("loop") or {}).get(key, []), float) * 1e3 for s in series]
+        xs = [x[np.isfinite(x)] for x in raw]
+        lo, hi = hist_range(xs)
+        for x, r, summ in zip(xs, raw, summaries):
             if not x.size:
                 continue
-            beyond = int(np.count_nonzero(x > hi))
-            more = f"\n{beyond} beyond the axis, max {x.max():.4g} ms" if beyond else ""
-            a.hist(x, bins=60, range=(min(0.0, float(x.min())), hi), alpha=0.6,
-                   label=f"{_label(summ)}\np50 {np.percentile(x, 50):.3g}, p99 {np.percentile(x, 99):.3g} ms{more}")
+            notes = []
+            if np.any(x > hi):
+                notes.append(f"{int(np.count_nonzero(x > hi))} beyond the axis, max {x.max():.4g} ms")
+            if np.any(x < lo):
+                notes.append(f"{int(np.count_nonzero(x < lo))} below the axis, min {x.min():.4g} ms")
+            if r.size > x.size:
+                notes.append(f"{r.size - x.size} not finite")
+            a.hist(x, bins=60, range=(lo, hi), alpha=0.6,
+                   label="\n".join([_label(summ), f"p50 {np.percentile(x, 50):.3g}, p99 {np.percentile(x, 99):.3g} ms", *notes]))
             a.axvline(np.percentile(x, 99), ls="--", lw=0.8, color="k")
         a.set_xlabel(f"{name} [ms]")
     ax[0].set_ylabel("samples")
