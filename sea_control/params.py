@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import os
 
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Union
 
@@ -226,6 +226,23 @@ class ParamTable:
         if reasons:
             raise ParamError("; ".join(reasons))
         return values
+
+
+def dataclass_from(cls: Any, values: Mapping[str, Any], prefix: str = "nominal.") -> Any:
+    """An instance of the float dataclass ``cls`` with the fields found in ``values`` as
+    ``<prefix><field>``; the others keep their defaults (the papers' tables).
+
+    >>> from dataclasses import dataclass
+    >>> @dataclass(frozen=True)
+    ... class P:
+    ...     K_s: float = 191.0
+    ...     T_s: float = 1 / 450
+    >>> dataclass_from(P, {"nominal.K_s": 200, "other.K_s": 1.0}).K_s
+    200.0
+    """
+    d = asdict(cls())
+    d.update({k: float(values[prefix + k]) for k in d if prefix + k in values})
+    return cls(**d)
 
 
 def flatten(d: Mapping[str, Any], prefix: str = "") -> Dict[str, Any]:

@@ -221,8 +221,6 @@ def params_from(values: Dict[str, float]) -> OSLParams:
     >>> params_from({"nominal.K_s": 200.0}).K_s
     200.0
     """
-    d = OSLParams().as_dict()
-    for k in d:
-        if f"nominal.{k}" in values:
-            d[k] = float(values[f"nominal.{k}"])
-    return OSLParams(**d)
+    from sea_control.params import dataclass_from
+
+    return dataclass_from(OSLParams, values)

@@ -215,8 +215,6 @@ def params_from(values: Dict[str, float]) -> RFSEAParams:
     >>> params_from({"nominal.K_s": 160000.0}).K_s
     160000.0
     """
-    d = RFSEAParams().as_dict()
-    for k in d:
-        if f"nominal.{k}" in values:
-            d[k] = float(values[f"nominal.{k}"])
-    return RFSEAParams(**d)
+    from sea_control.params import dataclass_from
+
+    return dataclass_from(RFSEAParams, values)
