@@ -180,16 +180,14 @@ def timing(series: Sequence[Mapping[str, Any]], summaries: Sequence[Mapping[str,
         for x, r, summ in zip(xs, raw, summaries):
             if not x.size:
                 continue
-            notes = []
-            if np.any(x > hi):
-                notes.append(f"{int(np.count_nonzero(x > hi))} beyond the axis, max {x.max():.4g} ms")
-            if np.any(x < lo):
-                notes.append(f"{int(np.count_nonzero(x < lo))} below the axis, min {x.min():.4g} ms")
-            if r.size > x.size:
-                notes.append(f"{r.size - x.size} not finite")
+            p50, p99 = np.percentile(x, [50, 99])
+            above, below, bad = int(np.count_nonzero(x > hi)), int(np.count_nonzero(x < lo)), r.size - x.size
+            notes = ([f"{above} beyond the axis, max {x.max():.4g} ms"] if above else []) + \
+                    ([f"{below} below the axis, min {x.min():.4g} ms"] if below else []) + \
+                    ([f"{bad} not finite"] if bad else [])
             a.hist(x, bins=60, range=(lo, hi), alpha=0.6,
-                   label="\n".join([_label(summ), f"p50 {np.percentile(x, 50):.3g}, p99 {np.percentile(x, 99):.3g} ms", *notes]))
-            a.axvline(np.percentile(x, 99), ls="--", lw=0.8, color="k")
+                   label="\n".join([_label(summ), f"p50 {p50:.3g}, p99 {p99:.3g} ms", *notes]))
+            a.axvline(p99, ls="--", lw=0.8, color="k")
         a.set_xlabel(f"{name} [ms]")
     ax[0].set_ylabel("samples")
     ax[0].set_title("measurement -> command (recorder receive times)", fontsize=9)
