@@ -41,6 +41,7 @@ def _trajectory_ok(v: Mapping[str, Any]) -> Optional[str]:
         return f"sea_run.trajectory = {v['trajectory']!r} is not allowed: expected one of {', '.join(TRAJECTORIES)}"
     return None
 
+
 RUN_TABLE = ParamTable("sea_run", [
     ParamSpec("experiment", "osl_frequency_response", "offline experiment whose tables define the node sections"),
     ParamSpec("params_file", "", "experiment params file (default config/<experiment>.yaml)"),
