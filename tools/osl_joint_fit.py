@@ -125,7 +125,7 @@ class Evaluator:
         key = (over.get("mismatch.J"), over.get("friction.viscous_nms"))
         if key not in self.limits:
             lin = {k: over[k] for k in ("mismatch.J", "friction.viscous_nms") if k in over}
-            self.limits[key] = fr.stability_limits(fr.configurations(oc.base_params(self.d, lin)))["paper"]
+            self.limits[key] = oc.paper_limits(self.d, lin)
         return self.limits[key]
 
     def __call__(self, over: Mapping[str, Any]) -> Tuple[float, Dict[str, Any]]:

@@ -59,6 +59,14 @@ def base_params(d: int, friction: Mapping[str, float], experiment: Optional[Mapp
     return resolve_params(fr.tables(), None, {"plant_sim": plant, "experiment": dict(FIT_EXPERIMENT, **(experiment or {}))})
 
 
+def paper_limits(d: int, linear: Optional[Mapping[str, Any]] = None) -> Dict[str, float]:
+    """Largest stable f_q [Hz] of the paper's DOB, ``{"0.7": x, "1.5": y}``, at latency d.
+
+    They depend on the linear loop only (``linear``: e.g. ``friction.viscous_nms``,
+    ``mismatch.J``), not on Coulomb friction or stiction."""
+    return fr.stability_limits(fr.configurations(base_params(d, dict(linear or {}))))["paper"]
+
+
 def evaluate(d: int, F_c: float, F_s: float, b_g: float, seed: int = 0, limits: bool = True) -> Dict[str, Any]:
     """DOB-off Table III metrics and (optionally) the paper-DOB stability limits for one candidate."""
     params = base_params(d, {"friction.coulomb_nm": F_c, "friction.stiction_nm": F_s, "friction.viscous_nms": b_g})
@@ -101,7 +109,7 @@ def cost(ev: Mapping[str, Any], w_limits: float = 1.0, form: str = "admittance")
 def fit_latency(d: int, x0: Sequence[float] = (3.5, 0.5, 2e-3), maxiter: int = 40, w_limits: float = 1.0,
                 form: str = "admittance") -> Dict[str, Any]:
     """Nelder-Mead over log(F_c), log(F_s - F_c), log(b_g) at fixed latency d, cells read in ``form``."""
-    lim = fr.stability_limits(fr.configurations(base_params(d, {})))  # limits do not depend on Coulomb/stiction
+    lim = paper_limits(d)                       # limits do not depend on Coulomb/stiction
     cache: Dict[tuple, float] = {}
 
     def f(z: np.ndarray) -> float:
@@ -111,7 +119,7 @@ def fit_latency(d: int, x0: Sequence[float] = (3.5, 0.5, 2e-3), maxiter: int = 4
             cache[key] = 1e3                      # outside the plant's declared ranges
         if key not in cache:
             ev = evaluate(d, F_c, F_c + dF, b_g, limits=False)
-            ev["limits"] = fr.stability_limits(fr.configurations(base_params(d, {"friction.viscous_nms": b_g})))["paper"]
+            ev["limits"] = paper_limits(d, {"friction.viscous_nms": b_g})
             cache[key] = cost(ev, w_limits, form)
         return cache[key]
 
@@ -127,7 +135,7 @@ def fit_latency(d: int, x0: Sequence[float] = (3.5, 0.5, 2e-3), maxiter: int = 4
             "friction.coulomb_nm": F_c, "friction.stiction_nm": F_c + dF, "friction.viscous_nms": b_g}))["dob_paper"], check=False)
         best["dob_paper"] = {"admittance": reread(paper, "admittance"), form: reread(paper, form)}
     best["n_evaluations"] = len(cache)
-    best["limits_at_x0"] = lim["paper"]
+    best["limits_at_x0"] = lim
     return best
 
 
