@@ -1,0 +1,65 @@
+"""Issue 2, 7.4 (session 11): a voltage-to-torque gain error of the FSF's own size.
+
+The f/99 argument (docs/readme/osl_transmission.md) says that only a disturbance of the FSF's own
+size can give the paper's 28 % DOB-off error at 0.5 Hz with plausible friction. A gain error is
+one: if the driver's volt is not Table II's volt (phase against line-to-line resistance, the
+sqrt(3/2) between phase and q-axis constants), the true K_t / R is g times the nominal one and the
+FSF's stiffness at the motor node is g times the designed one. ``mismatch.R`` = 1.5 (g = 0.4)
+stands for it here: the 0.5 Hz cell then needs F_c = 1.71 N m instead of 4.15 N m.
+
+These tests hold the negative result on the calibration's run (d = 4): the gain error trades for
+friction at 0.5 Hz, but the DOB-off high band stays more than 10 points below the paper's, and the
+paper's own DOB (10 Hz, zeta 0.7), which ran on the hardware, is then predicted unstable and
+measures twice the paper's DOB-on magnitude error over [0.5, 5] Hz.
+"""
+from __future__ import annotations
+
+from typing import Any, Dict, Tuple
+
+import pytest
+
+from sea_control.experiments import osl_calibrate as oc
+from sea_control.experiments import osl_frequency_response as fr
+
+#: Coulomb friction [N m, motor frame] that brings the 0.5 Hz cell to 28 % at mismatch.R = 1.5
+#: (bisection, session 11; breakaway 1.12 F_c as in the calibration).
+F_C_AT_G_04 = 1.71
+
+
+def _run(mismatch_R: float, F_c: float) -> Tuple[Dict[str, Any], Dict[str, Any]]:
+    params = oc.base_params(4, {"mismatch.R": mismatch_R, "friction.coulomb_nm": F_c,
+                                "friction.stiction_nm": 1.12 * F_c})
+    cfgs = fr.configurations(params)
+    runs = {w: fr.frequency_response(cfgs[w], seed=0, check=False) for w in ("dob_off", "dob_paper")}
+    return runs, fr.stability_limits(cfgs)["paper"]
+
+
+@pytest.fixture(scope="module")
+def gain_error() -> Tuple[Dict[str, Any], Dict[str, Any]]:
+    return _run(1.5, F_C_AT_G_04)
+
+
+def test_a_gain_error_lowers_the_friction_the_low_band_needs(gain_error: Tuple[Dict[str, Any], Dict[str, Any]]) -> None:
+    """Same friction, nominal gain (the default 4 % R mismatch): 0.5 Hz magnitude 10.8 %, well below
+    the paper's 28.0; with g = 0.4: 28.0 %."""
+    nominal, _ = _run(0.04, F_C_AT_G_04)
+    paper = fr.PAPER["dob_off"]["0.5"]["magnitude_rmspe_pct"]
+    m_nominal = nominal["dob_off"]["0.5"]["magnitude_rmspe_pct"]
+    m_error = gain_error[0]["dob_off"]["0.5"]["magnitude_rmspe_pct"]
+    assert m_nominal < paper - 5.0, (m_nominal, paper)
+    assert abs(m_error - paper) < 2.0, (m_error, paper)
+
+
+def test_a_gain_error_does_not_reach_the_high_band_and_breaks_the_papers_dob(
+        gain_error: Tuple[Dict[str, Any], Dict[str, Any]]) -> None:
+    """Measured: high band 33.2 % (paper 46.2); the paper's DOB limit at zeta 0.7 8.6 Hz (it ran at
+    10 Hz); the paper's DOB over [0.5, 5] Hz 34.4 % (paper 11.8). That last cell is sensitive, since
+    10 Hz lies beyond the predicted limit and only the friction and the supply bound the loop: at
+    F_c = 1.7087 N m it measured 24.8 %."""
+    runs, limits = gain_error
+    off, paper_dob = runs["dob_off"], runs["dob_paper"]
+    assert not off.get("diverged") and not paper_dob.get("diverged")
+    P = fr.PAPER
+    assert off["0.5-50"]["magnitude_rmspe_pct"] < P["dob_off"]["0.5-50"]["magnitude_rmspe_pct"] - 10.0
+    assert limits["0.7"] < 10.0, limits
+    assert paper_dob["0.5-5"]["magnitude_rmspe_pct"] > 2.0 * P["dob_paper"]["0.5-5"]["magnitude_rmspe_pct"]
