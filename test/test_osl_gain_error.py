@@ -10,7 +10,8 @@ stands for it here: the 0.5 Hz cell then needs F_c = 1.71 N m instead of 4.15 N 
 These tests hold the negative result on the calibration's run (d = 4): the gain error trades for
 friction at 0.5 Hz, but the DOB-off high band stays more than 10 points below the paper's, and the
 paper's own DOB (10 Hz, zeta 0.7), which ran on the hardware, is then predicted unstable and
-measures twice the paper's DOB-on magnitude error over [0.5, 5] Hz.
+measures twice the paper's DOB-on magnitude error over [0.5, 5] Hz. The last test does the same
+for the torque constant the opensourceleg library uses for the ActPack (K_t 20 % below Table II's).
 """
 from __future__ import annotations
 
@@ -63,3 +64,18 @@ def test_a_gain_error_does_not_reach_the_high_band_and_breaks_the_papers_dob(
     assert off["0.5-50"]["magnitude_rmspe_pct"] < P["dob_off"]["0.5-50"]["magnitude_rmspe_pct"] - 10.0
     assert limits["0.7"] < 10.0, limits
     assert paper_dob["0.5-5"]["magnitude_rmspe_pct"] > 2.0 * P["dob_paper"]["0.5-5"]["magnitude_rmspe_pct"]
+
+
+def test_the_opensourceleg_torque_constant_would_make_the_papers_dob_unstable() -> None:
+    """The opensourceleg library takes 0.1133 N m/A for the ActPack (Table II: 0.14; the ratio is
+    sqrt(3/2) within 1 %). With the true K_t 20 % below Table II's and friction refitted to 3.32 N m,
+    the DOB-off cells fit as well as the calibration (cost 0.380 against 0.396), but the paper's
+    DOB limit at zeta 0.7 falls to 7.2 Hz: its 10 Hz, which ran on the hardware, would be unstable."""
+    params = oc.base_params(4, {"mismatch.K_t": -0.2, "friction.coulomb_nm": 3.32,
+                                "friction.stiction_nm": 1.12 * 3.32})
+    cfgs = fr.configurations(params)
+    off = fr.frequency_response(cfgs["dob_off"], seed=0, check=False)
+    assert not off.get("diverged")
+    assert oc.cell_cost(off) < 0.45, oc.cell_cost(off)
+    limits = fr.stability_limits(cfgs)["paper"]
+    assert limits["0.7"] < 8.0, limits
