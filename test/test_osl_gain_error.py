@@ -27,23 +27,25 @@ from sea_control.experiments import osl_frequency_response as fr
 F_C_AT_G_04 = 1.71
 
 
-def _run(mismatch_R: float, F_c: float) -> Tuple[Dict[str, Any], Dict[str, Any]]:
-    params = oc.base_params(4, {"mismatch.R": mismatch_R, "friction.coulomb_nm": F_c,
-                                "friction.stiction_nm": 1.12 * F_c})
+def _run(mismatch: Dict[str, float], F_c: float, loops: Tuple[str, ...] = ("dob_off", "dob_paper")
+         ) -> Tuple[Dict[str, Any], Dict[str, Any]]:
+    """The calibration's run (d = 4) of ``loops`` with the given mismatch and friction (breakaway
+    1.12 F_c), and the paper DOB's linear limits."""
+    params = oc.base_params(4, {**mismatch, "friction.coulomb_nm": F_c, "friction.stiction_nm": 1.12 * F_c})
     cfgs = fr.configurations(params)
-    runs = {w: fr.frequency_response(cfgs[w], seed=0, check=False) for w in ("dob_off", "dob_paper")}
+    runs = {w: fr.frequency_response(cfgs[w], seed=0, check=False) for w in loops}
     return runs, fr.stability_limits(cfgs)["paper"]
 
 
 @pytest.fixture(scope="module")
 def gain_error() -> Tuple[Dict[str, Any], Dict[str, Any]]:
-    return _run(1.5, F_C_AT_G_04)
+    return _run({"mismatch.R": 1.5}, F_C_AT_G_04)
 
 
 def test_a_gain_error_lowers_the_friction_the_low_band_needs(gain_error: Tuple[Dict[str, Any], Dict[str, Any]]) -> None:
     """Same friction, nominal gain (the default 4 % R mismatch): 0.5 Hz magnitude 10.8 %, well below
     the paper's 28.0; with g = 0.4: 28.0 %."""
-    nominal, _ = _run(0.04, F_C_AT_G_04)
+    nominal, _ = _run({"mismatch.R": 0.04}, F_C_AT_G_04, ("dob_off",))
     paper = fr.PAPER["dob_off"]["0.5"]["magnitude_rmspe_pct"]
     m_nominal = nominal["dob_off"]["0.5"]["magnitude_rmspe_pct"]
     m_error = gain_error[0]["dob_off"]["0.5"]["magnitude_rmspe_pct"]
@@ -71,11 +73,8 @@ def test_the_opensourceleg_torque_constant_would_make_the_papers_dob_unstable() 
     sqrt(3/2) within 1 %). With the true K_t 20 % below Table II's and friction refitted to 3.32 N m,
     the DOB-off cells fit as well as the calibration (cost 0.380 against 0.396), but the paper's
     DOB limit at zeta 0.7 falls to 7.2 Hz: its 10 Hz, which ran on the hardware, would be unstable."""
-    params = oc.base_params(4, {"mismatch.K_t": -0.2, "friction.coulomb_nm": 3.32,
-                                "friction.stiction_nm": 1.12 * 3.32})
-    cfgs = fr.configurations(params)
-    off = fr.frequency_response(cfgs["dob_off"], seed=0, check=False)
+    runs, limits = _run({"mismatch.K_t": -0.2}, 3.32, ("dob_off",))
+    off = runs["dob_off"]
     assert not off.get("diverged")
     assert oc.cell_cost(off) < 0.45, oc.cell_cost(off)
-    limits = fr.stability_limits(cfgs)["paper"]
     assert limits["0.7"] < 8.0, limits
