@@ -8,9 +8,11 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
 COMPAT_VENV := .venv-compat
 COMPAT_STAMP := $(COMPAT_VENV)/.installed
-# Core tests: everything that needs neither rclpy nor bag libraries.
-ROS_TESTS_RE := nodes|contract|bringup|colcon|equivalence|recorder|bagio|analysis|replay|realtime|lockstep
-CORE_TESTS = $(shell ls test/test_*.py | grep -vE '$(ROS_TESTS_RE)')
+# Ubuntu 24.04's Jazzy runs Python 3.12: the compat venv uses a 3.12 when this machine has one
+# (on PATH, or a pyenv build), else $(PY), and test-compat says which it got.
+COMPAT_PY ?= $(or $(firstword $(foreach p,$(shell command -v python3.12 2>/dev/null) $(wildcard $(HOME)/.pyenv/versions/3.12*/bin/python3.12),$(if $(shell $(p) -c 'import sys; print(sys.version_info[:2] == (3, 12) or "")' 2>/dev/null),$(p)))),$(PY))
+# Every pin of constraints.txt, with the apt stack's versions of the packages it pins instead.
+APT_PINNED = $(shell sed -n 's/==.*//p' constraints-jazzy-apt.txt | paste -sd'|')
 
 .PHONY: setup demo demo-all readme test test-main test-compat bench clean
 
@@ -33,21 +35,24 @@ demo-all: $(STAMP)
 	$(BIN)/sea_experiment rfsea_mass_estimation --out runs/rfsea_mass_estimation
 	$(BIN)/sea_experiment rfsea_force_step --out runs/rfsea_force_step
 
-$(COMPAT_STAMP): constraints-jazzy-apt.txt setup.py
-	$(PY) -m venv $(COMPAT_VENV)
-	$(COMPAT_VENV)/bin/pip install --quiet -r constraints-jazzy-apt.txt
-	$(COMPAT_VENV)/bin/pip install --quiet --no-deps -e .
+$(COMPAT_STAMP): constraints-jazzy-apt.txt constraints.txt setup.py package.xml
+	$(COMPAT_PY) -m venv $(COMPAT_VENV)
+	$(COMPAT_VENV)/bin/pip install --quiet --upgrade pip
+	{ grep -viE '^($(APT_PINNED))==' constraints.txt; cat constraints-jazzy-apt.txt; } > $(COMPAT_VENV)/constraints.txt
+	$(COMPAT_VENV)/bin/pip install --quiet -c $(COMPAT_VENV)/constraints.txt -e '.[ros,bags,dev]'
 	touch $(COMPAT_STAMP)
 
 ## The whole test suite (this is what .ci/run runs): everything on the pinned
-## versions, then the core tests again on Ubuntu 24.04's numpy 1.26 / scipy 1.11.
+## versions, then everything again on Ubuntu 24.04's Jazzy stack (Python 3.12 where
+## this machine has it, numpy 1.26, scipy 1.11, PyYAML 6.0.1) with the ROS wheels for it.
 test: test-main test-compat
 
 test-main: $(STAMP)
 	$(BIN)/python -m pytest -q test
 
 test-compat: $(COMPAT_STAMP)
-	$(COMPAT_VENV)/bin/python -m pytest -q -p no:cacheprovider $(CORE_TESTS)
+	@$(COMPAT_VENV)/bin/python -c 'import sys, numpy, scipy; v = sys.version_info; print(f"test-compat: Python {v[0]}.{v[1]}.{v[2]}, numpy {numpy.__version__}, scipy {scipy.__version__}" + ("" if v[:2] == (3, 12) else " (no Python 3.12 on this machine: Jazzy runs 3.12)"))'
+	$(COMPAT_VENV)/bin/python -m pytest -q -p no:cacheprovider test
 
 ## Regenerate the results blocks of README.md from the code.
 readme: $(STAMP)
