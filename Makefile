@@ -17,6 +17,7 @@ APT_PINNED = $(shell sed -n 's/==.*//p' constraints-jazzy-apt.txt | paste -sd'|'
 .PHONY: setup demo demo-all readme test test-main test-compat bench clean
 
 $(STAMP): constraints.txt setup.py package.xml
+	@$(PY) -c 'import sys; v = sys.version_info; sys.exit(0 if v >= (3, 11) else f"make: PY=$(PY) is Python {v[0]}.{v[1]}; the pins in constraints.txt (numpy 2.4, scipy 1.17) need Python 3.11 or newer: run make PY=python3.12 (or any 3.11+)")'
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -c constraints.txt -e '.[ros,bags,dev]'

@@ -33,7 +33,7 @@ setup(
         ("share/" + package_name + "/msg_configs", glob("msg_configs/*.yaml")),
         ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
     ],
-    python_requires=">=3.10",
+    python_requires=">=3.11",  # tested on 3.11 (make test-main) and 3.12 (make test-compat, as on Jazzy)
     install_requires=["numpy>=1.26", "scipy>=1.11", "PyYAML>=6.0", "setuptools"],
     extras_require={
         # The ROS 2 Jazzy PyPI wheels: only for machines without /opt/ros/jazzy.
