@@ -123,7 +123,7 @@ def test_sigkill_loses_at_most_100_ms_at_1khz(tmp_path: Path) -> None:
 
     The loss is the flush period (25 ms) plus the recorder's receive backlog at the kill. The
     backlog belongs to the host: with heavy VM steal one kill of a single-kill version of this test
-    lost 109.6 ms (session 13 CI; every earlier CI run passed; here 14-25 ms). The flush timer is
+    lost 109.6 ms (session 13 CI; no CI run at the 25 ms period had failed before; here 9.7-24.9 ms). The flush timer is
     also checked on its own, host or not: each kill's bag must hold a chunk per 50 ms of stream at
     least (measured 25-26 ms per chunk). A recorder that flushed only on full chunks (64 KiB, about
     1.6 s of this stream; issue 4's 1 MiB, 26 s) fails that at every kill.
