@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 import re
+import signal
 import subprocess
 import time
 from pathlib import Path
@@ -104,6 +105,50 @@ def test_runtime_parameter_change_and_rejection(tmp_path: Path, ros_domain: int)
     k0 = nz[-1] + 1
     assert 50 <= k0 < len(v) - 1, k0
     assert np.count_nonzero(v[:k0]) > 0.9 * k0 and not v[k0:].any()
+
+
+def test_dob_follows_only_the_fsf_parameters_of_fsf_controller(ros_domain: int):
+    """A ``dob`` that starts before ``fsf_controller`` sees its new-parameter events, which also
+    carry ``use_sim_time`` and the node's common parameters (``stale_timeout_s`` ...): none of them
+    is an FSF parameter, and a DOB change must still be checked and taken. Session 13's CI caught
+    the race in the test above: every DOB change was refused with "fsf_controller.use_sim_time is
+    not a parameter of fsf_controller". Here the order is forced: dob first, then a node named
+    fsf_controller declares them."""
+    import rclpy
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters, SetParametersAtomically
+
+    dob = subprocess.Popen([PY, "-m", "sea_control.nodes.dob", "--ros-args", "--params-file", "config/osl_testbed.yaml"],
+                           cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    rclpy.init(domain_id=int(os.environ["ROS_DOMAIN_ID"]))
+    node = rclpy.create_node("param_client")
+    fsf = None
+    try:
+        dbl = lambda v: ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=v)
+        set_f_q = lambda v: _call(node, SetParameters, "/dob/set_parameters",
+                                  SetParameters.Request(parameters=[Parameter(name="f_q_hz", value=dbl(v))]), timeout=30.0).results[0]
+        assert set_f_q(100.0).successful  # dob is up (its parameter services answer)
+        fsf = rclpy.create_node("fsf_controller")  # declares use_sim_time
+        fsf.declare_parameter("stale_timeout_s", 0.05)
+        fsf.declare_parameter("K_k", 60.0)  # an FSF parameter: followed
+        t_end = time.monotonic() + 3.0
+        while time.monotonic() < t_end:  # let dob receive the three new-parameter events
+            rclpy.spin_once(node, timeout_sec=0.05)
+            rclpy.spin_once(fsf, timeout_sec=0.05)
+        r = set_f_q(80.0)
+        assert r.successful, r.reason
+        r = _call(node, SetParametersAtomically, "/dob/set_parameters_atomically", SetParametersAtomically.Request(parameters=[
+            Parameter(name="variant", value=ParameterValue(type=ParameterType.PARAMETER_STRING, string_value="paper")),
+            Parameter(name="q_dc", value=dbl(1.0)), Parameter(name="f_q_hz", value=dbl(60.0))])).result
+        assert not r.successful and "predicted unstable" in r.reason, r.reason  # the check still runs
+    finally:
+        if fsf is not None:
+            fsf.destroy_node()
+        node.destroy_node()
+        rclpy.shutdown()
+        dob.send_signal(signal.SIGINT)
+        out = dob.communicate(timeout=30)[0]
+    assert dob.returncode == 0, out
 
 
 def test_set_routes_node_only_parameters(tmp_path: Path):

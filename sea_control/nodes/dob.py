@@ -100,12 +100,19 @@ class DOBNode(SampleNode):
         self.setup_io([Input("/osl/measurement"), Input("/osl/voltage_desired")], ["/osl/motor_command"])
 
     def _on_param_event(self, ev: Any) -> None:
+        """Follow fsf_controller's FSF parameters. Its events also carry ``use_sim_time`` and the
+        node's common parameters (all of them as new parameters when it starts after this node):
+        they are not the FSF's and are ignored, else every later check would refuse them."""
         if ev.node.lstrip("/") != "fsf_controller":
             return
         from rclpy.parameter import parameter_value_to_python
 
+        from sea_control.core.fsf import fsf_table
+
+        names = set(fsf_table().names())
         for p in list(ev.new_parameters) + list(ev.changed_parameters):
-            self._fsf_changes[p.name] = parameter_value_to_python(p.value)
+            if p.name in names:
+                self._fsf_changes[p.name] = parameter_value_to_python(p.value)
 
     def apply_params(self, changes: Dict[str, Any], values: Dict[str, Any]) -> None:
         ch = {k: v for k, v in changes.items() if k in self._core_values(values)}
