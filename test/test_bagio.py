@@ -15,8 +15,12 @@ from sea_control.bagio import BagError, BagReader, BagWriter  # noqa: E402
 DT = 2_222_222  # ns, 450 Hz
 
 
-def _write(path: Path, n: int = 3000, chunk_size: int = 16 * 1024, close: bool = True) -> BagWriter:
-    w = BagWriter(path, chunk_size=chunk_size).open()
+FLUSH_PERIOD_S = 3600.0  # chunks closed by size only (no timed flush)
+
+
+def _write(path: Path, n: int = 3000, chunk_size: int = 16 * 1024, close: bool = True,
+           flush_period_s: float = 0.025) -> BagWriter:
+    w = BagWriter(path, chunk_size=chunk_size, flush_period_s=flush_period_s).open()
     a = w.add_topic("/osl/measurement", "sensor_msgs/msg/JointState", {"depth": 100})
     b = w.add_topic("/clock", "rosgraph_msgs/msg/Clock", {"reliability": "best_effort", "depth": 1})
     from rclpy.serialization import serialize_message
@@ -131,9 +135,13 @@ def test_damaged_chunk_stops_at_damage(tmp_path: Path) -> None:
 
 def test_damaged_chunk_body_is_skipped_and_the_rest_read(tmp_path: Path) -> None:
     """1 KiB overwritten inside one chunk's body (its frame intact): only that chunk is lost
-    (bad-input review, session 5: everything after it used to be dropped)."""
+    (bad-input review, session 5: everything after it used to be dropped).
+
+    The chunks are closed by size only (no timed flush): with the writer's 25 ms flush a slow
+    host closed chunks of under 2 KiB, and the 1 KiB then ran past the chunk into the next
+    record's frame (session 13 CI), which is another test's case (a damaged frame ends the read)."""
     bag = tmp_path / "bag"
-    _write(bag, n=3000, chunk_size=16 * 1024)
+    _write(bag, n=3000, chunk_size=16 * 1024, flush_period_s=FLUSH_PERIOD_S)
     f = bag / "bag.mcap"
     ok = BagReader(bag)
     n_chunks = ok.recovery.chunks_read
@@ -149,6 +157,7 @@ def test_damaged_chunk_body_is_skipped_and_the_rest_read(tmp_path: Path) -> None
             break
         pos += 9 + ln
     p0, ln = chunks[len(chunks) // 2]
+    assert ln // 2 + 1024 < ln, f"chunk of {ln} bytes: the damage would reach past its body"
     data[p0 + 9 + ln // 2: p0 + 9 + ln // 2 + 1024] = b"\xa5" * 1024
     f.write_bytes(bytes(data))
     r = BagReader(bag)
@@ -203,13 +212,14 @@ def test_messages_whose_channel_was_in_a_damaged_chunk_are_counted_lost(tmp_path
     """The channel records sit in the first chunk: if it is damaged, later messages cannot be
     attributed to a topic. They are counted lost, not yielded with an empty topic (review, session 5)."""
     bag = tmp_path / "bag"
-    _write(bag, n=3000, chunk_size=16 * 1024)
+    _write(bag, n=3000, chunk_size=16 * 1024, flush_period_s=FLUSH_PERIOD_S)  # chunk sizes not host-dependent
     f = bag / "bag.mcap"
     data = bytearray(f.read_bytes())
     pos = 8
     while data[pos] != 0x06:  # the first chunk record
         pos += 9 + int.from_bytes(data[pos + 1:pos + 9], "little")
     ln = int.from_bytes(data[pos + 1:pos + 9], "little")
+    assert ln // 2 + 256 < ln, f"chunk of {ln} bytes: the damage would reach past its body"
     data[pos + 9 + ln // 2: pos + 9 + ln // 2 + 256] = b"\xa5" * 256
     f.write_bytes(bytes(data))
     r = BagReader(bag)
