@@ -61,7 +61,9 @@ class DOBNode(SampleNode):
         ov = _ros_args_overrides(getattr(self, "_argv", _s.argv), "fsf_controller")
         base = {k: v for k, v in ov["**"].items() if k in t}
         base.update({k: v for k, v in ov["node"].items() if k in t})
-        base.update(getattr(self, "_fsf_changes", {}))
+        # fsf_controller's events also carry use_sim_time and its common node parameters (all of
+        # them as new parameters when it starts after this node): not the FSF's, so left out here too
+        base.update({k: v for k, v in getattr(self, "_fsf_changes", {}).items() if k in t})
         return t.resolve(base=base)
 
     def _check(self, values: Dict[str, Any]) -> None:
@@ -100,19 +102,13 @@ class DOBNode(SampleNode):
         self.setup_io([Input("/osl/measurement"), Input("/osl/voltage_desired")], ["/osl/motor_command"])
 
     def _on_param_event(self, ev: Any) -> None:
-        """Follow fsf_controller's FSF parameters. Its events also carry ``use_sim_time`` and the
-        node's common parameters (all of them as new parameters when it starts after this node):
-        they are not the FSF's and are ignored, else every later check would refuse them."""
+        """Follow fsf_controller's parameters (:meth:`_fsf_values` takes the FSF's among them)."""
         if ev.node.lstrip("/") != "fsf_controller":
             return
         from rclpy.parameter import parameter_value_to_python
 
-        from sea_control.core.fsf import fsf_table
-
-        names = set(fsf_table().names())
         for p in list(ev.new_parameters) + list(ev.changed_parameters):
-            if p.name in names:
-                self._fsf_changes[p.name] = parameter_value_to_python(p.value)
+            self._fsf_changes[p.name] = parameter_value_to_python(p.value)
 
     def apply_params(self, changes: Dict[str, Any], values: Dict[str, Any]) -> None:
         ch = {k: v for k, v in changes.items() if k in self._core_values(values)}
