@@ -15,7 +15,7 @@ from sea_control.bagio import BagError, BagReader, BagWriter  # noqa: E402
 DT = 2_222_222  # ns, 450 Hz
 
 
-FLUSH_PERIOD_S = 3600.0  # chunks closed by size only (no timed flush)
+NO_TIMED_FLUSH_S = 3600.0  # chunks closed by size only (no timed flush)
 
 
 def _write(path: Path, n: int = 3000, chunk_size: int = 16 * 1024, close: bool = True,
@@ -141,7 +141,7 @@ def test_damaged_chunk_body_is_skipped_and_the_rest_read(tmp_path: Path) -> None
     host closed chunks of under 2 KiB, and the 1 KiB then ran past the chunk into the next
     record's frame (session 13 CI), which is another test's case (a damaged frame ends the read)."""
     bag = tmp_path / "bag"
-    _write(bag, n=3000, chunk_size=16 * 1024, flush_period_s=FLUSH_PERIOD_S)
+    _write(bag, n=3000, chunk_size=16 * 1024, flush_period_s=NO_TIMED_FLUSH_S)
     f = bag / "bag.mcap"
     ok = BagReader(bag)
     n_chunks = ok.recovery.chunks_read
@@ -212,7 +212,7 @@ def test_messages_whose_channel_was_in_a_damaged_chunk_are_counted_lost(tmp_path
     """The channel records sit in the first chunk: if it is damaged, later messages cannot be
     attributed to a topic. They are counted lost, not yielded with an empty topic (review, session 5)."""
     bag = tmp_path / "bag"
-    _write(bag, n=3000, chunk_size=16 * 1024, flush_period_s=FLUSH_PERIOD_S)  # chunk sizes not host-dependent
+    _write(bag, n=3000, chunk_size=16 * 1024, flush_period_s=NO_TIMED_FLUSH_S)  # chunk sizes not host-dependent
     f = bag / "bag.mcap"
     data = bytearray(f.read_bytes())
     pos = 8
