@@ -12,7 +12,6 @@ import argparse
 import json
 import math
 import platform
-import time
 
 import numpy as np
 

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from sea_control.core.dob import VARIANTS, DisturbanceObserver, DOBFilter, dob_table
+from sea_control.core.dob import DisturbanceObserver, DOBFilter, dob_table
 from sea_control.core.dob_stability import knee_zoh
 from sea_control.core.osl_model import OSLParams
 from sea_control.experiments import osl_frequency_response as fr

@@ -3,7 +3,6 @@
 The full experiments (5 repetitions, 11 frequencies) run in `make demo` / `sea_experiment`;
 here fewer frequencies and repetitions keep each check meaningful and the file < ~1.5 min.
 """
-import json
 import math
 import subprocess
 import sys

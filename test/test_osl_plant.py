@@ -103,7 +103,7 @@ def test_stiction_no_hunting_after_growing_burst(latency, fsf_set, plant_set) ->
     plant = OSLTestbed(plant_table().resolve({"latency_samples": latency, **plant_set}))
     fsf = FSFController(fsf_table().resolve({"latency_samples": latency, **fsf_set}))
     T, w, t_burst = plant.T_s, 2 * math.pi * 3.0, 1.5            # 3 Hz burst growing to 0.05 rad, then hold
-    tau, slip, tail = [], 0, []
+    slip, tail = 0, []
     for k in range(int(3.5 / T)):
         tn = (k + 1) * T
         on = tn < t_burst

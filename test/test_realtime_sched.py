@@ -9,7 +9,6 @@ the refusal must be reported and every thread left on SCHED_OTHER.
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 import textwrap

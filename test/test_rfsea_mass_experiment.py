@@ -6,7 +6,6 @@ issue's targets with the unmodelled effects and the default mismatch on; the
 full run (all loads, three initial masses) is in docs/readme/rfsea_mass_impedance.md.
 """
 import json
-import math
 
 import pytest
 

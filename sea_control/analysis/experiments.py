@@ -26,7 +26,7 @@ that model. The metrics call the same functions as the offline experiments
 from __future__ import annotations
 
 import math
-from typing import Any, Dict, List, Mapping, Optional, Tuple
+from typing import Any, Dict, Mapping, Tuple
 
 import numpy as np
 

@@ -28,7 +28,7 @@ import importlib
 import json
 import sys
 from pathlib import Path
-from typing import Any, Dict, List, Mapping, Optional, Tuple
+from typing import Any, Dict, List, Mapping, Optional
 
 from sea_control.bagio import BagError, BagReader, BagWriter
 from sea_control.params import ParamError, load_params_file, parse_set_args, writable_dir

@@ -217,7 +217,7 @@ class BagReader:
             except (McapError, struct.error, EOFError, StopIteration, ValueError, KeyError, UnicodeDecodeError) as e:
                 if rec.messages == 0 and rec.chunks_read == 0 and not self._channels:
                     raise BagError(f"{self.mcap_path} is not a readable MCAP file ({e})") from None
-                rec.reason = rec.reason or (f"file ends inside a record (no summary/footer)" if isinstance(e, EOFError)
+                rec.reason = rec.reason or ("file ends inside a record (no summary/footer)" if isinstance(e, EOFError)
                                             else f"damaged record ({type(e).__name__}: {e})")
             if not footer:
                 rec.complete = False

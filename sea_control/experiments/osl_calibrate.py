@@ -34,7 +34,6 @@ file is the default scenario; see docs/readme/osl_dob_experiments.md).
 from __future__ import annotations
 
 import argparse
-import copy
 import json
 import math
 from pathlib import Path

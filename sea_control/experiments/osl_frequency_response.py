@@ -33,7 +33,7 @@ import numpy as np
 from sea_control.core.dob_stability import max_stable_cutoff
 from sea_control.core.freq_id import experiment_schedule, identify, table3_metrics, wavelet_signal
 from sea_control.experiments.osl_loop import OSLLoop, osl_configurations, osl_tables, record_effective
-from sea_control.params import ParamError, ParamSpec, ParamTable
+from sea_control.params import ParamSpec, ParamTable
 
 BANDS = ("0.5", "0.5-5", "0.5-50")
 METRICS = ("magnitude_rmspe_pct", "phase_rmse_deg", "combined_rmspe_pct")

@@ -25,7 +25,7 @@ arm rate of 0.5 rad/s already takes about 460 N of the 897.2 N available
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 from typing import Any, Dict, Mapping, Optional, Protocol
 
 import numpy as np

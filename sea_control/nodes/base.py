@@ -39,7 +39,6 @@ from sea_control.contract import Contract, load_contract
 from sea_control.nodes.diag import Faults, LoopStats, to_status_values
 from sea_control.params import ParamError, ParamSpec, ParamTable, load_params_file
 
-import rclpy
 from rclpy.node import Node
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult
 from rclpy.parameter import Parameter

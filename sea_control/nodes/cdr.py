@@ -86,7 +86,6 @@ class JointStateCodec:
     def encode(self, values: Mapping[str, float], stamp_ns: int) -> bytes:
         """Serialized JointState stamped ``stamp_ns`` [ns] carrying ``values`` by symbol."""
         args: List[float] = []
-        i = 0
         for f, n in zip(_FIELDS, self._counts):
             args.append(n)
             for s in self.fields[f]:

@@ -30,7 +30,7 @@ from typing import Any, Dict, List, Optional
 from sea_control.nodes.base import _ros_args_overrides
 from sea_control.nodes.runner import run_node
 from sea_control.nodes.sampling import Input, SampleNode
-from sea_control.params import ParamError, ParamSpec, ParamTable
+from sea_control.params import ParamSpec, ParamTable
 
 
 MODEL = ParamSpec("model", "osl_testbed", "plant model: osl_testbed (voltage DOB (17)-(21)) or rfsea_linkage (force DOB (8)-(10))",

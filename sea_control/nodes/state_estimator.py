@@ -17,14 +17,13 @@ plus ``estimator``, ``tau_scale`` (torque-chain calibration, see
 """
 from __future__ import annotations
 
-import math
 import sys
 from typing import Any, Dict, List, Optional
 
 from sea_control.contract import sample_index
 from sea_control.nodes.runner import run_node
 from sea_control.nodes.sampling import Input, SampleNode
-from sea_control.params import ParamError, ParamSpec, ParamTable
+from sea_control.params import ParamSpec, ParamTable
 
 ESTIMATOR = ParamSpec("estimator", "rls", "load-mass estimator: rls (24)-(30), lms, nlms, or none (m_hat = impedance.m_ref)",
                       choices=("rls", "lms", "nlms", "none"))
