@@ -1,7 +1,9 @@
 """``sea_run SCENARIO.yaml [--processes|--single-process] [--set node.param=value ...] [--out DIR]``.
 
 Starts a scenario's nodes, runs it to its end (or Ctrl-C), records it with the
-``recorder`` node and exits 0 printing the bag path.
+``recorder`` node and exits 0 printing the bag path. A run whose recorder could
+not write its bag (disk full) fails: status 1 in one process, 4 with separate
+processes (as for any node that exits non-zero), with the recorder's reason.
 
 A scenario (``config/run_*.yaml``) is a ROS 2 params file whose ``sea_run``
 section names:
@@ -89,7 +91,11 @@ def run_processes(run: Mapping[str, Any], names: List[str], params: Path, out: P
         if "recorder" in procs and procs["recorder"].poll() is None:
             procs["recorder"].send_signal(signal.SIGINT)
             try:
-                procs["recorder"].wait(timeout=60)
+                rc = procs["recorder"].wait(timeout=60)
+                if rc != 0 and status == 0:  # e.g. a write failure (disk full): the bag is incomplete
+                    print(f"sea_run: recorder exited with status {rc}: the bag is incomplete "
+                          f"(log: {logs / 'recorder.log'})", file=sys.stderr)
+                    status = 4
             except subprocess.TimeoutExpired:
                 pass
         started = [n for n in order if n in procs]  # all of them, unless a signal came while starting
@@ -114,11 +120,18 @@ def run_single(run: Mapping[str, Any], names: List[str], params: Path, nodes: Ma
     classes = [_node_class(n) for n in names if n != "recorder"]
     extra = []
     if "recorder" in names:
+        from sea_control.bagio import BagError
         from sea_control.nodes import recorder
 
         def make() -> Any:
             node, writer = _recorder_on_events(recorder, {k: v for k, v in nodes["recorder"].items() if k in recorder.TABLE})
-            return node, writer.close
+
+            def close() -> None:
+                writer.close()                             # never raises; a write failure fails the run here
+                if writer.error is not None:
+                    raise BagError(f"{writer.error}; {writer.lost} messages lost")
+
+            return node, close
 
         extra.append(make)
     from sea_control.nodes.runner import run_nodes

@@ -133,6 +133,37 @@ def test_sigkill_loses_at_most_100_ms_at_1khz(tmp_path: Path) -> None:
     assert max(losses) <= 2.5 * LOSS_BOUND_S, f"a kill lost {max(losses) * 1e3:.1f} ms > {2.5 * LOSS_BOUND_S * 1e3:.0f} ms"
 
 
+def test_timers_run_on_the_wall_clock_under_sim_time(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """With use_sim_time (as sea_run starts it) every timer of the recorder (flush, graph poll,
+    diagnostics) runs on the steady clock. A node-clock flush timer stops with /clock at the end of a
+    run, and the last chunk then waits for the next write (the recorder's own /diagnostics, once a
+    second) or the close: a SIGKILL in between loses it. (A stream test cannot show this reliably:
+    the publisher's wait for acknowledgements, up to a 3 s DDS heartbeat, outlasts a diagnostics
+    period.)"""
+    import rclpy
+    from rclpy.clock import ClockType
+
+    from sea_control.nodes import recorder
+
+    env = ros_env()
+    for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE"):
+        monkeypatch.setenv(k, env[k])
+    args = ["--ros-args", "-p", "use_sim_time:=true", "-p", f"output:={tmp_path / 'bag'}", "-p", "model:=osl_testbed"]
+    rclpy.init(args=["recorder"] + args)
+    node = writer = None
+    try:
+        node, writer = recorder.make_node(cli_args=args)
+        assert node.get_parameter("use_sim_time").value is True
+        kinds = [t.clock.clock_type for t in node.timers]
+        assert len(kinds) >= 3 and all(k == ClockType.STEADY_TIME for k in kinds), kinds
+    finally:
+        if writer is not None:
+            writer.close()
+        if node is not None:
+            node.destroy_node()
+        rclpy.shutdown()
+
+
 def test_parameters_in_effect_and_runtime_changes_recorded(tmp_path: Path) -> None:
     env = ros_env()
     bag = tmp_path / "bag"

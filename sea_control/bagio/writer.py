@@ -59,6 +59,16 @@ class BagWriter:
     finishes the file (unlike ``with rosbags.Writer(...)``, which aborts it on
     any exception or Ctrl-C).
 
+    A failed write (disk full, file size limit, I/O error) does not take the
+    bag with it: the first ``OSError`` puts the writer in a failed state,
+    :attr:`error` says what, where and what survived, every later
+    :meth:`write` raises :class:`BagError` with that reason (and counts the
+    message in :attr:`lost`), flushes stop, and :meth:`close` still closes the
+    file and writes ``metadata.yaml`` (with ``custom_data["sea_control.write_error"]``)
+    without raising. The MCAP file then holds every chunk flushed before the
+    error, which :class:`BagReader` recovers (no summary, ``recovery.complete``
+    false).
+
     Parameters
     ----------
     path : str or Path
@@ -96,6 +106,9 @@ class BagWriter:
         #: metadata.yaml is rewritten with the counts so far at most this often [s] (it costs ~10 ms)
         self.metadata_period_s = 2.0
         self.custom_data: Dict[str, str] = {}
+        #: the first write failure (None while every write succeeded), and the messages lost since
+        self.error: Optional[str] = None
+        self.lost = 0
 
     # -- life cycle -------------------------------------------------------
     def open(self) -> "BagWriter":
@@ -115,19 +128,34 @@ class BagWriter:
         return self._mcap is not None
 
     def close(self) -> None:
-        """Finish the MCAP summary and write the final metadata.yaml. Idempotent."""
+        """Finish the MCAP summary and write the final metadata.yaml. Idempotent.
+
+        Never raises for a write failure, earlier or during the close itself: the file
+        is closed in any case, and :attr:`error` says what failed."""
         with self._lock:
             if self._mcap is None:
                 return
-            meta = self._metadata()
+            mcap, self._mcap = self._mcap, None
             if self._params:
                 self.custom_data[PARAMS_METADATA] = json.dumps(self._params, sort_keys=True)
-                meta["custom_data"] = dict(self.custom_data)
-            self._mcap.add_metadata("rosbag2", {"serialized_metadata": yaml.safe_dump(meta, sort_keys=False)})
-            self._mcap.finish()
-            self._file.close()
-            self._mcap = None
-            self._write_metadata_yaml(meta)
+            try:
+                if self.error is None:
+                    meta = self._metadata()
+                    mcap.add_metadata("rosbag2", {"serialized_metadata": yaml.safe_dump(meta, sort_keys=False)})
+                    mcap.finish()
+            except OSError as e:
+                self._fail(e, "finishing the summary")
+            finally:
+                try:
+                    self._file.close()                    # closes the descriptor even when its last flush fails
+                except OSError as e:
+                    self._fail(e, "closing the file")
+            if self.error is not None:
+                self.custom_data["sea_control.write_error"] = self.error
+            try:
+                self._write_metadata_yaml(self._metadata())
+            except OSError as e:
+                self._fail(e, "writing metadata.yaml")
 
     # -- content ----------------------------------------------------------
     def add_topic(self, name: str, msgtype: str, qos: Optional[Mapping[str, Any]] = None,
@@ -151,12 +179,22 @@ class BagWriter:
 
     def write(self, channel_id: int, data: bytes, log_time_ns: int, publish_time_ns: Optional[int] = None,
               sequence: int = 0) -> None:
-        """Append one serialised message (stored byte for byte)."""
+        """Append one serialised message (stored byte for byte).
+
+        Raises BagError once a write has failed (:attr:`error`); the message is counted in :attr:`lost`."""
         with self._lock:
             self._require_open()
-            self._mcap.add_message(channel_id, log_time_ns, bytes(data),
-                                   publish_time_ns if publish_time_ns is not None else log_time_ns,
-                                   sequence=int(sequence) & 0xFFFFFFFF)
+            if self.error is not None:
+                self.lost += 1
+                raise BagError(self.error)
+            try:
+                self._mcap.add_message(channel_id, log_time_ns, bytes(data),
+                                       publish_time_ns if publish_time_ns is not None else log_time_ns,
+                                       sequence=int(sequence) & 0xFFFFFFFF)
+            except OSError as e:                          # a full chunk is written out here
+                self._fail(e, "writing a chunk")
+                self.lost += 1
+                raise BagError(self.error) from None
             self._by_id(channel_id).count += 1
             if self._t_first is None:
                 self._t_first = log_time_ns
@@ -168,7 +206,13 @@ class BagWriter:
         with self._lock:
             self._require_open()
             self._params.setdefault(node, {}).update(params)
-            self._mcap.add_metadata(PARAMS_METADATA, {node: json.dumps(dict(params), sort_keys=True, default=str)})
+            if self.error is not None:                    # still in metadata.yaml at close
+                return
+            try:
+                self._mcap.add_metadata(PARAMS_METADATA, {node: json.dumps(dict(params), sort_keys=True, default=str)})
+            except OSError as e:
+                self._fail(e, "writing the parameters")
+                return
         self.flush()
 
     def maybe_flush(self) -> None:
@@ -177,16 +221,28 @@ class BagWriter:
             self.flush()
 
     def flush(self) -> None:
-        """Close the open chunk, push it to the OS and refresh metadata.yaml's counts."""
+        """Close the open chunk, push it to the OS and refresh metadata.yaml's counts.
+
+        A failure does not raise (timers call this): it sets :attr:`error`, and nothing is flushed after it."""
         with self._lock:
             self._last_flush = time.monotonic()
-            if self._mcap is None:
+            if self._mcap is None or self.error is not None:
                 return
-            self._mcap.flush()
-            if self._last_flush - self._last_meta >= self.metadata_period_s:
-                self._write_metadata_yaml()
+            try:
+                self._mcap.flush()
+                if self._last_flush - self._last_meta >= self.metadata_period_s:
+                    self._write_metadata_yaml()
+            except OSError as e:
+                self._fail(e, "flushing")
 
     # -- helpers ----------------------------------------------------------
+    def _fail(self, e: OSError, what: str) -> None:
+        """Enter the failed state: keep the first reason (what failed, where, what the bag still holds)."""
+        if self.error is None:
+            self.error = (f"{what} failed for bag {self.path}: {e.strerror or e} (errno {e.errno}): recording stopped; "
+                          f"the file keeps every chunk flushed before (about {self.flush_period_s:g} s of the newest "
+                          "data is lost), readable without its summary")
+
     def _require_open(self) -> None:
         if self._mcap is None:
             raise BagError(f"bag {self.path} is not open: call open() first (or it was closed)")

@@ -37,7 +37,7 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any, Callable, Dict, List, Optional, Set
 
-from sea_control.bagio import BagWriter
+from sea_control.bagio import BagError, BagWriter
 from sea_control.contract import Topic, load_contract
 from sea_control.params import ParamSpec, ParamTable
 
@@ -92,8 +92,12 @@ def drain(node: Any, spin_once: Callable[[float], None]) -> List[str]:
 
     Called on stop, before the bag is closed: the recorder may be behind the
     graph (under load it has a backlog when the plant ends), and a fixed wait
-    lost the last sample's messages.
+    lost the last sample's messages. After a write failure nothing more can be
+    recorded, so it returns at once.
     """
+    writer = getattr(node, "_sea_writer", None)
+    if writer is not None and writer.error is not None:
+        return []
     until = time.monotonic() + float(node._sea_drain["drain.timeout_s"])
     while lagging(node) and time.monotonic() < until:
         spin_once(0.05)
@@ -130,7 +134,8 @@ def _params_files(argv: List[str]) -> List[str]:
 
 def _diagnostics(node: Any, writer: BagWriter, contract: Any) -> None:
     """Publish the recorder's status on /diagnostics once a second (wall clock): messages written per
-    topic, flush period, and a ``fault.write_error`` counter (kept 0 unless a write fails)."""
+    topic, flush period, and ``fault.write_error``, the messages lost since a write failed (0 while
+    none did; then the level is ERROR and the message is the writer's reason)."""
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
     from rclpy.clock import Clock, ClockType
 
@@ -139,10 +144,11 @@ def _diagnostics(node: Any, writer: BagWriter, contract: Any) -> None:
     pub = node.create_publisher(DiagnosticArray, "/diagnostics", qos_profile("/diagnostics", contract=contract))
 
     def publish() -> None:
-        st = DiagnosticStatus(level=DiagnosticStatus.OK, name="recorder", hardware_id="",
-                              message=f"recording to {writer.path}")
+        failed = writer.error is not None
+        st = DiagnosticStatus(level=DiagnosticStatus.ERROR if failed else DiagnosticStatus.OK, name="recorder",
+                              hardware_id="", message=writer.error if failed else f"recording to {writer.path}")
         vals = [("messages", str(sum(node._sea_counts.values()))), ("flush_period_s", repr(writer.flush_period_s)),
-                ("fault.write_error", "0")]
+                ("fault.write_error", str(writer.lost))]
         vals += [(f"count.{t}", str(n)) for t, n in sorted(node._sea_counts.items())]
         st.values = [KeyValue(key=k, value=v) for k, v in vals]
         arr = DiagnosticArray(status=[st])
@@ -180,6 +186,12 @@ def make_node(overrides: Optional[Dict[str, Any]] = None, cli_args: Optional[Lis
     node._sea_last = {}                                    # per-sample topic -> highest header.stamp recorded [ns]
     node._sea_t_last = time.monotonic()
     node._sea_drain = {k: p[k] for k in ("drain.final_stamp_ns", "drain.quiet_s", "drain.timeout_s")}
+    node._sea_writer = writer                              # drain: nothing to wait for once a write failed
+
+    def lost(e: BagError) -> None:
+        """A write failed (disk full, ...): log the reason once; the writer counts the lost messages."""
+        if writer.lost == 1:
+            node.get_logger().error(f"{e}")
 
     def note(name: str, data: bytes, per_sample: bool) -> None:
         node._sea_t_last = time.monotonic()
@@ -199,23 +211,34 @@ def make_node(overrides: Optional[Dict[str, Any]] = None, cli_args: Optional[Lis
         if with_info:
             def cb(data: bytes, info: Dict[str, Any], _cid: int = cid, _name: str = t.name,
                    _ps: bool = t.per_sample) -> None:
-                writer.write(_cid, data, int(info.get("received_timestamp") or time.time_ns()),
-                             int(info.get("source_timestamp") or 0) or None,
-                             int(info.get("publication_sequence_number") or 0))
+                try:
+                    writer.write(_cid, data, int(info.get("received_timestamp") or time.time_ns()),
+                                 int(info.get("source_timestamp") or 0) or None,
+                                 int(info.get("publication_sequence_number") or 0))
+                except BagError as e:
+                    return lost(e)
                 node._sea_counts[_name] = node._sea_counts.get(_name, 0) + 1
                 note(_name, data, _ps)
         else:  # EventsExecutor (rclpy 7.1) cannot deliver MessageInfo: receive time and own count
             def cb(data: bytes, _cid: int = cid, _name: str = t.name,  # type: ignore[misc]
                    _ps: bool = t.per_sample) -> None:
                 n = node._sea_counts.get(_name, 0) + 1
+                try:
+                    writer.write(_cid, data, time.time_ns(), None, n)
+                except BagError as e:
+                    return lost(e)
                 node._sea_counts[_name] = n
-                writer.write(_cid, data, time.time_ns(), None, n)
                 note(_name, data, _ps)
 
         node._sea_subs.append(node.create_subscription(msg_class(t.type), t.name, cb, qos, raw=True))
         if t.per_sample:
             node._sea_ps_subs[t.name] = node._sea_subs[-1]
-    node.create_timer(max(0.005, float(p["flush_period_s"]) / 2), writer.maybe_flush)
+    # wall-clock timers: with use_sim_time (sea_run) a node-clock timer stops with /clock, and the last
+    # chunk would wait for the next write, or the close
+    from rclpy.clock import Clock, ClockType
+
+    steady = Clock(clock_type=ClockType.STEADY_TIME)
+    node.create_timer(max(0.005, float(p["flush_period_s"]) / 2), writer.maybe_flush, clock=steady)
     _diagnostics(node, writer, contract)
 
     if p["snapshot_parameters"]:
@@ -254,7 +277,7 @@ def make_node(overrides: Optional[Dict[str, Any]] = None, cli_args: Optional[Lis
                 seen.add(full)
                 ask(full)
 
-        node.create_timer(0.25, poll_graph)
+        node.create_timer(0.25, poll_graph, clock=steady)
     # the recorder's own parameters are known now; so are those of a params file it was started with
     # (sea_run passes every node's resolved parameters that way): recorded at once, so that even a run
     # shorter than service discovery has them; the service snapshots above merge into them later
@@ -303,7 +326,6 @@ def main(argv: Optional[List[str]] = None) -> int:
     try:
         from rclpy.exceptions import ParameterException
 
-        from sea_control.bagio import BagError
         try:
             node, writer = make_node()
         except (ParamError, ValueError, BagError, ParameterException) as e:
@@ -336,17 +358,20 @@ def main(argv: Optional[List[str]] = None) -> int:
         pass
     finally:
         if writer is not None:
-            writer.close()
-            if node is not None:
-                n = sum(node._sea_counts.values())
+            writer.close()                                 # never raises: a write failure is in writer.error
+            n = sum(node._sea_counts.values()) if node is not None else 0
+            if writer.error is None:
                 print(f"recorder: wrote {n} messages to {writer.path}", file=sys.stderr)
+            else:
+                print(f"recorder: error: {writer.error}; {n} messages were written before, {writer.lost} lost after",
+                      file=sys.stderr)
         if node is not None:
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
         for sg, h in old_handlers.items():
             signal.signal(sg, h)
-    return 0
+    return 1 if writer is not None and writer.error is not None else 0
 
 
 if __name__ == "__main__":

@@ -195,6 +195,9 @@ def run_nodes(node_classes: Sequence[Type[SeaNode]], argv: Optional[Sequence[str
         for n, close in others:
             try:
                 close()
+            except Exception as e:  # the recorder's write failure: reported, the others still close
+                print(f"{n.get_name()}: error: {e}", file=sys.stderr)
+                status = status or 1
             finally:
                 n.destroy_node()
         if rclpy.ok():
