@@ -70,7 +70,7 @@ topics:
     models: [osl_testbed, rfsea_linkage]
     per_sample: false
     fields:
-      status: {quantity: "one DiagnosticStatus per node: level, name = node name, message = fault summary; values: loop period/latency p50/p99/max [s], missed deadlines [-], samples [-], faults (stale_input, non_finite_input, saturation, rejected_parameter) [count]", unit: "s, -"}
+      status: {quantity: "one DiagnosticStatus per node: level, name = node name, message = fault summary; values: loop period/latency p50/p99/max [s], missed deadlines [-], samples [-], faults (stale_input, non_finite_input, saturation, rejected_parameter, missed_deadline, compute_error, bad_input; recorder: fault.write_error) [count]", unit: "s, -"}
 
   - name: /parameter_events
     type: rcl_interfaces/msg/ParameterEvent

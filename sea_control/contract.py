@@ -120,8 +120,11 @@ class Topic:
     def unpack(self, msg: Any) -> Tuple[int, Dict[str, float]]:
         """``(stamp_ns, {symbol: value})`` from a JointState of this topic.
 
-        Raises ValueError naming the field when an array has the wrong length.
+        Raises ValueError naming the field when an array has the wrong length, and when ``name``
+        is not the contract's ``joints`` in their order (the arrays would be read swapped).
         """
+        if list(msg.name) != self.joints:
+            raise ValueError(f"{self.name}: JointState.name is {list(msg.name)}: expected {self.joints}, in this order")
         stamp_ns = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
         out: Dict[str, float] = {}
         for fname, f in self.fields.items():

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import os
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Union
 
@@ -226,6 +226,20 @@ class ParamTable:
         if reasons:
             raise ParamError("; ".join(reasons))
         return values
+
+
+def read_only(specs: Iterable[ParamSpec], names: Optional[Iterable[str]] = None, why: str = "") -> List[ParamSpec]:
+    """``specs`` with those in ``names`` (every one if None) made read-only, ``why`` appended to their description.
+
+    For a node that reads a parameter only at start (a core may still take it offline).
+
+    >>> s = read_only([ParamSpec("a", 1.0, "gain"), ParamSpec("b", 2.0, "other")], ["a"], " (read at start)")
+    >>> [(x.name, x.read_only, x.description) for x in s]
+    [('a', True, 'gain (read at start)'), ('b', False, 'other')]
+    """
+    sel = None if names is None else set(names)
+    return [replace(s, read_only=True, description=s.description + why) if sel is None or s.name in sel else s
+            for s in specs]
 
 
 def dataclass_from(cls: Any, values: Mapping[str, Any], prefix: str = "nominal.") -> Any:

@@ -83,7 +83,7 @@ def test_fast_codec_matches_rclpy_serialization_both_ways():
         assert t.unpack(back) == (stamp, vals) and list(back.name) == t.joints, t.name
         n += 1
     assert n >= 10
-    with pytest.raises(ValueError, match="do not match the contract layout|elements, expected"):
+    with pytest.raises(ValueError, match=r"JointState.name is \['knee_motor'\]: expected \['knee_motor', 'dob'\]"):
         codec(c.topic("/osl/motor_command")).decode(serialize_message(c.topic("/osl/voltage_desired").pack({"V_des": 1.0}, 0)))
 
 

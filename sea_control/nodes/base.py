@@ -219,6 +219,11 @@ class SeaNode(Node):
     def shutdown(self) -> None:
         """Called once on a clean stop, before the node is destroyed."""
 
+    def read_only_reason(self, name: str) -> str:
+        """Why a runtime change of the read-only parameter ``name`` is refused (logged and counted; rclpy's
+        own answer to the caller is "Trying to set a read-only parameter"). Subclasses may say why."""
+        return f"{self.NODE_NAME}.{name} is read-only: set it in the params file before start"
+
     # ---- helpers -------------------------------------------------------------
     def steady_timer(self, period_s: float, callback: Any) -> Any:
         """A timer on the steady (wall) clock: it runs whatever ``/clock`` does (``use_sim_time``)."""
@@ -265,7 +270,7 @@ class SeaNode(Node):
         reasons = [r for p in params if p.name in self.table
                    and (r := self.table.validate_one(p.name, list(p.value) if isinstance(p.value, (list, tuple)) else p.value))]
         ro = [p.name for p in params if p.name in self.table and self.table[p.name].read_only]
-        reasons += [f"{self.NODE_NAME}.{n} is read-only: set it in the params file before start" for n in ro]
+        reasons += [self.read_only_reason(n) for n in ro]
         self._precounted = bool(reasons)
         if reasons:
             reason = "; ".join(reasons)

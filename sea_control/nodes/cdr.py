@@ -52,19 +52,25 @@ class JointStateCodec:
         self.fields = {f: list(fields.get(f, [])) for f in _FIELDS}
         # body after the stamp: frame_id "" and the names (fixed)
         body = bytearray()
+        segs: List[Tuple[int, int]] = []  # the non-padding byte ranges of ``body``
         off = 8  # sec, nanosec
         body += _U32.pack(1) + b"\x00"
+        segs.append((0, 5))
         off += 5
         p = _pad(off, 4)
         body += b"\x00" * p
         off += p
+        segs.append((len(body), len(body) + 4))
         body += _U32.pack(len(self.joints))
         off += 4
         for j in self.joints:
             s = j.encode() + b"\x00"
             p = _pad(off, 4)
-            body += b"\x00" * p + _U32.pack(len(s)) + s
+            body += b"\x00" * p
+            segs.append((len(body), len(body) + 4 + len(s)))
+            body += _U32.pack(len(s)) + s
             off += p + 4 + len(s)
+        self._name_segs = _merge(segs)
         # the double sequences: their offsets are fixed too
         self._layout: List[Tuple[str, int, int]] = []  # (field, pad before count, pad before data)
         fmt = ""
@@ -94,11 +100,16 @@ class JointStateCodec:
                 + self._names + self._tail.pack(*args))
 
     def decode(self, data: bytes) -> Tuple[int, Dict[str, float]]:
-        """``(stamp_ns, {symbol: value})``; raises ValueError if ``data`` has another layout."""
+        """``(stamp_ns, {symbol: value})``; raises ValueError if ``data`` has another layout, or other
+        joint names or the contract's in another order (one comparison of the name bytes, which a layout fixes)."""
         # (padding bytes are not compared: rclpy leaves them uninitialised)
-        if len(data) < self._size or data[:2] != b"\x00\x01":
-            raise ValueError(f"JointState bytes do not match the contract layout (joints {self.joints}, "
-                             f"{', '.join(f'{f}: {len(v)}' for f, v in self.fields.items())})")
+        if data[:2] != b"\x00\x01":
+            raise ValueError(self._layout_error())
+        names = data[12:12 + len(self._names)]
+        if names != self._names and any(names[a:b] != self._names[a:b] for a, b in self._name_segs):
+            raise ValueError(self._names_error(data))
+        if len(data) < self._size:
+            raise ValueError(self._layout_error())
         sec, nsec = _STAMP.unpack_from(data, 4)
         vals = self._tail.unpack_from(data, 12 + len(self._names))
         out: Dict[str, float] = {}
@@ -110,6 +121,57 @@ class JointStateCodec:
                 out[s] = vals[i + 1 + k]
             i += 1 + n
         return sec * 1_000_000_000 + nsec, out
+
+    def _layout_error(self) -> str:
+        return (f"JointState bytes do not match the contract layout (joints {self.joints}, "
+                f"{', '.join(f'{f}: {len(v)}' for f, v in self.fields.items())})")
+
+    def _names_error(self, data: bytes) -> str:
+        """Why the frame_id / name bytes differ from the contract's: what arrived, what was expected."""
+        try:
+            frame_id, names = read_names(data)
+        except (struct.error, UnicodeDecodeError, IndexError):
+            return self._layout_error()
+        if frame_id:
+            return f"JointState header.frame_id is {frame_id!r}, expected '' (joints {self.joints})"
+        return f"JointState.name is {names}: expected {self.joints}, in this order (the contract's)"
+
+
+def _merge(segs: Sequence[Tuple[int, int]]) -> List[Tuple[int, int]]:
+    """Adjacent ``(start, end)`` ranges joined."""
+    out: List[Tuple[int, int]] = []
+    for a, b in segs:
+        if out and out[-1][1] == a:
+            out[-1] = (out[-1][0], b)
+        else:
+            out.append((a, b))
+    return out
+
+
+def read_names(data: bytes) -> Tuple[str, List[str]]:
+    """``(header.frame_id, name)`` of a serialized JointState (for error messages: not on the per-sample path).
+
+    >>> c = JointStateCodec(["a", "bc"], {"position": ["x", "y"]})
+    >>> read_names(c.encode({"x": 0.0, "y": 1.0}, 0))
+    ('', ['a', 'bc'])
+    """
+    def string(off: int) -> Tuple[str, int]:  # off: body offset (after the 4-byte encapsulation header)
+        off += _pad(off, 4)
+        (n,) = _U32.unpack_from(data, 4 + off)
+        raw = bytes(data[8 + off:8 + off + n])
+        if len(raw) != n:
+            raise IndexError("string beyond the end of the message")
+        return raw.rstrip(b"\x00").decode(), off + 4 + n
+
+    frame_id, off = string(8)
+    off += _pad(off, 4)
+    (count,) = _U32.unpack_from(data, 4 + off)
+    off += 4
+    names = []
+    for _ in range(count):
+        name, off = string(off)
+        names.append(name)
+    return frame_id, names
 
 
 def stamp_of(data: bytes) -> int:

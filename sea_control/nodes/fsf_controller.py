@@ -12,7 +12,10 @@ its table, section ``fsf_controller``). Per sample k, exactly as
 
 Runtime changes (K_k, B_k, p2_hz, ...) are validated by the table (design
 exists, sampled loop stable) and by ``FSFController.set_params``, and apply at
-the next sample.
+the next sample. ``latency_samples``, ``predictor.enable`` and
+``predictor.offset_samples`` are read-only here (the core still takes them
+offline): ``gait_trajectory`` leads its references by them, read from the same
+params files at start, and would lead by the wrong number of samples after a change.
 """
 from __future__ import annotations
 
@@ -22,12 +25,14 @@ from typing import Any, Dict, List, Optional
 from sea_control.contract import sample_index
 from sea_control.nodes.runner import run_node
 from sea_control.nodes.sampling import Input, SampleNode
-from sea_control.params import ParamSpec, ParamTable
+from sea_control.params import ParamSpec, ParamTable, read_only
 from sea_sim.osl_testbed import OSLMeasurement as _OSLMeasurement
 
 
 DOB_IN_PREDICTION = ParamSpec("dob_in_prediction", False, "the predictor records V_cmd = V_des - V^_d (from "
                               "/osl/motor_command) instead of V_des (OSLLoop.run's dob_in_prediction)", "", read_only=True)
+#: The FSF parameters gait_trajectory leads its references by (sources._osl_lead, reference_lead_samples).
+LEAD_PARAMS = ("latency_samples", "predictor.enable", "predictor.offset_samples")
 
 
 class FSFNode(SampleNode):
@@ -37,7 +42,14 @@ class FSFNode(SampleNode):
         from sea_control.core.fsf import fsf_table
 
         t = fsf_table()
-        return ParamTable(t.section, list(t.specs) + [DOB_IN_PREDICTION], t.checks)
+        specs = read_only(t.specs, LEAD_PARAMS, " (read-only in the node: gait_trajectory leads its references by it)")
+        return ParamTable(t.section, specs + [DOB_IN_PREDICTION], t.checks)
+
+    def read_only_reason(self, name: str) -> str:
+        if name in LEAD_PARAMS:
+            return (f"{self.NODE_NAME}.{name} is read-only: gait_trajectory leads its references by latency_samples "
+                    "(+ predictor.offset_samples with predictor.enable), read from the params file at start; set it there")
+        return super().read_only_reason(name)
 
     def configure(self, v: Dict[str, Any]) -> None:
         from sea_control.core.fsf import FSFController

@@ -12,7 +12,12 @@ the RFSEA ``/rfsea/reference``.
 function the offline experiment uses, from the same parameter sections, so
 the floats are identical. The FSF's reference lead (d samples with its
 predictor on) is read from the ``fsf_controller`` section of the same params
-files.
+files (those parameters are read-only in ``fsf_controller`` too).
+
+Every parameter of the node's table is read-only (the common node parameters
+keep their own flags): the schedule and its model-inversion feedforward are
+computed over the whole run at start, and a rebuild mid-run would step the
+reference.
 
 Real-time mode: the references depend on the sample time alone, so on the
 trigger stamped t_k the node publishes the ``ahead`` topics of its source
@@ -21,7 +26,9 @@ environment command) for sample k; the first trigger also publishes the
 references of sample k. The reference is then already waiting when y_{k+1}
 reaches the controller, and the critical path of the loop is one hop
 shorter (plant -> fsf_controller -> dob -> plant). Lockstep mode publishes
-every topic for sample k, as before.
+every topic for sample k, as before. A trigger stamp off the sample grid (a
+plant with another T_s) is a ``compute_error`` fault, as in every node: nothing
+is published for it.
 """
 from __future__ import annotations
 
@@ -29,12 +36,13 @@ import sys
 from typing import Any, Dict, List, Optional, Tuple
 
 from sea_control.contract import sample_index, sample_stamp_ns
-from sea_control.nodes.base import _ros_args_overrides
+from sea_control.nodes.base import COMMON_SPECS, _ros_args_overrides
 from sea_control.nodes.runner import run_node
 from sea_control.nodes.sampling import Input, SampleNode
 from sea_control.nodes import sources
-from sea_control.params import ParamSpec, ParamTable
+from sea_control.params import ParamError, ParamSpec, ParamTable, read_only
 
+_COMMON = {s.name for s in COMMON_SPECS}
 TRAJECTORY = ParamSpec("trajectory", "osl_walking_perturbation", "reference schedule", "", choices=tuple(sources.TRAJECTORIES), read_only=True)
 
 
@@ -44,7 +52,13 @@ class GaitNode(SampleNode):
     def make_table(self) -> ParamTable:
         self.trajectory = str(self.declare_early(TRAJECTORY))
         t = sources.table(self.trajectory)
-        return ParamTable(self.NODE_NAME, [TRAJECTORY] + list(t.specs), t.checks)
+        return ParamTable(self.NODE_NAME, [TRAJECTORY] + read_only(t.specs), t.checks)
+
+    def read_only_reason(self, name: str) -> str:
+        if name in _COMMON:
+            return super().read_only_reason(name)
+        return (f"{self.NODE_NAME}.{name} is read-only: gait_trajectory computes its schedule (and its feedforward) "
+                "over the whole run at start; set it in the params file")
 
     def section(self, name: str) -> Dict[str, Any]:
         """Raw values of another node's section from the same params files (``/**`` first)."""
@@ -66,10 +80,14 @@ class GaitNode(SampleNode):
         if self.mode != "realtime":
             super()._run_sample(stamp, x, t_arr)
             return
-        k = sample_index(stamp, self.T_s)
-        first = self._ahead is None or self._ahead[0] != k
-        now = self.source.at(k) if first else self._ahead[1]
-        nxt = self.source.at(k + 1)
+        try:  # as SampleNode._run_sample: a refused sample is counted, not a crash
+            k = sample_index(stamp, self.T_s)
+            first = self._ahead is None or self._ahead[0] != k
+            now = self.source.at(k) if first else self._ahead[1]
+            nxt = self.source.at(k + 1)
+        except (ValueError, ParamError, ArithmeticError) as e:
+            self.refused(stamp, e)
+            return
         self._ahead = (k + 1, nxt)
         stamp_next = sample_stamp_ns(k + 1, self.T_s)
         cmds, lead = [], []

@@ -17,6 +17,7 @@ the run stops (exit 3) with an error diagnostic naming the silent node: the
 publisher of the first topic of the chain that has not reached stamp t_k although
 its own inputs have. The run ends after ``n_steps`` samples (exit 0), once every
 subscriber has acknowledged every measurement (:meth:`PlantSim.shutdown`).
+With ``publish_truth`` its ``/diagnostics`` also carry the true state (``truth.<key>``).
 
 Real-time mode: a wall-clock timer at 1/T_s; each tick steps the plant with
 the latest command and publishes t_{k+1}, y_{k+1}. With ``lockstep.expect_nodes``
@@ -138,8 +139,8 @@ class PlantSim(SeaNode):
         t_arr = wall()
         try:
             stamp, vals = self.cmd_codecs[i].decode(msg)
-        except (ValueError, struct.error) as e:
-            self.fault("non_finite_input", str(e))
+        except (ValueError, struct.error) as e:  # another layout, or the joints in another order
+            self.fault("bad_input", f"{self.cmd_topics[i].name}: {e}")
             return
         bad = finite(vals)
         if bad:
@@ -373,13 +374,16 @@ class PlantSim(SeaNode):
             self.get_logger().warning(f"{self.meas_topic.name}: not all acknowledged within {timeout} s: a subscriber may lack the last")
 
     def extra_status(self) -> list:
+        """Run state; with ``publish_truth`` also the plant's true state (``truth.<key>``, the adapter's truth())."""
         from diagnostic_msgs.msg import KeyValue
 
         steps = max(self.k, 1)
         return [KeyValue(key="model", value=self.model), KeyValue(key="mode", value=self.mode),
                 KeyValue(key="k", value=str(self.k)), KeyValue(key="fresh_command_steps", value=str(self.fresh)),
                 KeyValue(key="fresh_fraction", value=repr(self.fresh / steps)),
-                KeyValue(key="watchdog_steps", value=str(self.watchdog_steps))]
+                KeyValue(key="watchdog_steps", value=str(self.watchdog_steps))] + (
+            [KeyValue(key=f"truth.{k}", value=repr(float(v))) for k, v in self.plant.truth().items()]
+            if self.values["publish_truth"] else [])
 
 
 def main(argv: Optional[List[str]] = None) -> int:

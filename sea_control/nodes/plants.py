@@ -32,7 +32,12 @@ class OSLAdapter:
         self.plant = OSLTestbed({k: v for k, v in values.items() if k in self.table()})
         self.T_s = float(self.plant.T_s)
         self.saturated = False
-        self._vmax = float(values["v_supply"]) if values.get("enable.saturation", True) else float("inf")
+        self._vmax = self._limit()
+
+    def _limit(self) -> float:
+        """The driver limit [V] of the ``saturated`` flag, from the plant's effective parameters."""
+        p = self.plant.params
+        return float(p["v_supply"]) if p["enable.saturation"] else float("inf")
 
     def measure(self) -> Dict[str, float]:
         m = self.plant.measure()
@@ -51,6 +56,7 @@ class OSLAdapter:
 
     def set_params(self, changes: Mapping[str, Any]) -> None:
         self.plant.set_params({k: v for k, v in changes.items() if k in self.table()})
+        self._vmax = self._limit()  # v_supply and enable.saturation may change at run time
 
     def truth(self) -> Dict[str, float]:
         return dict(self.plant.truth())
@@ -127,7 +133,8 @@ def node_specs() -> List[ParamSpec]:
           "50 Hz); the nodes compute from the message stamps, so /clock only dates logs and diagnostics, and fewer "
           "wake-ups of every node leave the cores to the loop (measured: 99.3-99.7 % fresh vs 98.8-99.7 % at 1)",
           "samples", 1, 1000, read_only=True),
-        S("publish_truth", False, "also log the true state in /diagnostics (debug)", ""),
+        S("publish_truth", False, "also report the true state in /diagnostics (debug): truth.<key> = the plant's truth() "
+          "values at the last published sample", ""),
     ]
 
 

@@ -35,9 +35,11 @@ its latest value (``initial`` before the first; not the previous sample's
 and older than ``stale_timeout_s`` wall clock: a ``stale_input`` fault). A repeated
 trigger stamp republishes the cached outputs, as in lockstep.
 
-A non-finite input value is a ``non_finite_input`` fault: the sample is not
-computed and nothing is published (in lockstep the plant then stops the run
-naming this node).
+A non-finite input value is a ``non_finite_input`` fault, and a message that
+does not decode to the contract's layout (another field length, the joint names
+in another order: :meth:`~sea_control.nodes.cdr.JointStateCodec.decode`) a
+``bad_input`` fault: the sample is not computed and nothing is published (in
+lockstep the plant then stops the run naming this node).
 """
 from __future__ import annotations
 
@@ -123,8 +125,8 @@ class SampleNode(SeaNode):
         t_arr = wall()
         try:
             stamp, vals = self._in_codecs[i].decode(msg)
-        except (ValueError, struct.error) as e:
-            self.fault("non_finite_input", str(e))
+        except (ValueError, struct.error) as e:  # another layout, or the joints in another order
+            self.fault("bad_input", f"{self._in_topics[i].name}: {e}")
             return
         bad = [k for k, v in vals.items() if not math.isfinite(v)]
         if bad:
@@ -230,11 +232,15 @@ class SampleNode(SeaNode):
         try:
             out = self.compute(stamp, x)
         except (ValueError, ParamError, ArithmeticError) as e:  # a core refused this sample: counted, not a crash
-            self.fault("compute_error", f"sample at stamp {stamp} ns: {e}: nothing published for it")
+            self.refused(stamp, e)
             return
         sent = [(p, c.encode(out, stamp)) for p, c in zip(self._pubs, self._out_codecs)]
         self._send(sent)
         self._record_sample(stamp, t_arr, sent)
+
+    def refused(self, stamp: int, e: Exception) -> None:
+        """Sample ``stamp`` could not be computed (``e``): a ``compute_error`` fault, nothing published."""
+        self.fault("compute_error", f"sample at stamp {stamp} ns: {e}: nothing published for it")
 
     def _send(self, sent: List[Tuple[Any, Any]]) -> None:
         """Publish one sample's ``(publisher, bytes)`` pairs, or hold them until :meth:`_outputs_matched`."""

@@ -14,6 +14,11 @@ Thin adapter, per sample k exactly as
 Parameters: the ``state_estimator`` section (nominal model, geometry, filters)
 plus ``estimator``, ``tau_scale`` (torque-chain calibration, see
 ``rfsea_mass_estimation``), the ``mass_estimator.*`` and ``gating.*`` specs.
+``kind`` is read-only (the filter state cannot carry over to the other
+estimator). At run time a change of the active filter's parameters
+(``motor.*``, ``spring.*`` for kalman, ``lowpass.*`` for lowpass) goes to its
+``set_params``; one of the other filter's is refused with that reason (a
+params file may set both at start).
 """
 from __future__ import annotations
 
@@ -23,7 +28,7 @@ from typing import Any, Dict, List, Optional
 from sea_control.contract import sample_index
 from sea_control.nodes.runner import run_node
 from sea_control.nodes.sampling import Input, SampleNode
-from sea_control.params import ParamSpec, ParamTable
+from sea_control.params import ParamError, ParamSpec, ParamTable, read_only
 
 ESTIMATOR = ParamSpec("estimator", "rls", "load-mass estimator: rls (24)-(30), lms, nlms, or none (m_hat = impedance.m_ref)",
                       choices=("rls", "lms", "nlms", "none"))
@@ -31,6 +36,13 @@ EXTRA = [
     ParamSpec("tau_scale", 1.0, "torque-chain calibration factor on tau_L (m_ref calibration, see rfsea_mass_estimation)", "", 0.1, 10.0),
     ParamSpec("impedance.m_ref", 0.0, "m_ref (33): the mass reported when estimator = none", "kg", 0.0, 100.0),
 ]
+#: The parameters of each filter ``kind`` (name prefixes).
+FILTER_PARAMS = {"kalman": ("motor.", "spring."), "lowpass": ("lowpass.",)}
+
+
+def filter_of(name: str) -> Optional[str]:
+    """The filter ``kind`` that parameter ``name`` belongs to, or None."""
+    return next((k for k, pre in FILTER_PARAMS.items() if name.startswith(pre)), None)
 
 
 class _Meas:
@@ -49,7 +61,14 @@ class StateEstimatorNode(SampleNode):
         from sea_control.experiments.rfsea_loop import estimator_table_all
 
         t = estimator_table_all(self.NODE_NAME)
-        return ParamTable(self.NODE_NAME, list(t.specs) + [ESTIMATOR] + EXTRA + estimator_specs() + gating_specs(), t.checks)
+        specs = read_only(t.specs, ["kind"], " (read-only: the filter state cannot carry over to the other estimator)")
+        return ParamTable(self.NODE_NAME, specs + [ESTIMATOR] + EXTRA + estimator_specs() + gating_specs(), t.checks)
+
+    def read_only_reason(self, name: str) -> str:
+        if name == "kind":
+            return (f"{self.NODE_NAME}.kind is read-only: the filter state cannot carry over to the other estimator; "
+                    "set it in the params file before start")
+        return super().read_only_reason(name)
 
     def _build(self, v: Dict[str, Any]) -> Dict[str, Any]:
         from sea_control.core.gating import EstimationGate, WindowGate
@@ -82,8 +101,14 @@ class StateEstimatorNode(SampleNode):
         self.setup_io([Input("/rfsea/measurement"), Input("/rfsea/reference")], ["/rfsea/state_estimate"])
 
     def apply_params(self, changes: Dict[str, Any], values: Dict[str, Any]) -> None:
-        """Mass-estimator and gate changes rebuild those (estimate restarts); filter changes go to set_params."""
-        filt = {k: x for k, x in changes.items() if k.startswith(("motor.", "spring.", "lowpass."))}
+        """Mass-estimator and gate changes rebuild those (estimate restarts); the active filter's changes go
+        to its set_params; the inactive filter's are refused (they would change nothing)."""
+        kind = str(values["kind"])  # read-only
+        other = [k for k in changes if filter_of(k) not in (None, kind)]
+        if other:
+            raise ParamError("; ".join(f"{self.NODE_NAME}.{k} is used only with kind = {filter_of(k)}; "
+                                       f"this node runs kind = {kind} (read-only)" for k in other))
+        filt = {k: x for k, x in changes.items() if filter_of(k) == kind}
         new = self._build(values)  # raises ParamError on an invalid estimator configuration
         if filt:
             self.core["est"].set_params(filt)

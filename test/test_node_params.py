@@ -1,0 +1,264 @@
+"""Runtime parameter changes that the nodes accepted without applying them, and the input
+faults around them: each test builds the real rclpy node in this process (its own context,
+the ``ros_domain`` fixture's domain), calls ``node.set_parameters`` (which runs the node's
+real pre-set and on-set callbacks) and inspects the answer and the node's core objects.
+No node is spun: nothing is exchanged over DDS."""
+from __future__ import annotations
+
+import math
+from typing import Any, Callable, Iterator, List, Tuple
+
+import pytest
+
+from conftest import REPO
+
+OSL_PARAMS = ["--params-file", "config/osl_testbed.yaml"]
+RFSEA_PARAMS = ["--params-file", "config/rfsea_mass_estimation.yaml"]
+TS_OSL_NS = 2_222_222  # the OSL sample time, 1/450 s, in ns
+
+
+@pytest.fixture
+def make_node(ros_domain: int, monkeypatch: pytest.MonkeyPatch) -> Iterator[Callable[..., Any]]:
+    """``make_node(NodeClass, *ros_args)``: the node built as its executable would build it (argv
+    ``[name, --ros-args, *ros_args]``) on a context of its own; destroyed and shut down afterwards."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.signals import SignalHandlerOptions
+
+    monkeypatch.chdir(REPO)  # the params files' relative paths
+    contexts: List[Any] = []
+    nodes: List[Any] = []
+
+    def make(cls: Any, *ros_args: str) -> Any:
+        argv = [cls.NODE_NAME, "--ros-args", *ros_args]
+        ctx = Context()
+        rclpy.init(args=argv, context=ctx, domain_id=ros_domain, signal_handler_options=SignalHandlerOptions.NO)
+        contexts.append(ctx)
+        nodes.append(cls(argv=argv, context=ctx))
+        return nodes[-1]
+
+    try:
+        yield make
+    finally:
+        try:
+            for n in nodes:
+                n.destroy_node()
+        finally:
+            for ctx in contexts:
+                rclpy.shutdown(context=ctx)
+
+
+def _set(node: Any, name: str, value: Any) -> Any:
+    from rclpy.parameter import Parameter
+
+    return node.set_parameters([Parameter(name, value=value)])[0]
+
+
+def _refusal(node: Any) -> str:
+    """The reason the node logged and counted for its last refused change."""
+    return node.faults.last.get("rejected_parameter", "")
+
+
+# ---- 1. gait_trajectory: its schedule is computed at start ---------------------------------------
+def test_gait_trajectory_parameters_are_read_only(make_node: Callable[..., Any]):
+    """Every parameter of gait_trajectory's own table is read-only, for every trajectory (the common
+    node parameters keep their flags); a runtime change is refused with the reason, nothing changes."""
+    from sea_control.nodes.base import COMMON_SPECS
+    from sea_control.nodes.gait_trajectory import GaitNode
+    from sea_control.nodes.runner import offline_table
+    from sea_control.nodes.sources import TRAJECTORIES
+
+    common = {s.name: s.read_only for s in COMMON_SPECS}
+    for traj in TRAJECTORIES:
+        t = offline_table(GaitNode, {"trajectory": traj})
+        writable = [s.name for s in t.specs if not s.read_only and s.name not in common]
+        assert writable == [], (traj, writable)
+        assert {s.name: s.read_only for s in t.specs if s.name in common} == common, traj
+    node = make_node(GaitNode, *OSL_PARAMS, "-p", "fade_in_s:=0.5")
+    ref = node.source.at(300)
+    for name, value in (("fade_in_s", 1.0), ("stride_period_s", 1.5), ("pulse.amplitude_deg", 3.0)):
+        before = node.get_parameter(name).value
+        r = _set(node, name, value)
+        assert not r.successful, name
+        assert (f"gait_trajectory.{name} is read-only: gait_trajectory computes its schedule" in _refusal(node)
+                and "set it in the params file" in _refusal(node)), _refusal(node)
+        assert node.get_parameter(name).value == before and node.values[name] == before
+    assert node.source.at(300) == ref
+    assert node.faults.counts["rejected_parameter"] == 3
+    assert _set(node, "stale_timeout_s", 0.1).successful  # a common parameter keeps its own flag
+
+
+# ---- 2. fsf_controller: gait_trajectory leads its references by these ----------------------------
+def test_fsf_reference_lead_parameters_are_read_only(make_node: Callable[..., Any]):
+    """latency_samples, predictor.enable and predictor.offset_samples are read-only in the node (the
+    description says why); the core keeps them; the FSF's other parameters still change at run time."""
+    from sea_control.nodes.fsf_controller import FSFNode
+
+    node = make_node(FSFNode, *OSL_PARAMS)
+    lead = node.core.reference_lead_samples
+    for name, value in (("latency_samples", 2), ("predictor.enable", not node.values["predictor.enable"]),
+                        ("predictor.offset_samples", 0.25)):
+        d = node.describe_parameter(name)
+        assert d.read_only and "gait_trajectory leads its references by it" in d.description, (name, d)
+        before = node.core.params[name]
+        r = _set(node, name, value)
+        assert not r.successful, name
+        assert f"fsf_controller.{name} is read-only: gait_trajectory leads its references" in _refusal(node), _refusal(node)
+        assert node.core.params[name] == before
+    assert node.core.reference_lead_samples == lead
+    K_k = float(node.values["K_k"])
+    r = _set(node, "K_k", 0.9 * K_k)
+    assert r.successful, r.reason
+    assert node.core.params["K_k"] == pytest.approx(0.9 * K_k)
+
+
+# ---- 3./4. state_estimator: kind, and the inactive filter's parameters ---------------------------
+def test_state_estimator_kind_is_read_only(make_node: Callable[..., Any]):
+    """kind cannot change at run time (the filter state cannot carry over): refused with that reason,
+    the Kalman estimator stays."""
+    from sea_control.core.kalman import KalmanEstimator
+    from sea_control.nodes.state_estimator import StateEstimatorNode
+
+    node = make_node(StateEstimatorNode, *RFSEA_PARAMS)
+    est = node.core["est"]
+    assert isinstance(est, KalmanEstimator)
+    r = _set(node, "kind", "lowpass")
+    assert not r.successful
+    assert "state_estimator.kind is read-only: the filter state cannot carry over" in _refusal(node), _refusal(node)
+    assert node.core["est"] is est and node.values["kind"] == "kalman"
+
+
+@pytest.mark.parametrize("kind,active,inactive", [
+    ("kalman", ("motor.noise", 1e-4), ("lowpass.f_c_vel_hz", 30.0)),
+    ("lowpass", ("lowpass.f_c_vel_hz", 30.0), ("motor.noise", 1e-4))])
+def test_state_estimator_refuses_the_other_filters_parameters(make_node: Callable[..., Any], kind: str,
+                                                              active: Tuple[str, float], inactive: Tuple[str, float]):
+    """A change of the inactive filter's parameter is refused with the true reason (not "is not a
+    parameter of state_estimator"); the active filter's reaches its set_params."""
+    from sea_control.nodes.state_estimator import StateEstimatorNode
+
+    node = make_node(StateEstimatorNode, *RFSEA_PARAMS, "-p", f"kind:={kind}")
+    est = node.core["est"]
+    name, value = inactive
+    r = _set(node, name, value)
+    other = "lowpass" if kind == "kalman" else "kalman"
+    assert not r.successful
+    assert r.reason == f"state_estimator.{name} is used only with kind = {other}; this node runs kind = {kind} (read-only)", r.reason
+    assert node.values[name] != value
+    name, value = active
+    r = _set(node, name, value)
+    assert r.successful, r.reason
+    assert node.core["est"] is est and est.params[name] == value
+
+
+# ---- 5. plant_sim: the OSL saturation flag follows v_supply and enable.saturation ----------------
+def test_osl_saturation_flag_follows_runtime_changes(make_node: Callable[..., Any]):
+    from sea_control.nodes.plant_sim import PlantSim
+
+    node = make_node(PlantSim, *OSL_PARAMS)
+    adapter = node.plant
+
+    def saturated(V_a: float) -> bool:
+        adapter.step({"V_a": V_a, "theta_j_cmd": 0.0})
+        return adapter.saturated
+
+    v = float(node.values["v_supply"])
+    assert not saturated(0.9 * v) and saturated(1.1 * v)
+    assert _set(node, "v_supply", 10.0).successful
+    assert saturated(12.0) and not saturated(9.0)
+    assert _set(node, "enable.saturation", False).successful
+    assert not saturated(1.1 * v)
+    assert _set(node, "enable.saturation", True).successful
+    assert saturated(12.0)
+
+
+# ---- 6. plant_sim: publish_truth -------------------------------------------------------------
+@pytest.mark.parametrize("model,args", [("osl_testbed", OSL_PARAMS), ("rfsea_linkage", RFSEA_PARAMS)])
+def test_publish_truth_adds_the_true_state_to_diagnostics(make_node: Callable[..., Any], model: str, args: List[str]):
+    from sea_control.nodes.plant_sim import PlantSim
+
+    node = make_node(PlantSim, *args, "-p", f"model:={model}")
+    assert not any(kv.key.startswith("truth.") for kv in node.extra_status())
+    assert _set(node, "publish_truth", True).successful
+    truth = node.plant.truth()
+    got = {kv.key: kv.value for kv in node.extra_status() if kv.key.startswith("truth.")}
+    assert got == {f"truth.{k}": repr(float(v)) for k, v in truth.items()} and len(got) >= 5, got
+    assert all(math.isfinite(float(v)) for v in got.values())
+    assert {kv.key for kv in node.extra_status()} >= {"model", "k", "fresh_fraction"}
+
+
+# ---- 7. JointState names ---------------------------------------------------------------------
+def _swapped(topic: Any, values: dict, stamp: int) -> bytes:
+    """A valid JointState of ``topic`` with its joints (and their arrays) in reverse order."""
+    from sea_control.nodes.cdr import JointStateCodec
+
+    rev = JointStateCodec(topic.joints[::-1], {f: fl.symbols[::-1] for f, fl in topic.fields.items()})
+    return rev.encode(values, stamp)
+
+
+def test_joint_state_in_another_order_is_refused():
+    """The codec and Topic.unpack compare the names: [environment_motor, knee_motor] is refused with the
+    expected order and what arrived, not read swapped; padding bytes are still not compared."""
+    import rclpy.serialization
+    from sensor_msgs.msg import JointState
+
+    from sea_control.contract import load_contract
+    from sea_control.nodes.cdr import JointStateCodec
+    from sea_control.nodes.sampling import codec
+
+    t = load_contract().topic("/osl/measurement")
+    c = codec(t)
+    vals = {"phi_a": 1.0, "phi_j": 2.0, "phi_a_dot": 3.0, "phi_j_dot": 4.0}
+    data = _swapped(t, vals, TS_OSL_NS)
+    assert len(data) == len(c.encode(vals, TS_OSL_NS))  # the same layout: only the names tell
+    with pytest.raises(ValueError, match=r"JointState.name is \['environment_motor', 'knee_motor'\]: "
+                                         r"expected \['knee_motor', 'environment_motor'\], in this order"):
+        c.decode(data)
+    msg = rclpy.serialization.deserialize_message(data, JointState)
+    with pytest.raises(ValueError, match=r"/osl/measurement: JointState.name is \['environment_motor', 'knee_motor'\]"):
+        t.unpack(msg)
+    good = bytearray(c.encode(vals, TS_OSL_NS))
+    good[12 + 5:12 + 8] = b"\xff\xff\xff"  # the padding after frame_id: not compared
+    assert c.decode(bytes(good)) == (TS_OSL_NS, vals)
+    assert t.unpack(t.pack(vals, TS_OSL_NS)) == (TS_OSL_NS, vals)
+    short = JointStateCodec(t.joints, {"position": ["phi_a", "phi_j"]}).encode(vals, 0)  # the names right, no velocity
+    with pytest.raises(ValueError, match="do not match the contract layout"):
+        c.decode(short)
+
+
+def test_bad_input_fault_is_counted_by_sample_nodes_and_plant(make_node: Callable[..., Any]):
+    """A message in another joint order is a ``bad_input`` fault naming the topic and the names (not
+    ``non_finite_input``), and nothing is computed from it: fsf_controller and plant_sim."""
+    from sea_control.nodes.fsf_controller import FSFNode
+    from sea_control.nodes.plant_sim import PlantSim
+
+    fsf = make_node(FSFNode, *OSL_PARAMS)
+    t = fsf.contract.topic("/osl/measurement")
+    fsf._on_msg(0, _swapped(t, {"phi_a": 1.0, "phi_j": 2.0, "phi_a_dot": 3.0, "phi_j_dot": 4.0}, 0))
+    assert fsf.faults.counts["bad_input"] == 1 and fsf.faults.counts["non_finite_input"] == 0
+    assert fsf.faults.last["bad_input"].startswith("/osl/measurement: JointState.name is ['environment_motor', 'knee_motor']")
+    assert fsf._latest[0] is None and fsf.faults.level() == 2
+    plant = make_node(PlantSim, *OSL_PARAMS)
+    t = plant.contract.topic("/osl/motor_command")
+    plant._on_cmd(0, _swapped(t, {"V_a": 1.0, "V_d_hat": 0.5}, 0))
+    assert plant.faults.counts["bad_input"] == 1 and plant.faults.counts["non_finite_input"] == 0
+    assert "/osl/motor_command: JointState.name is ['dob', 'knee_motor']" in plant.faults.last["bad_input"]
+    assert plant.latest[0] is None
+
+
+# ---- 8. gait_trajectory real time: a stamp off the grid --------------------------------------
+def test_gait_realtime_stamp_off_the_grid_is_a_compute_error(make_node: Callable[..., Any]):
+    """In real time a trigger stamped off the sample grid (a plant with another T_s) is counted as a
+    compute_error, nothing published, and the next sample is computed: no exception escapes."""
+    from sea_control.nodes.gait_trajectory import GaitNode
+    from sea_control.nodes.sampling import codec
+
+    node = make_node(GaitNode, *OSL_PARAMS, "-p", "mode:=realtime")
+    c = codec(node.contract.topic("/osl/measurement"))
+    y = {"phi_a": 0.0, "phi_j": 0.0, "phi_a_dot": 0.0, "phi_j_dot": 0.0}
+    node._on_msg(0, c.encode(y, 1_000_000))  # 1 ms: off the 2222222 ns grid
+    assert node.faults.counts["compute_error"] == 1, node.faults.counts
+    assert "1000000 ns is not on the 2222222 ns sample grid" in node.faults.last["compute_error"]
+    assert node.samples_done == 0
+    node._on_msg(0, c.encode(y, 3 * TS_OSL_NS))
+    assert node.samples_done == 1 and node.faults.counts["compute_error"] == 1
