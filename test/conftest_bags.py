@@ -25,12 +25,13 @@ def ros_env(domain: int | None = None) -> Dict[str, str]:
     return env
 
 
-def joint_state_bytes(stamp_ns: int, names: Sequence[str], position=(), velocity=(), effort=()) -> bytes:
+def joint_state_bytes(stamp_ns: int, names: Sequence[str], position=(), velocity=(), effort=(), frame_id: str = "") -> bytes:
     """A sensor_msgs/msg/JointState serialised by rclpy (the bytes a raw subscription delivers)."""
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import JointState
     m = JointState()
     m.header.stamp.sec, m.header.stamp.nanosec = divmod(int(stamp_ns), 10**9)
+    m.header.frame_id = frame_id
     m.name = list(names)
     m.position = [float(v) for v in position]
     m.velocity = [float(v) for v in velocity]

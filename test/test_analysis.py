@@ -242,8 +242,8 @@ def test_extract_decodes_rclpy_bytes_counts_gaps_and_duplicates(tmp_path: Path) 
         cid = w.add_topic(t.name, t.type)
         ks = [k for k in range(20000) if k != 777] + [5000]   # 777 dropped, 5000 re-sent at the end
         for j, k in enumerate(ks):
-            nm = names if k % 3000 else [n + "_x" for n in names]  # another name length now and then
-            w.write(cid, joint_state_bytes(k * dt, nm, vals[k, :2], vals[k, 2:]), j)
+            frame = "" if k % 3000 else "base_link"            # another layout now and then (same joints)
+            w.write(cid, joint_state_bytes(k * dt, names, vals[k, :2], vals[k, 2:], frame_id=frame), j)
     finally:
         w.close()
     sig, stats, _ = extract(BagReader(tmp_path / "b"), c, dt, progress=False)
@@ -254,6 +254,37 @@ def test_extract_decodes_rclpy_bytes_counts_gaps_and_duplicates(tmp_path: Path) 
     np.testing.assert_array_equal(s.values["phi_j_dot"], vals[expect, 3])
     st = stats[t.name].summary()
     assert st["count"] == 20000 and st["k_missing"] == 1 and st["k_duplicates"] == 1 and st["k_gaps_first"] == [[776, 778]]
+
+
+def test_joints_in_another_order_are_not_read_swapped(tmp_path: Path) -> None:
+    """A JointState whose names are the contract's in another order is not decoded (its arrays would
+    be read swapped): a topic with only such messages is refused naming the joints; a stray one
+    among good ones is dropped, and its sample counts as missing."""
+    from sea_control.analysis.signals import extract
+    from sea_control.bagio import BagError
+    from sea_control.contract import load_contract
+
+    c = load_contract()
+    t = c.topic("/osl/measurement")
+    dt = 2_222_222
+    for name, swapped in (("all", set(range(100))), ("one", {40})):
+        w = BagWriter(tmp_path / name).open()
+        try:
+            cid = w.add_topic(t.name, t.type)
+            for k in range(100):
+                nm = t.joints[::-1] if k in swapped else t.joints
+                w.write(cid, joint_state_bytes(k * dt, nm, [k, 2 * k], [3 * k, 4 * k]), k)
+        finally:
+            w.close()
+        if name == "all":
+            with pytest.raises(BagError, match=r"expected joints \['knee_motor', 'environment_motor'\] in this order.*"
+                                                r"the joint names are \['environment_motor', 'knee_motor'\]"):
+                extract(BagReader(tmp_path / name), c, dt, progress=False)
+            continue
+        sig, stats, _ = extract(BagReader(tmp_path / name), c, dt, progress=False)
+        s = sig[t.name]
+        assert 40 not in s.k.tolist() and len(s.k) == 99
+        np.testing.assert_array_equal(s.values["phi_j"], 2 * s.k)
 
 
 def test_progress_bar_on_a_terminal_only(rf_bag: Path, tmp_path: Path) -> None:

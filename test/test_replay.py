@@ -105,3 +105,29 @@ def test_bad_values_rejected_with_reason(bag: Path, tmp_path: Path) -> None:
     assert r.returncode == 2 and "--nodes is empty" in r.stderr
     r = _replay(str(bag), "--out", "/proc/no/such/bag")
     assert r.returncode == 2 and "--out /proc/no/such/bag" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_replay_refuses_joints_in_another_order(tmp_path: Path) -> None:
+    """The replay's decoder reads each JointState's names: the contract's joints in another order would
+    feed the estimator swapped arrays, so the bag is refused naming the topic, the stamp and both orders."""
+    from conftest_bags import joint_state_bytes
+
+    from sea_control.analysis.replay import _columns
+    from sea_control.bagio import BagError, BagWriter
+    from sea_control.contract import load_contract
+
+    t = load_contract().topic("/rfsea/measurement")
+    sizes = {f: len(v.symbols) for f, v in t.fields.items()}
+    for name, joints in (("good", t.joints), ("swapped", t.joints[::-1])):
+        w = BagWriter(tmp_path / name).open()
+        try:
+            cid = w.add_topic(t.name, t.type)
+            for k in range(3):
+                arrs = {f: [float(k)] * sizes.get(f, 0) for f in ("position", "velocity", "effort")}
+                w.write(cid, joint_state_bytes(k * 1000, joints, arrs["position"], arrs["velocity"], arrs["effort"]), k)
+        finally:
+            w.close()
+    assert sorted(_columns(BagReader(tmp_path / "good"), [t.name])[t.name]) == [0, 1000, 2000]
+    assert len(t.joints) == 2, t.joints
+    with pytest.raises(BagError, match=rf"{t.name} stamp 0: JointState.name is .*: expected .*, in this order"):
+        _columns(BagReader(tmp_path / "swapped"), [t.name])

@@ -96,12 +96,16 @@ class Headless:
 def _columns(reader: BagReader, names: List[str]) -> Dict[str, Dict[int, Dict[str, float]]]:
     from sea_control.analysis.signals import decode_joint_state
     from sea_control.contract import load_contract
+    from sea_control.nodes.cdr import read_names
 
     c = load_contract()
     cols: Dict[str, Dict[int, Dict[str, float]]] = {n: {} for n in names}
     for m in reader.messages(names):
         stamp, *arrs = decode_joint_state(m.data)
         t = c.topic(m.topic)
+        joints = read_names(m.data)[1]
+        if joints != t.joints:  # the arrays would be read swapped
+            raise BagError(f"{m.topic} stamp {stamp}: JointState.name is {joints}: expected {t.joints}, in this order")
         by = dict(zip(("position", "velocity", "effort"), arrs))
         vals: Dict[str, float] = {}
         for f, spec in t.fields.items():

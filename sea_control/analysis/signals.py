@@ -29,6 +29,7 @@ import numpy as np
 
 from sea_control.bagio import BagError, BagReader
 from sea_control.contract import Contract, Topic
+from sea_control.nodes.cdr import read_names
 
 _U32 = struct.Struct("<I")
 _STAMP = struct.Struct("<iI")
@@ -214,6 +215,7 @@ class _Columns:
         self.vals: List[np.ndarray] = []
         self.bad = 0
         self.lay: Any = None
+        self.first_names: Optional[List[str]] = None  # the names of a message that did not match (for the error)
 
     def push(self, data: bytes, recv: int, dt_ns: int) -> None:
         self.pending.append(data)
@@ -221,9 +223,22 @@ class _Columns:
         if len(self.pending) >= self.BATCH:
             self.flush(dt_ns)
 
+    def _names_ok(self, data: bytes) -> bool:
+        """True if the message's joint names are the contract's, in its order (else the arrays would be
+        read swapped); the first other names are kept for the error."""
+        try:
+            names = read_names(data)[1]
+        except (struct.error, UnicodeDecodeError, IndexError):
+            return False
+        if names != self.topic.joints:
+            if self.first_names is None:
+                self.first_names = names
+            return False
+        return True
+
     def _set_layout(self, data: bytes) -> None:
         lay = _layout(data) if data[1] == 1 else None
-        if lay is None:
+        if lay is None or not self._names_ok(data):   # the batch path compares every message with this one
             self.lay = None
             return
         L, _, _, _, counts, checks = lay
@@ -261,7 +276,7 @@ class _Columns:
         for i in np.flatnonzero(~ok):                      # anything else: the general decoder
             st, p, v, e = decode_joint_state(batch[i])
             stamps[i] = st
-            if (len(p), len(v), len(e)) == self.want:
+            if (len(p), len(v), len(e)) == self.want and self._names_ok(batch[i]):
                 vals[i] = p + v + e
                 ok[i] = True
         self.bad += int((~ok).sum())
@@ -355,6 +370,8 @@ def extract(reader: BagReader, contract: Contract, dt_ns: int, keep_other: Tuple
             raise BagError(f"{name}: a message is not a valid sensor_msgs/msg/JointState ({e})") from None
         if c.bad and not sum(len(x) for x in c.k):
             exp = "; ".join(f"{f}: {len(v.symbols)} ({', '.join(v.symbols)})" for f, v in c.topic.fields.items())
-            raise BagError(f"{name}: no message matches the contract's layout (expected {exp})")
+            got = "" if c.first_names is None else f"; the joint names are {c.first_names}"
+            raise BagError(f"{name}: no message matches the contract's layout (expected joints {c.topic.joints} "
+                           f"in this order; {exp}{got})")
         sig[name] = c.freeze()
     return sig, stats, other
