@@ -48,20 +48,47 @@ def resolve_params(
     scenario: Optional[Mapping[str, Mapping[str, Any]]] = None,
     overrides: Optional[Mapping[str, Mapping[str, Any]]] = None,
 ) -> Dict[str, Dict[str, Any]]:
-    """Defaults <- scenario file <- overrides, section by section; raises ParamError."""
+    """Defaults <- scenario file <- overrides, section by section; raises ParamError.
+
+    Across sections: every section that declares ``nominal.T_s`` must hold the same value (the
+    plant is stepped once per controller sample, so a filter designed at another T_s is silently
+    wrong): :func:`one_sample_time`.
+    """
     scenario = scenario or {}
     overrides = overrides or {}
     for src, label in ((scenario, "scenario file"), (overrides, "--set")):
         for section in src:
             if section not in tables and section not in ("sea_run", "**"):
                 raise ParamError(f"{label}: unknown section {section!r}: expected one of {', '.join(tables)}")
-    shared = scenario.get("**", {})  # ROS '/**' wildcard: applies to every section declaring the name
+    # ROS '/**' wildcard (a scenario file's /**, or --set '**.name=value'): applies to every section
+    # declaring the name; a name no section declares is an error, not ignored
+    shared, shared_set = scenario.get("**", {}), overrides.get("**", {})
+    for sh, label in ((shared, "scenario file"), (shared_set, "--set")):
+        unknown = [k for k in sh if not any(k in t for t in tables.values())]
+        if unknown:
+            raise ParamError(f"{label}: /** parameter {unknown[0]!r} is declared by no section: expected a parameter "
+                             f"of one of {', '.join(tables)}")
     out: Dict[str, Dict[str, Any]] = {}
     for s, t in tables.items():
         base = {k: v for k, v in shared.items() if k in t}
         base.update(scenario.get(s, {}))
+        base.update({k: v for k, v in shared_set.items() if k in t})
         out[s] = t.resolve(overrides.get(s, {}), base=base)
+    err = one_sample_time(out)
+    if err:
+        raise ParamError(err)
     return out
+
+
+def one_sample_time(params: Mapping[str, Mapping[str, Any]]) -> Optional[str]:
+    """Reason string if the sections' ``nominal.T_s`` differ (set it under ``/**`` to change it everywhere)."""
+    ts = {s: float(v["nominal.T_s"]) for s, v in params.items() if "nominal.T_s" in v}
+    if len(set(ts.values())) <= 1:
+        return None
+    ref = "plant_sim" if "plant_sim" in ts else next(iter(ts))
+    other = ", ".join(f"{s}.nominal.T_s = {v:g}" for s, v in ts.items() if v != ts[ref])
+    return (f"{other} differs from {ref}.nominal.T_s = {ts[ref]:g} s: expected one sample time in every section "
+            "(each core is stepped once per plant sample; set nominal.T_s under /** to change it everywhere)")
 
 
 def run_experiment(
@@ -84,16 +111,22 @@ def run_experiment(
     return {"experiment": name, "seed": seed, "parameters": params, "metrics": metrics, "paper": mod.PAPER}
 
 
+#: Largest --seed: the plants' own ``seed`` parameter has the same bound, so their sum stays a valid seed.
+SEED_MAX = 2**31 - 1
+
+
 def main(argv: Optional[List[str]] = None) -> int:
     ap = argparse.ArgumentParser(prog="sea_experiment", description=__doc__.split("\n\n")[0])
     ap.add_argument("name", help=f"one of: {', '.join(EXPERIMENTS)}")
     ap.add_argument("--set", dest="sets", action="append", default=[], metavar="section.param=value")
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seed", type=int, default=0, help=f"added to the plants' noise seeds (0 <= N <= {SEED_MAX})")
     ap.add_argument("--out", default=None, help="output directory (default runs/<name>)")
     ap.add_argument("--scenario", default=None, help="params file (default config/<name>.yaml)")
     args = ap.parse_args(argv)
     out = Path(args.out or Path("runs") / args.name)
     try:
+        if not 0 <= args.seed <= SEED_MAX:
+            raise ParamError(f"--seed {args.seed} is out of range: expected 0 <= seed <= {SEED_MAX} (a noise generator seed)")
         mod = load_experiment(args.name)
         err = writable_dir(out)  # checked before the run, so that no result is computed and then lost
         if err:

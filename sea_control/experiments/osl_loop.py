@@ -189,7 +189,8 @@ def osl_configurations(params: Mapping[str, Mapping[str, Any]]) -> Dict[str, Dic
     ``experiment.paper_f_q_hz`` / ``paper_zeta``. Only ``dob_on`` unless
     ``experiment.run_paper_configs``. A ``latency_samples`` set away from its
     default and from the plant's while ``design_for_plant_latency`` is on would
-    be overridden silently, so it is rejected (ParamError with the reason).
+    be overridden silently, so it is rejected (ParamError with the reason); so is
+    a ``dob.v_supply`` away from its default and from the plant's.
     """
     base = copy.deepcopy({k: dict(v) for k, v in params.items()})
     ex = base["experiment"]
@@ -201,9 +202,14 @@ def osl_configurations(params: Mapping[str, Mapping[str, Any]]) -> Dict[str, Dic
                 raise ParamError(f"{sec}.latency_samples = {got} conflicts with experiment.design_for_plant_latency = "
                                  f"true, which designs for the plant's latency_samples = {d}: set "
                                  f"experiment.design_for_plant_latency=false to design for another latency")
+        v_plant, v_dob = base["plant_sim"]["v_supply"], base["dob"]["v_supply"]
+        if v_dob not in (dob_table()["v_supply"].default, v_plant):
+            raise ParamError(f"dob.v_supply = {v_dob} conflicts with experiment.design_for_plant_latency = true, which "
+                             f"designs for the plant's v_supply = {v_plant} V: set plant_sim.v_supply instead, or "
+                             f"experiment.design_for_plant_latency=false")
         base["dob"]["latency_samples"] = d
         base["fsf_controller"]["latency_samples"] = d
-        base["dob"]["v_supply"] = base["plant_sim"]["v_supply"]
+        base["dob"]["v_supply"] = v_plant
     if not ex["run_paper_configs"]:
         return {"dob_on": base}
     off = copy.deepcopy(base)

@@ -29,7 +29,7 @@ from sea_control.core.feedforward import ModelInversionFF
 from sea_control.core.gait import GaitTrajectory, gait_table
 from sea_control.core.walking_metrics import impedance_rmse, tracking_rmse
 from sea_control.experiments.osl_loop import OSLLoop, osl_configurations, osl_tables, record_effective
-from sea_control.params import ParamSpec, ParamTable
+from sea_control.params import ParamError, ParamSpec, ParamTable
 
 PAPER: Dict[str, Any] = {
     "impedance_rmse_nm": 4.17,
@@ -71,10 +71,17 @@ def _fade(t: float, T: float) -> Tuple[float, float]:
 
 
 def walking_gait(gait_params: Mapping[str, Any]) -> GaitTrajectory:
-    """The walking test's gait: pulses on the odd strides (1, 3, ...), even strides unperturbed (34)."""
+    """The walking test's gait: pulses on the odd strides (1, 3, ...), even strides unperturbed (34).
+
+    Raises ParamError for another ``pulse.every_n_strides`` / ``pulse.first_stride`` (the metric
+    compares a perturbed stride with the unperturbed one before it; they are not overridden silently).
+    """
     gp = dict(gait_params)
-    gp["pulse.every_n_strides"] = 2
-    gp["pulse.first_stride"] = 1
+    for name, need in (("pulse.every_n_strides", 2), ("pulse.first_stride", 1)):
+        if gp.get(name, need) != need:
+            raise ParamError(f"gait_trajectory.{name} = {gp[name]}: the walking perturbation test needs {need} "
+                             "(pulses on the odd strides, each compared with the even stride before it, (34))")
+        gp[name] = need
     return GaitTrajectory(gp)
 
 

@@ -61,6 +61,13 @@ def _masses_ok(v: Mapping[str, Any]) -> Optional[str]:
     return None
 
 
+def _grids_ok(v: Mapping[str, Any]) -> Optional[str]:
+    for k in ("lms_mu_grid", "nlms_mu_grid"):
+        if len(v[k]) < 1:
+            return f"experiment.{k} is empty: expected at least one step size to tune over"
+    return None
+
+
 def experiment_table() -> ParamTable:
     """Section ``experiment``: timing, loads, calibration and the LMS step sizes."""
     S = ParamSpec
@@ -77,9 +84,11 @@ def experiment_table() -> ParamTable:
         S("calibration", True, "calibrate the torque-chain scale against a known reference mass first"),
         S("calibration_mass_kg", 4.0, "known reference mass of the calibration run", "kg", 0.1, 50.0),
         S("lms_paper_tau_s", 0.41, "LMS time constant read off Fig. 9 (57.77 % -> 17.18 % in 0.5 s)", "s", 0.001, 100.0),
-        S("lms_mu_grid", [1e-4, 3e-4, 1e-3, 3e-3, 1e-2, 3e-2, 0.1, 0.2, 0.3], "LMS steps tried for the best-tuned baseline", "1/(N m)^2", 0.0, 10.0),
-        S("nlms_mu_grid", [0.003, 0.01, 0.03, 0.1, 0.3, 1.0], "NLMS steps tried", "", 0.0, 2.0),
-    ], checks=(_masses_ok,))
+        S("lms_mu_grid", [1e-4, 3e-4, 1e-3, 3e-3, 1e-2, 3e-2, 0.1, 0.2, 0.3], "LMS steps tried for the best-tuned baseline", "1/(N m)^2", 0.0, 10.0,
+          min_exclusive=True),
+        S("nlms_mu_grid", [0.003, 0.01, 0.03, 0.1, 0.3, 1.0], "NLMS steps tried (NLMS converges for 0 < mu < 2)", "", 0.0, 2.0,
+          min_exclusive=True, max_exclusive=True),
+    ], checks=(_masses_ok, _grids_ok))
 
 
 def controller_table() -> ParamTable:
@@ -188,9 +197,7 @@ def _replay_errors(cfg: EstimatorConfig, logs: Mapping[str, np.ndarray], t_min: 
 
 def _tune(cfg: EstimatorConfig, logs: Mapping[str, np.ndarray], t_min: float, kind: str, grid: List[float]) -> Tuple[float, Dict[str, float]]:
     scores = {}
-    for mu in grid:
-        if kind == "nlms" and not 0.0 < mu < 2.0:
-            continue
+    for mu in grid:                                   # the table keeps each grid non-empty and in range
         e = _replay_errors(cfg, logs, t_min, kind, mu)["mean_pct"]
         scores[f"{mu:g}"] = round(e, 3) if math.isfinite(e) else float("inf")
     best = min(scores, key=lambda k: scores[k])
