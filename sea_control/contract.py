@@ -20,7 +20,7 @@ Examples
 >>> t.type, t.publisher, t.fields["position"].symbols
 ('sensor_msgs/msg/JointState', 'plant_sim', ['phi_a', 'phi_j'])
 >>> sorted(s for s in t.symbols())
-['phi_a', 'phi_j']
+['phi_a', 'phi_a_dot', 'phi_j', 'phi_j_dot']
 >>> sample_index(sample_stamp_ns(12345, 1 / 450), 1 / 450)
 12345
 """

@@ -1,18 +1,34 @@
-"""Run the numpydoc examples of the core modules as tests, so that they stay true."""
+"""Run the numpydoc examples of every module as tests, so that they stay true.
+
+Every module of ``sea_control`` and ``sea_sim`` whose source holds an example (``>>>``) is
+collected; until session 14 a fixed list left out two stale ones (contract, nodes.diag).
+"""
 import doctest
 import importlib
-import pkgutil
+from pathlib import Path
 
 import pytest
 
-import sea_control.core
-import sea_sim
+REPO = Path(__file__).resolve().parents[1]
 
-MODULES = ["sea_control.params", "sea_control.nodes.match_gate", "sea_control.nodes.silent_node", "sea_control.jsonsafe", "sea_control.analysis.plots"] + [
-    f"{pkg.__name__}.{m.name}"
-    for pkg in (sea_control.core, sea_sim)
-    for m in pkgutil.iter_modules(pkg.__path__)
-]
+
+def _modules() -> list:
+    out = []
+    for pkg in ("sea_control", "sea_sim"):
+        for f in sorted((REPO / pkg).rglob("*.py")):
+            if "__pycache__" in f.parts or ">>>" not in f.read_text(encoding="utf-8"):
+                continue
+            rel = f.relative_to(REPO).with_suffix("")
+            parts = rel.parts[:-1] if rel.name == "__init__" else rel.parts
+            out.append(".".join(parts))
+    return out
+
+
+MODULES = _modules()
+
+
+def test_examples_are_collected() -> None:
+    assert len(MODULES) > 40 and "sea_control.contract" in MODULES and "sea_control.bagio" in MODULES, MODULES
 
 
 @pytest.mark.parametrize("name", MODULES)
@@ -20,9 +36,3 @@ def test_docstring_examples(name: str) -> None:
     mod = importlib.import_module(name)
     result = doctest.testmod(mod, optionflags=doctest.NORMALIZE_WHITESPACE)
     assert result.failed == 0, f"{result.failed} docstring example(s) failed in {name}"
-
-
-def test_bag_reader_docstring_examples() -> None:
-    """``sea_control.bagio.reader`` needs mcap, which the compat venv (Ubuntu's numbers stack) lacks."""
-    pytest.importorskip("mcap")
-    test_docstring_examples("sea_control.bagio.reader")

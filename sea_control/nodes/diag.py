@@ -8,7 +8,9 @@ Examples
 --------
 >>> s = LoopStats(capacity=8)
 >>> for i in range(5):
-...     s.record(period_s=0.002, latency_s=1e-4 * (i + 1))
+...     missed = s.record(period_s=0.002, latency_s=1e-4 * (i + 1))
+>>> missed
+False
 >>> round(s.summary()["latency_p50_s"], 6), s.summary()["samples"]
 (0.0003, 5)
 """
