@@ -80,7 +80,18 @@ def test_linear_grid_and_the_experiment_sections_choice():
     assert np.array_equal(experiment_frequencies(ex), log_frequencies(0.5, 50.0, 5))
     assert np.array_equal(experiment_frequencies({**ex, "spacing": "linear"}), linear_frequencies(0.5, 50.0, 2.0))
     sched = experiment_schedule({**ex, "spacing": "linear"})
-    assert [w.f_hz for w in sched[:4]] == [0.5, 0.5, 2.0, 2.0] and len(sched) == 2 * 26
+    assert [w.f_hz for w in sched[:4]] == [0.5, 0.5, 2.0, 2.0] and len(sched) == 2 * 27   # 25 multiples of 2, 0.5 and 5
+
+
+def test_every_grid_holds_the_table3_band_edges():
+    """Table III's bands end at 5 and 50 Hz: a grid that misses them (another f_hi_hz, a linear step
+    that 5 is no multiple of) gets them merged in, once, so each band ends where the paper's does."""
+    for f in (log_frequencies(0.5, 100.0, 5), log_frequencies(0.5, 20.0, 5), log_frequencies(0.5, 50.0, 7),
+              linear_frequencies(0.5, 50.0, 2.0), linear_frequencies(0.5, 60.0, 0.3)):
+        edges = [e for e in (0.5, 5.0, 50.0) if e <= f[-1]]
+        assert all(e in f.tolist() for e in edges), f.tolist()
+        assert np.all(np.diff(f) > 0), f.tolist()
+    assert log_frequencies(0.5, 50.0, 5).tolist() == [0.5, 0.79, 1.26, 1.99, 3.15, 5.0, 7.92, 12.56, 19.91, 31.55, 50.0]
 
 
 def test_impedance_rmse_zero_for_ideal_and_positive_for_off():

@@ -324,14 +324,26 @@ def table3_metrics(f_hz: Array, H_meas: Array, H_des: Array, form: str = "admitt
     return out
 
 
+#: Table III's band edges [Hz]: every grid holds those within its range, so each band ends where the paper's does.
+BAND_EDGES_HZ = (0.5, 5.0, 50.0)
+
+
+def _with_band_edges(f: Array, f_lo: float, f_hi: float) -> Array:
+    """``f`` with the :data:`BAND_EDGES_HZ` in [f_lo, f_hi] merged in (sorted, no duplicates)."""
+    edges = [e for e in BAND_EDGES_HZ if f_lo <= e <= f_hi]
+    return np.unique(np.concatenate((f, edges)))
+
+
 def log_frequencies(f_lo: float = 0.5, f_hi: float = 50.0, per_decade: int = 5) -> Array:
-    """Log-spaced frequencies [Hz] from f_lo to f_hi inclusive, containing 5 Hz when in range.
+    """Log-spaced frequencies [Hz] from f_lo to f_hi inclusive, with 0.5, 5 and 50 Hz merged in when in range.
 
     >>> log_frequencies(0.5, 50.0, 2).tolist()
     [0.5, 1.58, 5.0, 15.81, 50.0]
+    >>> log_frequencies(0.5, 100.0, 1).tolist()     # 5 and 50 Hz are not on this grid: merged in
+    [0.5, 5.0, 7.07, 50.0, 100.0]
     """
     n = int(round(np.log10(f_hi / f_lo) * per_decade)) + 1
-    return np.round(np.logspace(np.log10(f_lo), np.log10(f_hi), n), 2)
+    return _with_band_edges(np.round(np.logspace(np.log10(f_lo), np.log10(f_hi), n), 2), f_lo, f_hi)
 
 
 def linear_frequencies(f_lo: float = 0.5, f_hi: float = 50.0, step_hz: float = 1.0) -> Array:
@@ -340,11 +352,11 @@ def linear_frequencies(f_lo: float = 0.5, f_hi: float = 50.0, step_hz: float = 1
     The paper does not state its wavelet grid (Sec. III-A: "ranging from 0.5 to
     50 Hz"); a linear grid weights the (0.5, 50] band towards its upper decade.
 
-    >>> linear_frequencies(0.5, 50.0, 10.0).tolist()
-    [0.5, 10.0, 20.0, 30.0, 40.0, 50.0]
+    >>> linear_frequencies(0.5, 50.0, 10.0).tolist()     # 5 Hz, the edge of [0.5, 5], merged in
+    [0.5, 5.0, 10.0, 20.0, 30.0, 40.0, 50.0]
     """
     k = np.arange(np.floor(f_lo / step_hz) + 1, np.floor(f_hi / step_hz + 1e-9) + 1)
-    return np.round(np.concatenate(([f_lo], k * step_hz)), 4)
+    return _with_band_edges(np.round(np.concatenate(([f_lo], k * step_hz)), 4), f_lo, f_hi)
 
 
 def experiment_frequencies(ex: Mapping[str, Any]) -> Array:
