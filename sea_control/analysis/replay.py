@@ -227,6 +227,9 @@ def main(argv: Optional[List[str]] = None) -> int:
     if err:
         print(f"sea_replay: error: --out {out}: its directory {out.parent} {err}", file=sys.stderr)
         return 2
+    if out.exists():  # checked before the replay is computed (BagWriter.open would refuse it after)
+        print(f"sea_replay: error: --out {out} exists already: expected a new bag directory (not overwriting)", file=sys.stderr)
+        return 2
     try:
         rep = replay(args.bag, args.out, nodes, args.config, parse_set_args(args.sets))
     except (BagError, ParamError, FileNotFoundError) as e:
