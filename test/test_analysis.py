@@ -104,6 +104,42 @@ def test_frequency_response_bag_reproduces_offline_table3(fr_bag: Path, tmp_path
     assert "data:image/png;base64," in html and 'src="bode' not in html  # self-contained
 
 
+def test_frequency_response_with_lost_samples_is_analysed_not_refused(fr_bag: Path, tmp_path: Path) -> None:
+    """A real-time run loses samples (best-effort QoS): the phasors are least-squares fits on the sample
+    times, so Table III is still computed from the samples received (it was refused: "the phasor fit needs
+    every sample"), and the table says so."""
+    rng = np.random.default_rng(1)
+    lost = set(np.flatnonzero(rng.random(200_000) < 0.2).tolist())    # a fifth of /osl/measurement, at random
+    bag = _rewrite(fr_bag, tmp_path / "lossy", keep=lambda t, i: t != "/osl/measurement" or i not in lost)
+    out = tmp_path / "an"
+    r = _analyze(str(bag), "--out", str(out), "--no-plots")
+    assert r.returncode == 0, r.stderr
+    s = json.loads((out / "summary.json").read_text())
+    n = s["parameters"]["plant_sim"]["n_steps"]
+    miss = s["metrics"]["samples_missing"]
+    assert 0.15 * n < miss < 0.25 * n and s["topics"]["/osl/measurement"]["k_missing"] == miss
+    assert f"least-squares fits over the samples received ({miss} missing)" in r.stdout
+    # the lossless run's Table III: fits on 80 % of the samples stay within a point (% or deg) of it. Not
+    # closer: with random gaps the friction harmonics are no longer orthogonal to the fundamental over the
+    # window, so they leak into the fit (measured here: 0.76 point at most, in the [0.5, 5] magnitude)
+    full = _offline_fr()
+    diffs = {(band, k): s["metrics"]["table3"][band][k] - v for band in ("0.5", "0.5-5", "0.5-50") for k, v in full[band].items()}
+    print("lossy - lossless Table III:", {f"{b}.{k}": round(d, 3) for (b, k), d in diffs.items()})
+    assert max(abs(d) for d in diffs.values()) < 1.0, diffs
+
+
+def test_incomplete_run_says_whether_it_stopped_early_or_lost_samples() -> None:
+    """Coverage below the run's length: a bag whose samples span the whole run lost the rest in transport
+    (a real-time run, best effort); one that ends early stopped early. (Both said "stopped early".)"""
+    from sea_control.analysis.caveats import incomplete
+
+    lossy = {"samples_expected": 27000, "samples_recorded": 20570, "samples_spanned": 27000, "complete": False}
+    short = {"samples_expected": 27000, "samples_recorded": 20570, "samples_spanned": 20570, "complete": False}
+    assert "the run reached its last sample; the others were lost in transport" in incomplete(lossy)
+    assert "the run or the recorder stopped early" in incomplete(short)
+    assert incomplete({**lossy, "complete": True}) is None
+
+
 def test_replay_of_an_osl_bag_says_why_not(fr_bag: Path, tmp_path: Path) -> None:
     """sea_replay on the README's OSL bag: one line, exit 2, saying which bags it replays and why not this."""
     r = subprocess.run([PY, "-m", "sea_control.analysis.replay", str(fr_bag), "--out", str(tmp_path / "re")], cwd=REPO,
@@ -162,8 +198,9 @@ def test_walking_bag_reproduces_offline_impedance_rmse(tmp_path: Path) -> None:
     assert (out / "time.png").exists()
 
 
-def _rewrite(src: Path, dst: Path, drop=(), retype=None) -> Path:
-    """A real bag rewritten by the real writer without ``drop`` topics / with ``retype`` {topic: type}."""
+def _rewrite(src: Path, dst: Path, drop=(), retype=None, keep=None) -> Path:
+    """A real bag rewritten by the real writer without ``drop`` topics / with ``retype`` {topic: type};
+    ``keep(topic, i)`` False drops the i-th message of a topic (as best-effort transport does)."""
     rd = BagReader(src)
     w = BagWriter(dst).open()
     try:
@@ -171,8 +208,10 @@ def _rewrite(src: Path, dst: Path, drop=(), retype=None) -> Path:
                 for n, t in rd.topics.items() if n not in drop}
         for node, p in rd.parameters.items():
             w.record_parameters(node, p)
+        seen: dict = {}
         for m in rd.messages():
-            if m.topic in cids:
+            i = seen[m.topic] = seen.get(m.topic, -1) + 1
+            if m.topic in cids and (keep is None or keep(m.topic, i)):
                 w.write(cids[m.topic], m.data, m.log_time_ns, m.publish_time_ns, m.sequence)
     finally:
         w.close()

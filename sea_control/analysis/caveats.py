@@ -24,5 +24,7 @@ def incomplete(cov: Mapping[str, Any]) -> Optional[str]:
     """``INCOMPLETE RUN: ...`` from a summary's ``coverage``; None unless the bag is known to hold less than the run."""
     if cov.get("complete") is not False:
         return None
-    return (f"INCOMPLETE RUN: {cov['samples_recorded']} of {cov['samples_expected']} samples recorded "
-            f"(the run or the recorder stopped early)")
+    why = ("the run reached its last sample; the others were lost in transport, as best-effort QoS in real time "
+           "allows: see missing (k)" if (cov.get("samples_spanned") or 0) >= cov["samples_expected"]
+           else "the run or the recorder stopped early")
+    return f"INCOMPLETE RUN: {cov['samples_recorded']} of {cov['samples_expected']} samples recorded ({why})"

@@ -19,7 +19,7 @@ chunks_read, messages_recovered, bytes_total, bytes_read, bytes_lost,
 last_log_time_ns, reason, metadata_yaml_counts), ``topics`` (per topic: type,
 count, dds_sequence_gaps, dds_sequence_missing, k_first, k_last, k_missing,
 k_duplicates, k_gaps_first, receive_interval_p50_s/p99_s/max_s),
-``coverage`` (samples_expected = plant_sim.n_steps, samples_recorded, complete),
+``coverage`` (samples_expected = plant_sim.n_steps, samples_recorded, samples_spanned, complete),
 ``loop_timing`` (loop, latency and period {n, p50_s, p99_s, max_s, mean_s},
 samples_with_command, samples_measured), ``diagnostics`` (nodes, faults,
 total_faults, nodes_with_errors), ``metrics`` and ``paper`` (experiment
@@ -97,9 +97,11 @@ def coverage(topics: Mapping[str, Mapping[str, Any]], P: Mapping[str, Mapping[st
     even when every recorded sample is contiguous (``k_missing`` 0).
     """
     n = int(P.get("plant_sim", {}).get("n_steps") or 0)
-    got = max([int(t["k_last"]) - int(t["k_first"]) + 1 - int(t["k_missing"]) for t in topics.values()
-               if t.get("k_last") is not None] or [0])
-    return {"samples_expected": n or None, "samples_recorded": got, "complete": (got >= n) if n else None}
+    ks = [t for t in topics.values() if t.get("k_last") is not None]
+    got = max([int(t["k_last"]) - int(t["k_first"]) + 1 - int(t["k_missing"]) for t in ks] or [0])
+    span = max([int(t["k_last"]) - int(t["k_first"]) + 1 for t in ks] or [0])   # first to last sample recorded
+    return {"samples_expected": n or None, "samples_recorded": got, "samples_spanned": span,
+            "complete": (got >= n) if n else None}
 
 
 def _infer_dt_ns(reader: BagReader) -> int:
@@ -195,6 +197,9 @@ def render(summaries: List[Dict[str, Any]], fmt: str = "table") -> str:
             state += f"; all {cov['samples_expected']} samples of the run"
         elif inc := caveats.incomplete(cov):
             state += f"; {inc}"
+        if (s.get("metrics") or {}).get("samples_missing"):
+            state += (f"; the Table III phasors are least-squares fits over the samples received "
+                      f"({s['metrics']['samples_missing']} missing)")
         lt = s["loop_timing"].get("latency") or {}
         lines.append(f"{s['bag']}: {s['experiment']} / {s['model']} / {s['configuration'] or '-'}; {state}; "
                      f"loop latency p50 {_fmt(lt.get('p50_s'))} s p99 {_fmt(lt.get('p99_s'))} s; "

@@ -107,17 +107,21 @@ def osl_frequency_response(sig: Mapping[str, Any], P: Mapping[str, Mapping[str, 
     if not done:
         raise BagError(f"the bag ends at t = {t_end:.2f} s, before the first wavelet ends "
                        f"({sched[0].f_hz} Hz, t = {sched[0].t1:.2f} s): no frequency can be identified")
-    k0 = s["k"] - s["k"][0]
-    if np.any(np.diff(k0) != 1):
-        raise BagError("/osl/measurement has missing or repeated samples: the phasor fit needs every sample "
-                       "(see topics./osl/measurement.k_missing)")
-    idf = identify(s["t"], s["theta_j"], s["tau_s"], done)
+    # a real-time run (best-effort QoS) may miss samples: the phasors are least-squares fits on the
+    # sample times (phasor_fit), so they need no uniform grid, only enough samples per window
+    k = s["k"]
+    missing = int(k[-1] - k[0] + 1 - k.size) if k.size else 0
+    try:
+        idf = identify(s["t"], s["theta_j"], s["tau_s"], done)
+    except ValueError as e:
+        raise BagError(f"{e}" + (f" (/osl/measurement misses {missing} samples)" if missing else "")) from None
     fs = np.array(sorted(idf))
     H = np.array([complex(idf[x]["H_re"], idf[x]["H_im"]) for x in fs])
     fsf = FSFController({k: v for k, v in _section(P, "fsf_controller", "the desired compliance").items() if k in fsf_table()})
     num, den = fsf.design.compliance_tf()                                  # (26)
     Hd = np.polyval(num, 2j * np.pi * fs) / np.polyval(den, 2j * np.pi * fs)
-    metrics: Dict[str, Any] = {"frequencies_hz": fs.tolist(), "wavelets_used": len(done), "wavelets_scheduled": len(sched)}
+    metrics: Dict[str, Any] = {"frequencies_hz": fs.tolist(), "wavelets_used": len(done), "wavelets_scheduled": len(sched),
+                               "samples_missing": missing}
     try:
         metrics["table3"] = table3_metrics(fs, H, Hd)
     except ValueError as e:  # a shortened run may not reach every band
