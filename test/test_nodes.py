@@ -139,6 +139,19 @@ def test_help_lists_the_parameters_and_starts_nothing(name: str):
     assert "diagnostics_period_s" in r.stdout and "[0.05, 60]" in r.stdout
 
 
+@pytest.mark.parametrize("name", ["plant_sim", "recorder"])
+def test_help_into_a_closed_pipe_is_not_an_error(name: str):
+    """``<node> --help | head -3``: the reader may close the pipe before the text is written; that is
+    exit 0 without a traceback (it was a BrokenPipeError). Deterministic: the read end is closed first."""
+    r_fd, w_fd = os.pipe()
+    p = subprocess.Popen([PY, "-m", f"sea_control.nodes.{name}", "--help"], cwd=REPO, stdout=w_fd, stderr=subprocess.PIPE,
+                         text=True)
+    os.close(w_fd)
+    os.close(r_fd)                       # nobody reads: the first write fails with EPIPE
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 0 and "Traceback" not in err and "BrokenPipe" not in err, err
+
+
 def test_bad_params_files(tmp_path: Path, ros_domain: int):
     bad_yaml = tmp_path / "bad.yaml"
     bad_yaml.write_text("fsf_controller:\n  ros__parameters:\n    K_k: [1, 2\n")

@@ -302,11 +302,11 @@ def main(argv: Optional[List[str]] = None) -> int:
     args = list(sys.argv if argv is None else argv)
     from rclpy.signals import SignalHandlerOptions
 
-    from sea_control.nodes.runner import check_overrides, usage_text, wants_help
+    from sea_control.nodes.runner import check_overrides, print_text, usage_text, wants_help
     from sea_control.params import ParamError
 
     if wants_help(args):
-        print(usage_text("recorder", TABLE))
+        print_text(usage_text("recorder", TABLE))
         return 0
     try:  # the table's reason for a bad params file or -p value, before rclpy raises its own
         check_overrides("recorder", TABLE, args)

@@ -24,7 +24,18 @@ from sea_control.nodes import rt_sched
 from sea_control.nodes.base import COMMON_SPECS, SeaNode, StartupError, _ros_args_overrides, check_overrides
 from sea_control.params import ParamError, ParamSpec, ParamTable
 
-__all__ = ["run_nodes", "run_node", "offline_table", "usage", "usage_text", "wants_help", "check_overrides"]
+__all__ = ["run_nodes", "run_node", "offline_table", "usage", "usage_text", "wants_help", "check_overrides", "print_text"]
+
+
+def print_text(text: str) -> None:
+    """Print ``text`` to stdout; a reader that closed the pipe early (``NODE --help | head``) is not an error."""
+    import os
+
+    try:
+        print(text)
+        sys.stdout.flush()
+    except BrokenPipeError:  # the rest goes nowhere, and the interpreter's final flush must not raise either
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
 
 
 def offline_table(cls: Type[SeaNode], early: Optional[Mapping[str, Any]] = None) -> ParamTable:
@@ -116,7 +127,7 @@ def run_nodes(node_classes: Sequence[Type[SeaNode]], argv: Optional[Sequence[str
         return 2
     if node_classes and wants_help(argv):
         try:
-            print("\n\n".join(usage(cls, argv) for cls in node_classes))
+            print_text("\n\n".join(usage(cls, argv) for cls in node_classes))
         except (ParamError, ValueError) as e:
             print(f"{node_classes[0].NODE_NAME}: error: {e}", file=sys.stderr)
             return 2
