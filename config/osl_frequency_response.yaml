@@ -25,7 +25,7 @@ fsf_controller:
     # V_des). compare_predictor also runs it on the measured state (dob_on_no_predictor).
     predictor.enable: true
     predictor.env_order: 2   # phi_j extrapolated at constant acceleration: with the DOB in the loop the cubic
-                             # Hermite's gain peak above 20 Hz costs 4-16 points in (0.5, 50] (session 6)
+                             # Hermite's gain peak above 20 Hz costs 4-14 points in (0.5, 50] (README)
 dob:
   ros__parameters:
     enabled: true

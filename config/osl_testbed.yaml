@@ -69,7 +69,7 @@ fsf_controller:
     predictor.env_order: 3
     predictor.env_filter_hz: 0.0
     predictor.env_window: 2
-    # phi_j extrapolation: polynomial (cubic Hermite, the calibrated default) or bandlimited
+    # phi_j extrapolation: polynomial (env_order 3 = cubic Hermite here; the experiments use 2) or bandlimited
     # (sea_control/core/env_fit.py; set env_window 16): within 0.74 % of (26) up to 20 Hz at d = 4,
     # and better with friction <= 0.5 N m, worse on this calibrated testbed (osl_plant_fsf_gait.md)
     predictor.env_model: polynomial
