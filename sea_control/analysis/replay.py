@@ -72,7 +72,12 @@ class Headless:
     def run(self, cols: Mapping[str, Dict[int, Dict[str, float]]], ks: List[int]) -> Dict[str, Dict[int, Dict[str, float]]]:
         """Outputs per topic per sample for the trigger samples ``ks`` (inputs from ``cols``)."""
         out: Dict[str, Dict[int, Dict[str, float]]] = {t.name: {} for t in self.outputs}
-        dt = ks[1] - ks[0] if len(ks) > 1 else 1
+        from sea_control.contract import dt_ns_of
+
+        # the sample step [ns] from the node's own T_s (stamps are k * dt_ns): the first two stamps
+        # gave twice the step when the bag missed sample 1, and every lagged input was then looked up wrong
+        T_s = self.values.get("nominal.T_s")
+        dt = dt_ns_of(float(T_s)) if T_s else (min(b - a for a, b in zip(ks, ks[1:])) if len(ks) > 1 else 1)
         for k in ks:
             x: Dict[str, float] = {}
             ok = True
