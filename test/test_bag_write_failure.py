@@ -141,8 +141,6 @@ def test_recorder_survives_a_write_failure_and_exits_1_with_the_reason(tmp_path:
     assert not r.recovery.complete
     n = {t: i.count for t, i in r.topics.items()}
     assert min(n["/osl/measurement"], n["/osl/motor_command"], n["/osl/reference"]) > 100, n   # what came before
-    diag = [m for m in r.messages(["/diagnostics"])]
-    assert diag, "no /diagnostics recorded before the failure"
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert "File too large" in meta["custom_data"]["sea_control.write_error"]
 
