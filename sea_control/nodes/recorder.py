@@ -365,10 +365,14 @@ def main(argv: Optional[List[str]] = None) -> int:
             else:
                 print(f"recorder: error: {writer.error}; {n} messages were written before, {writer.lost} lost after",
                       file=sys.stderr)
+        from sea_control.nodes.runner import teardown_watchdog
+
+        teardown_watchdog()  # the bag is closed: only DDS teardown is left (runner.TEARDOWN_TIMEOUT_S)
         if node is not None:
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
+        teardown_watchdog(False)
         for sg, h in old_handlers.items():
             signal.signal(sg, h)
     return 1 if writer is not None and writer.error is not None else 0

@@ -24,7 +24,35 @@ from sea_control.nodes import rt_sched
 from sea_control.nodes.base import COMMON_SPECS, SeaNode, StartupError, _ros_args_overrides, check_overrides
 from sea_control.params import ParamError, ParamSpec, ParamTable
 
+#: Longest DDS teardown [s] (destroy_node, rclpy.shutdown) before the process gives up on it.
+#: Fast DDS 2.14 can deadlock destroying a participant while remote ones leave at the same moment
+#: (seen twice in about 100 stops of test_nodes' graph, whose nodes all stop at once: the main
+#: thread spins in DomainParticipant::set_listener, a receive thread waits in onReaderDiscovery for
+#: the mutex it holds). The data is safe by then (shutdown() and the recorder's close ran before).
+TEARDOWN_TIMEOUT_S = 10.0
+
 __all__ = ["run_nodes", "run_node", "offline_table", "usage", "usage_text", "wants_help", "check_overrides", "print_text"]
+
+
+def teardown_watchdog(on: bool = True) -> None:
+    """Arm (or disarm) the teardown watchdog: if DDS teardown takes :data:`TEARDOWN_TIMEOUT_S`, every
+    thread's traceback goes to stderr ("Timeout (0:00:10)!") and the process exits with status 1.
+    faulthandler's watchdog is a C thread: it fires even while the main thread spins in C++ holding the GIL."""
+    import faulthandler
+
+    if on:
+        faulthandler.dump_traceback_later(TEARDOWN_TIMEOUT_S, exit=True)
+    else:
+        faulthandler.cancel_dump_traceback_later()
+
+
+def _destroy(node: Any) -> None:
+    """``node.destroy_node()`` under the teardown watchdog (its data is already safe)."""
+    teardown_watchdog()
+    try:
+        node.destroy_node()
+    finally:
+        teardown_watchdog(False)
 
 
 def print_text(text: str) -> None:
@@ -202,7 +230,7 @@ def run_nodes(node_classes: Sequence[Type[SeaNode]], argv: Optional[Sequence[str
             except Exception as e:  # a failing shutdown must not hide the others
                 print(f"{n.NODE_NAME}: shutdown failed: {e}", file=sys.stderr)
                 status = status or 1
-            n.destroy_node()
+            _destroy(n)
         for n, close in others:
             try:
                 close()
@@ -210,9 +238,11 @@ def run_nodes(node_classes: Sequence[Type[SeaNode]], argv: Optional[Sequence[str
                 print(f"{n.get_name()}: error: {e}", file=sys.stderr)
                 status = status or 1
             finally:
-                n.destroy_node()
+                _destroy(n)
+        teardown_watchdog()  # DDS teardown only (see TEARDOWN_TIMEOUT_S)
         if rclpy.ok():
             rclpy.shutdown()
+        teardown_watchdog(False)
         for sig, h in old.items():
             signal.signal(sig, h)
     return status
