@@ -36,13 +36,12 @@ import sys
 from typing import Any, Dict, List, Optional, Tuple
 
 from sea_control.contract import sample_index, sample_stamp_ns
-from sea_control.nodes.base import COMMON_SPECS, _ros_args_overrides
+from sea_control.nodes.base import _COMMON, _ros_args_overrides
 from sea_control.nodes.runner import run_node
 from sea_control.nodes.sampling import Input, SampleNode
 from sea_control.nodes import sources
 from sea_control.params import ParamError, ParamSpec, ParamTable, read_only
 
-_COMMON = {s.name for s in COMMON_SPECS}
 TRAJECTORY = ParamSpec("trajectory", "osl_walking_perturbation", "reference schedule", "", choices=tuple(sources.TRAJECTORIES), read_only=True)
 
 
