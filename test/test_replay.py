@@ -134,3 +134,28 @@ def test_replay_refuses_joints_in_another_order(tmp_path: Path) -> None:
     assert len(t.joints) == 2, t.joints
     with pytest.raises(BagError, match=rf"{t.name} stamp 0: JointState.name is .*: expected .*, in this order"):
         _columns(BagReader(tmp_path / "swapped"), [t.name])
+
+
+def test_replay_refuses_a_message_that_is_not_a_joint_state(tmp_path: Path) -> None:
+    """A per-sample message cut short (or not a JointState at all) is a BagError naming the topic, which
+    sea_replay prints as one line, not a struct.error traceback."""
+    from conftest_bags import joint_state_bytes
+
+    from sea_control.analysis.replay import _columns
+    from sea_control.bagio import BagError, BagWriter
+    from sea_control.contract import load_contract
+
+    t = load_contract().topic("/rfsea/measurement")
+    sizes = {f: len(v.symbols) for f, v in t.fields.items()}
+    arrs = {f: [1.0] * sizes.get(f, 0) for f in ("position", "velocity", "effort")}
+    good = joint_state_bytes(0, t.joints, arrs["position"], arrs["velocity"], arrs["effort"])
+    for name, data in (("cut", good[:len(good) - 12]), ("bytes", b"\x00\x01\x00\x00" + bytes(6))):
+        w = BagWriter(tmp_path / name).open()
+        try:
+            cid = w.add_topic(t.name, t.type)
+            w.write(cid, good, 0)
+            w.write(cid, data, 1)
+        finally:
+            w.close()
+        with pytest.raises(BagError, match=rf"^{t.name}: a message is not a valid sensor_msgs/msg/JointState \("):
+            _columns(BagReader(tmp_path / name), [t.name])

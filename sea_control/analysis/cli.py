@@ -106,12 +106,12 @@ def coverage(topics: Mapping[str, Mapping[str, Any]], P: Mapping[str, Mapping[st
 
 def _infer_dt_ns(reader: BagReader) -> int:
     """Sample period from the stamps of /clock-free per-sample topics when T_s was not recorded (0 = unknown)."""
-    from sea_control.analysis.signals import decode_joint_state
+    from sea_control.nodes.cdr import stamp_of
 
     stamps: List[int] = []
     for m in reader.messages():
         if m.msgtype == "sensor_msgs/msg/JointState":
-            stamps.append(decode_joint_state(m.data)[0])
+            stamps.append(stamp_of(m.data))
             if len(stamps) > 200:
                 break
     d = sorted({b - a for a, b in zip(stamps, stamps[1:]) if b > a})

@@ -26,11 +26,13 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import struct
 import sys
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional
 
 from sea_control.bagio import BagError, BagReader, BagWriter
+from sea_control.nodes.cdr import stamp_of
 from sea_control.params import ParamError, load_params_file, parse_set_args, writable_dir
 
 NODES = {"state_estimator": ("sea_control.nodes.state_estimator", "StateEstimatorNode"),
@@ -99,16 +101,17 @@ class Headless:
 
 
 def _columns(reader: BagReader, names: List[str]) -> Dict[str, Dict[int, Dict[str, float]]]:
-    from sea_control.analysis.signals import decode_joint_state
     from sea_control.contract import load_contract
-    from sea_control.nodes.cdr import read_names
+    from sea_control.nodes.cdr import read_joint_state
 
     c = load_contract()
     cols: Dict[str, Dict[int, Dict[str, float]]] = {n: {} for n in names}
     for m in reader.messages(names):
-        stamp, *arrs = decode_joint_state(m.data)
+        try:
+            stamp, _, joints, *arrs = read_joint_state(m.data)
+        except (struct.error, ValueError, IndexError) as e:
+            raise BagError(f"{m.topic}: a message is not a valid sensor_msgs/msg/JointState ({e})") from None
         t = c.topic(m.topic)
-        joints = read_names(m.data)[1]
         if joints != t.joints:  # the arrays would be read swapped
             raise BagError(f"{m.topic} stamp {stamp}: JointState.name is {joints}: expected {t.joints}, in this order")
         by = dict(zip(("position", "velocity", "effort"), arrs))
@@ -197,8 +200,10 @@ def replay(bag: str, out: str, nodes: List[str], config: Optional[str], sets: Ma
         written = {n: set() for n in topics}
         for m in reader.messages():
             if m.topic in topics:
-                from sea_control.analysis.signals import decode_joint_state
-                k = decode_joint_state(m.data)[0]
+                try:
+                    k = stamp_of(m.data)
+                except struct.error:
+                    raise BagError(f"{m.topic}: a message of {len(m.data)} bytes has no header.stamp") from None
                 if k in written[m.topic] or k not in replayed[m.topic]:
                     continue
                 written[m.topic].add(k)

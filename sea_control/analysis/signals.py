@@ -4,17 +4,19 @@ One pass over :meth:`sea_control.bagio.BagReader.messages` fills, per
 per-sample topic of the contract, column arrays of its symbols (float64),
 the sample index k (from ``header.stamp``, the contract's sequence number) and
 the receive time; raw bytes are never kept. Per-sample JointState messages are
-decoded by :func:`decode_joint_state` (a small CDR reader, ~10x faster than
-generic deserialisation and tolerant of the trailing padding bytes rclpy
-leaves); the other types go through rclpy when it is importable, else rosbags.
+decoded in batches with the layout of the first (numpy views of the joined
+bytes), and any other one by :func:`sea_control.nodes.cdr.read_joint_state`
+(a small CDR reader, ~10x faster than generic deserialisation and tolerant of
+the trailing padding bytes rclpy leaves); the other types go through rclpy when
+it is importable, else rosbags.
 
 Examples
 --------
 >>> import struct
 >>> b = b"\\x00\\x01\\x00\\x00" + struct.pack("<iI", 1, 5) + struct.pack("<I", 1) + b"\\x00" + bytes(3)
 >>> b += struct.pack("<I", 0) + struct.pack("<I", 1) + struct.pack("<d", 2.5) + struct.pack("<II", 0, 0)
->>> decode_joint_state(b)
-(1000000005, [2.5], [], [])
+>>> read_joint_state(b)
+JointStateFields(stamp_ns=1000000005, frame_id='', name=[], position=[2.5], velocity=[], effort=[])
 """
 from __future__ import annotations
 
@@ -29,40 +31,10 @@ import numpy as np
 
 from sea_control.bagio import BagError, BagReader
 from sea_control.contract import Contract, Topic
-from sea_control.nodes.cdr import read_names
+from sea_control.nodes.cdr import read_joint_state, read_names
 
 _U32 = struct.Struct("<I")
 _STAMP = struct.Struct("<iI")
-
-
-def decode_joint_state(data: bytes) -> Tuple[int, List[float], List[float], List[float]]:
-    """``(stamp_ns, position, velocity, effort)`` of a little-endian CDR sensor_msgs/msg/JointState."""
-    if data[1] != 1:
-        raise ValueError("big-endian CDR is not supported")
-    o = 4
-    sec, nsec = _STAMP.unpack_from(data, o)
-    o += 8
-    (n,) = _U32.unpack_from(data, o)           # frame_id
-    o += 4 + n
-    o = 4 + ((o - 4 + 3) & ~3)
-    (cnt,) = _U32.unpack_from(data, o)         # name[]
-    o += 4
-    for _ in range(cnt):
-        o = 4 + ((o - 4 + 3) & ~3)
-        (n,) = _U32.unpack_from(data, o)
-        o += 4 + n
-    out: List[List[float]] = []
-    for _ in range(3):                         # position, velocity, effort
-        o = 4 + ((o - 4 + 3) & ~3)
-        (cnt,) = _U32.unpack_from(data, o)
-        o += 4
-        if cnt:
-            o = 4 + ((o - 4 + 7) & ~7)
-            out.append(list(struct.unpack_from(f"<{cnt}d", data, o)))
-            o += 8 * cnt
-        else:
-            out.append([])
-    return sec * 1_000_000_000 + nsec, out[0], out[1], out[2]
 
 
 def _layout(data: bytes) -> Optional[Tuple[int, bytes, int, struct.Struct, Tuple[int, int, int], List[Tuple[int, int]]]]:
@@ -95,8 +67,16 @@ def _layout(data: bytes) -> Optional[Tuple[int, bytes, int, struct.Struct, Tuple
     return len(data), bytes(data[12:checks[0][0]]), start, struct.Struct(fmt), tuple(counts), checks
 
 
+def _names_or_none(data: bytes) -> Optional[List[str]]:
+    """``JointState.name`` of ``data``, or None where the bytes hold no readable names."""
+    try:
+        return read_names(data)[1]
+    except (struct.error, UnicodeDecodeError, IndexError):
+        return None
+
+
 class FastJointState:
-    """:func:`decode_joint_state` with the layout cached: one struct call per message of a known layout."""
+    """:func:`sea_control.nodes.cdr.read_joint_state` with the layout cached: one struct call per message of a known layout."""
 
     def __init__(self) -> None:
         self.lay: Any = None
@@ -108,7 +88,7 @@ class FastJointState:
                 all(_U32.unpack_from(data, o)[0] == n for o, n in L[5][1:]):
             sec, nsec = _STAMP.unpack_from(data, 4)
             return sec * 1_000_000_000 + nsec, L[4], L[3].unpack_from(data, L[2])
-        stamp, p, v, e = decode_joint_state(data)
+        stamp, _, _, p, v, e = read_joint_state(data)
         if data[1] == 1:
             self.lay = _layout(data)
         return stamp, (len(p), len(v), len(e)), tuple(p) + tuple(v) + tuple(e)
@@ -223,12 +203,10 @@ class _Columns:
         if len(self.pending) >= self.BATCH:
             self.flush(dt_ns)
 
-    def _names_ok(self, data: bytes) -> bool:
-        """True if the message's joint names are the contract's, in its order (else the arrays would be
+    def _names_ok(self, names: Optional[List[str]]) -> bool:
+        """True if a message's joint ``names`` are the contract's, in its order (else the arrays would be
         read swapped); the first other names are kept for the error."""
-        try:
-            names = read_names(data)[1]
-        except (struct.error, UnicodeDecodeError, IndexError):
+        if names is None:
             return False
         if names != self.topic.joints:
             if self.first_names is None:
@@ -238,7 +216,7 @@ class _Columns:
 
     def _set_layout(self, data: bytes) -> None:
         lay = _layout(data) if data[1] == 1 else None
-        if lay is None or not self._names_ok(data):   # the batch path compares every message with this one
+        if lay is None or not self._names_ok(_names_or_none(data)):   # the batch path compares every message with this one
             self.lay = None
             return
         L, _, _, _, counts, checks = lay
@@ -274,9 +252,9 @@ class _Columns:
                     vals[idx] = cols
                 ok[idx] = good
         for i in np.flatnonzero(~ok):                      # anything else: the general decoder
-            st, p, v, e = decode_joint_state(batch[i])
+            st, _, names, p, v, e = read_joint_state(batch[i])
             stamps[i] = st
-            if (len(p), len(v), len(e)) == self.want and self._names_ok(batch[i]):
+            if (len(p), len(v), len(e)) == self.want and self._names_ok(names):
                 vals[i] = p + v + e
                 ok[i] = True
         self.bad += int((~ok).sum())

@@ -20,7 +20,7 @@ Examples
 from __future__ import annotations
 
 import struct
-from typing import Dict, List, Mapping, Sequence, Tuple
+from typing import Dict, List, Mapping, NamedTuple, Sequence, Tuple
 
 _FIELDS = ("position", "velocity", "effort")
 _U32 = struct.Struct("<I")
@@ -148,13 +148,19 @@ def _merge(segs: Sequence[Tuple[int, int]]) -> List[Tuple[int, int]]:
     return out
 
 
-def read_names(data: bytes) -> Tuple[str, List[str]]:
-    """``(header.frame_id, name)`` of a serialized JointState (for error messages: not on the per-sample path).
+class JointStateFields(NamedTuple):
+    """Every field of a serialized JointState, as :func:`read_joint_state` decodes it."""
 
-    >>> c = JointStateCodec(["a", "bc"], {"position": ["x", "y"]})
-    >>> read_names(c.encode({"x": 0.0, "y": 1.0}, 0))
-    ('', ['a', 'bc'])
-    """
+    stamp_ns: int
+    frame_id: str
+    name: List[str]
+    position: List[float]
+    velocity: List[float]
+    effort: List[float]
+
+
+def _read_names_at(data: bytes) -> Tuple[str, List[str], int]:
+    """``(header.frame_id, name, body offset after the names)`` of a serialized JointState."""
     def string(off: int) -> Tuple[str, int]:  # off: body offset (after the 4-byte encapsulation header)
         off += _pad(off, 4)
         (n,) = _U32.unpack_from(data, 4 + off)
@@ -171,7 +177,47 @@ def read_names(data: bytes) -> Tuple[str, List[str]]:
     for _ in range(count):
         name, off = string(off)
         names.append(name)
+    return frame_id, names, off
+
+
+def read_names(data: bytes) -> Tuple[str, List[str]]:
+    """``(header.frame_id, name)`` of a serialized JointState (for error messages: not on the per-sample path).
+
+    >>> c = JointStateCodec(["a", "bc"], {"position": ["x", "y"]})
+    >>> read_names(c.encode({"x": 0.0, "y": 1.0}, 0))
+    ('', ['a', 'bc'])
+    """
+    frame_id, names, _ = _read_names_at(data)
     return frame_id, names
+
+
+def read_joint_state(data: bytes) -> JointStateFields:
+    """Every field of any little-endian CDR sensor_msgs/msg/JointState, whatever its layout (one walk).
+
+    The general decoder, for bags and messages that need not follow the contract; the nodes use
+    :class:`JointStateCodec`. Raises ValueError for big-endian CDR, and ``struct.error`` /
+    IndexError / UnicodeDecodeError for bytes that are not a JointState.
+
+    >>> c = JointStateCodec(["a", "bc"], {"position": ["x", "y"], "effort": ["u", "w"]})
+    >>> read_joint_state(c.encode({"x": 0.0, "y": 1.0, "u": 2.5, "w": -1.0}, 7))
+    JointStateFields(stamp_ns=7, frame_id='', name=['a', 'bc'], position=[0.0, 1.0], velocity=[], effort=[2.5, -1.0])
+    """
+    if data[1] != 1:
+        raise ValueError("big-endian CDR is not supported")
+    sec, nsec = _STAMP.unpack_from(data, 4)
+    frame_id, names, off = _read_names_at(data)
+    arrays: List[List[float]] = []
+    for _ in _FIELDS:
+        off += _pad(off, 4)
+        (n,) = _U32.unpack_from(data, 4 + off)
+        off += 4
+        if n:
+            off += _pad(off, 8)
+            arrays.append(list(struct.unpack_from(f"<{n}d", data, 4 + off)))
+            off += 8 * n
+        else:
+            arrays.append([])
+    return JointStateFields(sec * 1_000_000_000 + nsec, frame_id, names, *arrays)
 
 
 def stamp_of(data: bytes) -> int:
