@@ -129,7 +129,7 @@ def run_single(run: Mapping[str, Any], names: List[str], params: Path, nodes: Ma
             def close() -> None:
                 writer.close()                             # never raises; a write failure fails the run here
                 if writer.error is not None:
-                    raise BagError(f"{writer.error}; {writer.lost} messages lost")
+                    raise BagError(writer.failure())
 
             return node, close
 

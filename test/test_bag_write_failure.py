@@ -59,7 +59,7 @@ WRITER = textwrap.dedent("""
                 break
     w.close()
     w.close()                                   # idempotent, even after a failure
-    print(json.dumps({"ok": ok, "errors": errors, "error": w.error, "lost": w.lost}))
+    print(json.dumps({"ok": ok, "errors": errors, "error": w.error, "lost": w.lost, "failure": w.failure()}))
 """)
 
 
@@ -70,6 +70,7 @@ def test_writer_keeps_the_chunks_flushed_before_a_failure(tmp_path: Path) -> Non
     res = json.loads(p.stdout.strip().splitlines()[-1])
     assert "File too large" in res["error"] and str(bag) in res["error"], res["error"]
     assert res["errors"] == [res["error"]] * 3 and res["lost"] == 3, res
+    assert res["failure"] == f"{res['error']}; {res['ok']} messages were written before, 3 lost after", res["failure"]
     r = BagReader(bag)
     assert not r.recovery.complete and "no summary/footer" in r.recovery.describe(), r.recovery.describe()
     ks = [int.from_bytes(m.data[4:], "little") for m in r.messages(["/x"])]
@@ -156,7 +157,7 @@ def test_sea_run_fails_when_its_bag_does(tmp_path: Path, monkeypatch, single: bo
     log = p.stderr if single else p.stderr + (out / "logs" / "recorder.log").read_text()
     assert p.returncode == (1 if single else 4), log[-3000:]
     assert "sea_run: run failed" in p.stderr, p.stderr[-2000:]
-    assert "recorder: error:" in log and "File too large" in log, log[-3000:]
+    assert "recorder: error:" in log and "File too large" in log and " lost after" in log, log[-3000:]
     if not single:
         assert "sea_run: recorder exited with status 1: the bag is incomplete" in p.stderr, p.stderr[-2000:]
     r = BagReader(out / "bag")

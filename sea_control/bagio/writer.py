@@ -235,6 +235,14 @@ class BagWriter:
             except OSError as e:
                 self._fail(e, "flushing")
 
+    def failure(self) -> Optional[str]:
+        """None while every write succeeded; else one line: the first failure (:attr:`error`), then the
+        messages written before it and lost after it (what a recorder or ``sea_run`` reports)."""
+        if self.error is None:
+            return None
+        n = sum(t.count for t in self._topics.values())
+        return f"{self.error}; {n} messages were written before, {self.lost} lost after"
+
     # -- helpers ----------------------------------------------------------
     def _fail(self, e: OSError, what: str) -> None:
         """Enter the failed state: keep the first reason (what failed, where, what the bag still holds)."""

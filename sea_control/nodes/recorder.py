@@ -359,12 +359,11 @@ def main(argv: Optional[List[str]] = None) -> int:
     finally:
         if writer is not None:
             writer.close()                                 # never raises: a write failure is in writer.error
-            n = sum(node._sea_counts.values()) if node is not None else 0
             if writer.error is None:
+                n = sum(node._sea_counts.values()) if node is not None else 0
                 print(f"recorder: wrote {n} messages to {writer.path}", file=sys.stderr)
             else:
-                print(f"recorder: error: {writer.error}; {n} messages were written before, {writer.lost} lost after",
-                      file=sys.stderr)
+                print(f"recorder: error: {writer.failure()}", file=sys.stderr)
         from sea_control.nodes.runner import teardown_watchdog
 
         teardown_watchdog()  # the bag is closed: only DDS teardown is left (runner.TEARDOWN_TIMEOUT_S)
