@@ -35,7 +35,7 @@ from sea_control.core.kalman import KalmanEstimator, estimator_specs
 from sea_control.core.linkage import linkage_closes, linkage_specs
 from sea_control.core.lowpass import LowPassEstimator, cutoffs_below_nyquist, lowpass_specs
 from sea_control.core.rfsea_model import rfsea_nominal_specs
-from sea_control.params import ParamSpec, ParamTable
+from sea_control.params import ParamError, ParamSpec, ParamTable
 from sea_sim.rfsea_linkage import RFSEAPlant, plant_table
 
 
@@ -190,7 +190,13 @@ class RFSEALoop:
         y = plant.measure()
         if self.tau_prev is None:
             self.tau_prev = y.tau_m
-        e = self.estimator.update(y, self.tau_prev, self.K_s_nom * y.x_s)
+        try:
+            e = self.estimator.update(y, self.tau_prev, self.K_s_nom * y.x_s)
+        except ValueError as err:   # the measured lengths left the linkage's range: the run cannot go on
+            tr = plant.truth()
+            raise ParamError(f"the simulated run stopped at t = {y.t:.3f} s: {err}; the arm is at "
+                             f"{np.degrees(tr['theta']):.1f} deg with a {tr['m_true']:g} kg load: a load the actuator "
+                             f"cannot hold (force limit plant_sim.F_max) drops the arm into its end stop") from None
         self.tau_prev = y.tau_m
         self.last_meas, self.last_estimate = y, e
         m_hat = self.mass.update(e.theta, e.theta_ddot, e.tau_L, active)

@@ -73,7 +73,8 @@ def experiment_table() -> ParamTable:
     S = ParamSpec
     return ParamTable("experiment", [
         S("theta_init_deg", 30.0, "initial arm angle (positive down) before the move to 0 deg", "deg", -50.0, 55.0),
-        S("initial_move_s", 3.0, "duration of the initial move to 0 deg (paper: 3 s)", "s", 0.5, 30.0),
+        S("initial_move_s", 3.0, "duration of the initial move to 0 deg (paper: 3 s; the errors at 1.5 / 2.0 s need that long, else '-')",
+          "s", 0.5, 30.0),
         S("dip_deg", 40.0, "depth of each sinusoidal dip below horizontal (not printed; our choice)", "deg", 1.0, 55.0),
         S("period_s", 3.0, "period of the sinusoid (not printed; our choice)", "s", 0.7, 20.0),
         S("cycles_per_load", 2, "dips per load (paper: 2)", "", 1, 20),
@@ -135,6 +136,13 @@ def _setup(params: Mapping[str, Mapping[str, Any]]) -> Tuple[EstimatorConfig, Im
         if params["plant_sim"][k] != pdef[k]:
             raise ParamError(f"plant_sim.{k} = {params['plant_sim'][k]!r} is set by this experiment's scenario "
                              f"and would be ignored: set {instead} instead")
+    idef = controller_table().defaults()
+    for k, instead in (("mass_estimator.method", "the loop runs RLS; LMS and NLMS are replayed on its logs"),
+                       ("mass_estimator.lms_mu", "experiment.lms_paper_tau_s / lms_mu_grid"),
+                       ("mass_estimator.nlms_mu", "experiment.nlms_mu_grid")):
+        if ic[k] != idef[k]:
+            raise ParamError(f"impedance_controller.{k} = {ic[k]!r} is the ROS graph's setting and would be ignored "
+                             f"here: {instead}")
     geo, nom = geometry_from(se), params_from(se)
     cfg = config_from(ic, r=geo.r, J_a0=geo.J_a)
     imp = ImpedanceConfig(K_d=ic["impedance.K_d"], B_d=ic["impedance.B_d"], T_s=nom.T_s, r=geo.r, J_a=geo.J_a,
@@ -164,7 +172,8 @@ def simulate(params: Mapping[str, Mapping[str, Any]], sc: Scenario, seed: int, c
     t = np.arange(n) * T_s
     ref = np.array([sc.reference(tk) for tk in t])
     win = WindowGate(sc.centres, ic["gating.half_width_s"])
-    gate = EstimationGate(WindowGate(sc.centres, ic["gating.half_width_s"], [(0.0, sc.T0)]), ic["gating.cos_min"])
+    gate = EstimationGate(WindowGate(sc.centres, ic["gating.half_width_s"], [(0.0, sc.T0)]), ic["gating.cos_min"],
+                          ic["gating.tau_min"])
     active = np.array([gate.windows.update(tk) for tk in t])     # excitation check is applied below per sample
     est = RLSMassEstimator(cfg) if estimate else FixedMass(imp.m_ref)
     hook = _ExcitationGated(est, gate, T_s)

@@ -157,11 +157,18 @@ def window_end_values(t: np.ndarray, m_hat: np.ndarray, active: np.ndarray, t_mi
 
 
 def error_at(t: np.ndarray, m_hat: np.ndarray, m_true: float, t_q: float) -> float:
-    """Relative error [%] of the estimate at the last sample with t <= t_q.
+    """Relative error [%] of the estimate at the last sample with t <= t_q; NaN if the run ended
+    before t_q (more than one sample period before it), so that a short run is not read as if it
+    had lasted that long.
 
     >>> error_at(np.arange(3.0), np.array([0.0, 1.0, 2.0]), 2.0, 1.5)
     50.0
+    >>> error_at(np.arange(3.0), np.array([0.0, 1.0, 2.0]), 2.0, 3.5)
+    nan
     """
+    dt = float(t[1] - t[0]) if t.size > 1 else 0.0
+    if t.size == 0 or t_q > t[-1] + dt + 1e-9:
+        return float("nan")
     k = int(np.searchsorted(t, t_q + 1e-9, side="right")) - 1
     return float(100.0 * abs(m_hat[k] - m_true) / m_true)
 
