@@ -168,6 +168,34 @@ def test_bad_params_rejected_with_reason(kw, text):
     assert est.cfg == CFG.checked()            # nothing changed
 
 
+def test_window_reset_survives_a_skipped_first_sample():
+    """The covariance reset belongs to the window's first *used* sample: a non-finite first sample
+    (a dropped measurement) must not use up the window start and bring back the window trap."""
+    tau = lambda m: -9.81 * CFG.r * m                      # static arm at theta = 0: tau_L = -m g r
+    ests = {}
+    for first in ("finite", "nan"):
+        est = RLSMassEstimator(CFG)
+        for _ in range(2000):                               # window 1: 5 kg, P converges
+            est.update(0.0, 0.0, tau(5.0), True)
+        est.update(0.0, 0.0, tau(5.0), False)               # pause: the load changes
+        est.update(float("nan") if first == "nan" else 0.0, 0.0, tau(2.5), True)
+        for _ in range(5):                                   # window 2: 2.5 kg
+            est.update(0.0, 0.0, tau(2.5), True)
+        ests[first] = est
+    assert ests["nan"].n_skipped == 1
+    for est in ests.values():
+        assert est.m_hat == pytest.approx(2.5, rel=1e-3), est.m_hat
+
+
+def test_nlms_step_bound_holds_at_runtime_too():
+    """0 < mu < 2 is checked by set_params as by the constructor (mu = 5 diverged to -2.5e30)."""
+    est = LMSMassEstimator(CFG, mu=0.5, normalized=True)
+    with pytest.raises(ParamError, match="NLMS: mu = 5.0 is out of range: expected 0 < mu < 2"):
+        est.set_params({"mu": 5.0})
+    assert est.cfg.mu == 0.5 and est._pending is None
+    LMSMassEstimator(CFG, mu=0.5).set_params({"mu": 5.0})   # plain LMS: a step size, guarded per sample
+
+
 def test_param_table_rejects_bad_values():
     t = ParamTable("impedance_controller", estimator_specs())
     assert "0 < mass_estimator.lam <= 1" in t.validate_one("mass_estimator.lam", 1.5)

@@ -107,15 +107,20 @@ class _Base:
     """Common state handling: gating edges, excitation check, skip counting."""
 
     def __init__(self, cfg: Optional[EstimatorConfig] = None, **kw: Any) -> None:
-        self.cfg = replace(cfg or EstimatorConfig(), **kw).checked()
+        self.cfg = self._checked(replace(cfg or EstimatorConfig(), **kw))
         self._pending: Optional[EstimatorConfig] = None
         self.reset()
+
+    def _checked(self, cfg: EstimatorConfig) -> EstimatorConfig:
+        """``cfg`` validated for this estimator (ParamError with the reason otherwise)."""
+        return cfg.checked()
 
     def reset(self) -> None:
         """Restore the initial estimate (and covariance)."""
         self.J_a_hat: float = self.cfg.J_a0
         self.m_hat: float = self.cfg.m0
         self.was_active: bool = False
+        self._window_start: bool = False   # a window began and none of its samples was used yet
         self.n_updates: int = 0
         self.n_skipped: int = 0
 
@@ -130,7 +135,7 @@ class _Base:
         unknown = [k for k in changes if k not in EstimatorConfig.__dataclass_fields__]
         if unknown:
             raise ParamError(f"mass estimator: unknown parameter(s) {unknown}: expected one of {list(EstimatorConfig.__dataclass_fields__)}")
-        self._pending = replace(self._pending or self.cfg, **changes).checked()
+        self._pending = self._checked(replace(self._pending or self.cfg, **changes))
 
     @property
     def out_of_range(self) -> bool:
@@ -140,8 +145,9 @@ class _Base:
     def _prepare(self, theta: float, theta_ddot: float, tau_L: float, active: bool) -> Optional[tuple]:
         if self._pending is not None:
             self.cfg, self._pending = self._pending, None
-        rising = active and not self.was_active
-        self.was_active = bool(active)
+        if active and not self.was_active:
+            self._window_start = True    # kept until a sample is used: a skipped first sample must not
+        self.was_active = bool(active)   # cancel the window's covariance reset
         if not active:
             return None
         if not (math.isfinite(theta) and math.isfinite(theta_ddot) and math.isfinite(tau_L)):
@@ -153,6 +159,7 @@ class _Base:
             self.n_skipped += 1
             return None
         self.n_updates += 1
+        rising, self._window_start = self._window_start, False
         return rising, float(s_J), float(s_m), float(c.tau_scale * tau_L)
 
 
@@ -236,8 +243,12 @@ class LMSMassEstimator(_Base):
     def __init__(self, cfg: Optional[EstimatorConfig] = None, normalized: bool = False, **kw: Any) -> None:
         self.normalized = bool(normalized)
         super().__init__(cfg, **kw)
-        if self.normalized and not (0.0 < self.cfg.mu < 2.0):
-            raise ParamError(f"NLMS: mu = {self.cfg.mu!r} is out of range: expected 0 < mu < 2 (normalised step)")
+
+    def _checked(self, cfg: EstimatorConfig) -> EstimatorConfig:
+        cfg = cfg.checked()
+        if self.normalized and not (0.0 < cfg.mu < 2.0):
+            raise ParamError(f"NLMS: mu = {cfg.mu!r} is out of range: expected 0 < mu < 2 (normalised step)")
+        return cfg
 
     def update(self, theta: float, theta_ddot: float, tau_L: float, active: bool) -> float:
         """One sample; returns m_hat [kg]. Arguments as :meth:`RLSMassEstimator.update`."""
