@@ -89,3 +89,18 @@ def test_refused_measurement_leaves_the_lowpass_filters_as_they_were():
     for k in range(50, 60):
         y = M(t=k * 1e-3, theta_m=0.01 * k, x_s=1e-5 * k)
         assert a.update(y) == b.update(y)
+
+
+def test_an_unstable_steady_state_gain_is_refused_with_the_reason():
+    """A spring encoder of 1e-11 m with no noise puts r = 8e-24 m^2 far below jerk_psd dt^5: the
+    Riccati solution loses double precision and gave |eig((I - K C) A)| = 1497 and a negative
+    position gain, silently. It is refused naming the filter; 1e-10 m still gives a stable gain, and
+    a refused runtime change leaves the filters as they were."""
+    ok = KalmanEstimator({"spring.resolution": 1e-10, "spring.noise": 0.0})
+    A, K = ok.kf_s.A, ok.kf_s.K
+    assert np.abs(np.linalg.eigvals((np.eye(3) - np.outer(K, [1.0, 0.0, 0.0])) @ A)).max() < 1.0
+    with pytest.raises(ParamError, match=r"state_estimator\.spring\.\*: the steady-state Kalman gain is not stable"):
+        KalmanEstimator({"spring.resolution": 1e-11, "spring.noise": 0.0})
+    with pytest.raises(ParamError, match="not stable"):
+        ok.set_params({"spring.resolution": 1e-11})
+    assert ok.params["spring.resolution"] == 1e-10 and np.array_equal(ok.kf_s.K, K)

@@ -107,6 +107,16 @@ class InputKalman:
         Measurement variance [units^2].
     jerk_psd : float
         Spectral density of the unknown acceleration's random walk [units^2/s^5].
+    label : str
+        What the filter is, for the error message (e.g. ``state_estimator.spring``).
+
+    Raises
+    ------
+    ParamError
+        If the Riccati solution is not finite or the steady-state error dynamics
+        (I - K C) A are not stable: a measurement variance far below jerk_psd dt^5
+        leaves double precision (a 1e-11 m spring encoder with no noise gave
+        |eig| 1497 and a negative position gain, silently).
 
     Examples
     --------
@@ -117,7 +127,7 @@ class InputKalman:
     (3.998, 2.0)
     """
 
-    def __init__(self, dt: float, b: float, k: float, r: float, jerk_psd: float) -> None:
+    def __init__(self, dt: float, b: float, k: float, r: float, jerk_psd: float, label: str = "Kalman filter") -> None:
         h2 = 0.5 * dt * dt
         self.A = np.array([[1.0 - k * h2, dt - b * h2, h2], [-k * dt, 1.0 - b * dt, dt], [0.0, 0.0, 1.0]])
         self.B = np.array([h2, dt, 0.0])
@@ -126,6 +136,13 @@ class InputKalman:
         Q = np.diag([0.0, 0.0, jerk_psd * dt]) + 1e-30 * np.eye(3)
         P = solve_discrete_are(self.A.T, C.T, Q, np.array([[r]]))   # prior covariance
         self.K = (P @ C.T / (C @ P @ C.T + r)).ravel()
+        rho = float(np.abs(np.linalg.eigvals((np.eye(3) - np.outer(self.K, C)) @ self.A)).max()) \
+            if np.all(np.isfinite(P)) and np.all(np.isfinite(self.K)) else math.inf
+        if not rho < 1.0:
+            raise ParamError(f"{label}: the steady-state Kalman gain is not stable (error dynamics |eig| {rho:.4g} >= 1): "
+                             f"the measurement variance {r:.3g} is too small against jerk_psd = {jerk_psd:.3g} for the "
+                             "Riccati equation in double precision; expected a coarser resolution, some noise or a "
+                             "smaller jerk_psd")
         self.x = np.zeros(3)
         self.primed = False
 
@@ -200,24 +217,29 @@ class KalmanEstimator:
         p, dt = self.nominal, self.nominal.T_s
         r1 = v["motor.resolution"] ** 2 / 12.0 + v["motor.noise"] ** 2
         r2 = v["spring.resolution"] ** 2 / 12.0 + v["spring.noise"] ** 2
-        self.kf_m = InputKalman(dt, p.B_m / p.J_m, 0.0, r1, v["motor.jerk_psd"])
+        self.kf_m = InputKalman(dt, p.B_m / p.J_m, 0.0, r1, v["motor.jerk_psd"], "state_estimator.motor.*")
         self.spring_model = v["spring.model"]
         if self.spring_model == "eq21" and p.M_s <= 0.0:
             raise ParamError("state_estimator.spring.model = eq21 needs nominal.M_s > 0 (Omega_2 divides by M_s)")
         if self.spring_model == "eq21":
-            self.kf_s = InputKalman(dt, p.B_s / p.M_s, p.K_s / p.M_s, r2, v["spring.jerk_psd"])
+            self.kf_s = InputKalman(dt, p.B_s / p.M_s, p.K_s / p.M_s, r2, v["spring.jerk_psd"], "state_estimator.spring.*")
         elif self.spring_model == "force_plant":
-            self.kf_s = InputKalman(dt, p.B_n / p.M_n, p.K_n / p.M_n, r2, v["spring.jerk_psd"])
+            self.kf_s = InputKalman(dt, p.B_n / p.M_n, p.K_n / p.M_n, r2, v["spring.jerk_psd"], "state_estimator.spring.*")
         else:   # kinematic, force_plant_hf
-            self.kf_s = InputKalman(dt, 0.0, 0.0, r2, v["spring.jerk_psd"])
+            self.kf_s = InputKalman(dt, 0.0, 0.0, r2, v["spring.jerk_psd"], "state_estimator.spring.*")
         self.hp_a = math.exp(-2.0 * math.pi * v["spring.hp_hz"] * dt)   # first-order high-pass pole
         self.hp_x: Optional[float] = None
         self.hp_y = 0.0
 
     def set_params(self, changes: Mapping[str, Any]) -> None:
         """Validate (ParamError, nothing changed), then rebuild the gains; the state restarts."""
-        self.params = self.table.resolve(dict(changes), base=self.params)
-        self._configure()
+        old, self.params = self.params, self.table.resolve(dict(changes), base=self.params)
+        try:
+            self._configure()
+        except ParamError:                       # e.g. an unstable gain: back to the old filters
+            self.params = old
+            self._configure()
+            raise
 
     def reset(self) -> None:
         self.kf_m.reset()
