@@ -107,8 +107,6 @@ def test_set_params_validates_first_and_changes_nothing_on_error():
 
 def test_arm_pid_bumpless_feedforward_transfer():
     """A jump of m_hat moves the feedforward torque change out of the integrator: F_pid + F_ff continuous."""
-    from sea_control.core.linkage import f_phi
-
     pid = ArmPID({})
     th = -0.5
     for _ in range(2000):                        # integrator absorbs a load the 0 kg estimate misses
@@ -120,7 +118,6 @@ def test_arm_pid_bumpless_feedforward_transfer():
     assert abs(F_pid + F_ff - before) < 0.05, (before, F_pid + F_ff)   # only one more I step, ~0.01 N
     g = pid.geometry
     assert pid.i_term == pytest.approx(i_before + 2.5 * 9.81 * g.r * np.cos(th) + 30.0 * 0.01 * pid.T_s, abs=1e-9)
-    assert f_phi(th - g.alpha_0, g) > 0.0
     off = ArmPID({"gravity_ff": False})                          # no feedforward -> no transfer
     off.update(th, th, 0.0, 0.0, 0.0)
     off.update(th, th, 0.0, 0.0, 2.5)

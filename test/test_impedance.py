@@ -13,7 +13,7 @@ from sea_control.core.impedance import ImpedanceConfig, ImpedanceModel, impedanc
 from sea_control.params import ParamError, ParamTable
 
 T_S = 1e-3
-R, J_A = 0.25, 0.02          # linkage defaults: load radius [m], arm inertia [kg m^2]
+R, J_A = 0.25, 0.02          # synthetic arm: load radius [m] (the linkage default is 0.20), arm inertia [kg m^2]
 G = 9.81
 
 

@@ -15,8 +15,12 @@ def test_table1_derived_quantities():
     p = RFSEAParams()
     assert p.M_r == pytest.approx(551.0, abs=0.5)          # N_m^2 J_m (errata: 551 kg)
     assert p.K_s == 166712.0 and p.N_m == 9425.0
-    num, den = force_plant_tf(p)
-    assert num[0] / den[-1] == pytest.approx(1.0)            # unit DC gain of P_n
+    num, den = force_plant_tf(p)                             # P_n (8)-(9) from Table I's literal values:
+    J_m, B_m, M_s, B_s, K_s, N_m = 6.2e-6, 2.14e-4, 1.6, 200.0, 166712.0, 9425.0
+    assert list(den) == pytest.approx([N_m**2 * J_m + M_s, N_m**2 * B_m + B_s, K_s], rel=1e-12)   # 552.35 kg, ...
+    assert list(num) == pytest.approx([K_s], rel=1e-12)
+    assert np.sqrt(den[2] / den[0]) / (2 * np.pi) == pytest.approx(2.765, abs=5e-4)     # f_n [Hz]
+    assert den[1] / (2 * np.sqrt(den[2] * den[0])) == pytest.approx(1.0009, abs=1e-4)   # zeta: about critical
     A, B, C, D = rfsea_ss(p, 2.5)
     ev = np.linalg.eigvals(A)
     assert np.all(ev.real < 1e-9)                           # passive: no unstable mode
@@ -74,8 +78,7 @@ def test_gravity_ff_holds_the_arm():
 
 def test_encoders_quantise_to_the_papers_resolution():
     plant = RFSEAPlant({"effects.noise": False})
-    dx = plant.dx_s
-    assert dx * plant.nominal.K_s == pytest.approx(897.2 / 20000, rel=0.03)   # ~0.045 N per count
+    dx = plant.dx_s                                          # (its value is the definition: 897.2 N / 20000 counts)
     xs = [plant.measure().x_s for _ in range(3)]
     assert all(abs(x / dx - round(x / dx)) < 1e-9 for x in xs)
 

@@ -31,8 +31,8 @@ uncompensated load pushes it; ``k_s`` is the torque-chain calibration
 
 Deviation from the paper: (32) compensates only the gravity torque
 g(Delta m, theta) of (17). At the lowest point of the sinusoid the load's
-inertia torque Delta m r^2 theta'' remains (about 0.1 deg per kg at
-K_d = 150 N m/rad), so ``r_I`` (default r: a point load) adds it. A
+inertia torque Delta m r^2 theta'' remains (m r^2 theta''/K_d: about
+0.023 deg per kg at K_d = 150 N m/rad on the mass experiment's 40 deg, 3 s dip), so ``r_I`` (default r: a point load) adds it. A
 compensation that overshoots the true mass renders a negative mass
 (m - m_hat) r^2 s^2 + B_d s + K_d, which is unstable for an ideal position
 loop (a position loop much stiffer than K_d follows theta_d closely, and
