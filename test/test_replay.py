@@ -52,6 +52,47 @@ def test_replay_with_recorded_parameters_reproduces_estimates(bag: Path, tmp_pat
     for t in ("/rfsea/measurement", "/rfsea/reference", "/rfsea/force_command"):
         assert [m.data for m in ra.messages([t])] == [m.data for m in rb.messages([t])], t
     assert json.loads(rb.metadata["custom_data"]["sea_control.replay"])["changes"] == {"state_estimator": {}}
+    # encoded by the node's own codec: an unchanged replay is the recording byte for byte (rclpy's
+    # serializer left its padding uninitialised: no two replays were identical, and rosbags refused them)
+    t = "/rfsea/state_estimate"
+    assert [m.data for m in ra.messages([t])] == [m.data for m in rb.messages([t])]
+    rep = json.loads(r.stdout)
+    assert rep["samples_written"] == {t: ra.topics[t].count} and rep["samples_not_recomputed"] == {t: 0}, rep
+    assert rep["mode"] == "lockstep", rep
+
+
+def _copy_bag(src: Path, dst: Path, drop: tuple = (), params: dict = None) -> Path:
+    """``src`` rewritten by the real writer: topics in ``drop`` left out, recorded parameters updated."""
+    from sea_control.bagio import BagWriter
+
+    r = BagReader(src)
+    w = BagWriter(dst).open()
+    try:
+        cids = {n: w.add_topic(n, t.msgtype, (t.qos or [{}])[0]) for n, t in r.topics.items() if n not in drop}
+        for node, vals in r.parameters.items():
+            w.record_parameters(node, {**vals, **(params or {}).get(node, {})})
+        for m in r.messages():
+            if m.topic in cids:
+                w.write(cids[m.topic], m.data, m.log_time_ns, m.publish_time_ns, m.sequence)
+    finally:
+        w.close()
+    return dst
+
+
+def test_replay_refuses_a_realtime_bag_and_one_without_the_outputs(bag: Path, tmp_path: Path) -> None:
+    """A real-time recording is not reproduced by a sample-by-sample replay (the live node fed lagged
+    inputs their latest value and dropped incomplete samples: 5.7 % recorded, 79 % replayed, exit 0):
+    refused unless --allow-realtime, which the report then states. A bag without the replayed node's
+    outputs gave a bag with none of them and exit 0: refused."""
+    rt = _copy_bag(bag, tmp_path / "rt", params={"state_estimator": {"mode": "realtime"}})
+    r = _replay(str(rt), "--out", str(tmp_path / "rt_out"))
+    assert r.returncode == 2 and "recorded in real time" in r.stderr and "--allow-realtime" in r.stderr, r.stderr
+    assert not (tmp_path / "rt_out").exists()
+    r = _replay(str(rt), "--allow-realtime", "--out", str(tmp_path / "rt_out"))
+    assert r.returncode == 0 and "not a reproduction" in json.loads(r.stdout)["mode"], r.stderr
+    no = _copy_bag(bag, tmp_path / "no_est", drop=("/rfsea/state_estimate",))
+    r = _replay(str(no), "--out", str(tmp_path / "no_out"))
+    assert r.returncode == 2 and "the bag has no recorded /rfsea/state_estimate" in r.stderr, r.stderr
 
 
 def test_new_forgetting_factor_changes_estimates_and_compares(bag: Path, tmp_path: Path) -> None:

@@ -16,10 +16,14 @@ open-loop replay: the plant does not react to the new estimates.
 Parameters: recorded values of the node <- ``--config`` (a ROS 2 params file;
 the node's section) <- ``--set node.param=value``, validated by the node's
 table (a bad value exits 2 with the reason). With the recorded parameters
-the replay reproduces the recorded outputs to 1e-9 relative (tested in
-test/test_replay.py; in practice bit-identical). The new bag records the
-parameters used and ``custom_data["sea_control.replay"]`` (source bag, nodes,
-changes).
+the replay of a lockstep bag reproduces the recorded outputs byte for byte
+(tested in test/test_replay.py; the outputs are encoded by the node's own
+codec). A real-time bag is refused unless ``--allow-realtime``: there the live
+node fed a lagged input its latest value and dropped incomplete samples, so a
+sample-by-sample replay computes something else (on a loaded host the RLS error
+went from 5.7 % recorded to 79 % replayed). The new bag records the parameters
+used and ``custom_data["sea_control.replay"]`` (source bag, nodes, changes); the
+report counts the samples written and those not recomputed (an input missing).
 """
 from __future__ import annotations
 
@@ -135,9 +139,10 @@ def _known_sections() -> set:
     return out
 
 
-def replay(bag: str, out: str, nodes: List[str], config: Optional[str], sets: Mapping[str, Mapping[str, Any]]) -> Dict[str, Any]:
+def replay(bag: str, out: str, nodes: List[str], config: Optional[str], sets: Mapping[str, Mapping[str, Any]],
+           allow_realtime: bool = False) -> Dict[str, Any]:
     """Replay ``nodes`` over ``bag`` into the new bag ``out``; returns a short report."""
-    from rclpy.serialization import serialize_message
+    from sea_control.nodes.sampling import codec
 
     reader = BagReader(bag)
     P = reader.parameters
@@ -169,10 +174,19 @@ def replay(bag: str, out: str, nodes: List[str], config: Optional[str], sets: Ma
         # replay's time is the bag's sample index, so it has no meaning here and is not a table entry
         over.pop("use_sim_time", None)
         over.update(sets.get(n, {}))
+        if P[n].get("mode") == "realtime" and not allow_realtime:
+            raise BagError(f"the bag was recorded in real time ({n}.mode = realtime): the live {n} fed a lagged input "
+                           "its latest value and dropped incomplete samples, so a sample-by-sample replay would not "
+                           "reproduce it; replay a lockstep bag, or pass --allow-realtime to replay it anyway")
         runners.append(Headless(n, P[n], over))
     need = sorted({t.name for r in runners for t in r.in_topics})
     reader.require({t: "sensor_msgs/msg/JointState" for t in need if t not in {o.name for r in runners for o in r.outputs}},
                    "replay")
+    absent = sorted({o.name for r in runners for o in r.outputs}
+                    - {n for n, t in reader.topics.items() if t.count})
+    if absent:
+        raise BagError(f"the bag has no recorded {', '.join(absent)}: the replay replaces a node's recorded outputs "
+                       "sample by sample, at their recorded times, so there is nothing to replace")
     cols = _columns(reader, need)
     trigger = runners[0].in_topics[0].name
     ks = sorted(cols[trigger])
@@ -197,7 +211,8 @@ def replay(bag: str, out: str, nodes: List[str], config: Optional[str], sets: Ma
                                                           "changes": {r.name: {k: v for k, v in r.values.items()
                                                                                if P[r.name].get(k) != v} for r in runners}},
                                                          default=str)
-        written = {n: set() for n in topics}
+        written: Dict[str, set] = {n: set() for n in topics}
+        codecs = {n: codec(t) for n, t in topics.items()}
         for m in reader.messages():
             if m.topic in topics:
                 try:
@@ -207,13 +222,17 @@ def replay(bag: str, out: str, nodes: List[str], config: Optional[str], sets: Ma
                 if k in written[m.topic] or k not in replayed[m.topic]:
                     continue
                 written[m.topic].add(k)
-                data = serialize_message(topics[m.topic].pack(replayed[m.topic][k], k))
+                data = codecs[m.topic].encode(replayed[m.topic][k], k)
                 w.write(cids[m.topic], data, m.log_time_ns, m.publish_time_ns, len(written[m.topic]))
             else:
                 w.write(cids[m.topic], m.data, m.log_time_ns, m.publish_time_ns, m.sequence)
     finally:
         w.close()
     return {"bag": out, "nodes": [r.name for r in runners], "samples": len(ks),
+            "samples_written": {n: len(v) for n, v in written.items()},
+            "samples_not_recomputed": {n: len(set(ks) - set(replayed[n])) for n in topics},
+            "mode": "realtime (--allow-realtime: not a reproduction)" if any(P[r.name].get("mode") == "realtime"
+                                                                           for r in runners) else "lockstep",
             "changes": json.loads(w.custom_data["sea_control.replay"])["changes"],
             "source_recovery": reader.recovery.describe()}
 
@@ -225,6 +244,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     ap.add_argument("--set", dest="sets", action="append", default=[], metavar="node.param=value")
     ap.add_argument("--nodes", default="state_estimator", help=f"comma-separated, of: {', '.join(NODES)}")
     ap.add_argument("--out", required=True, help="new bag directory")
+    ap.add_argument("--allow-realtime", action="store_true",
+                    help="replay a bag recorded in real time (its outputs are then not reproduced)")
     args = ap.parse_args(argv)
     nodes = [n.strip() for n in args.nodes.split(",") if n.strip()]
     bad = [n for n in nodes if n not in NODES]
@@ -233,15 +254,15 @@ def main(argv: Optional[List[str]] = None) -> int:
         print(f"sea_replay: error: {what}: expected {', '.join(NODES)}", file=sys.stderr)
         return 2
     out = Path(args.out)
-    err = writable_dir(out.parent)
+    err = writable_dir(out)
     if err:
-        print(f"sea_replay: error: --out {out}: its directory {out.parent} {err}", file=sys.stderr)
+        print(f"sea_replay: error: --out {out}: {err}", file=sys.stderr)
         return 2
     if out.exists():  # checked before the replay is computed (BagWriter.open would refuse it after)
         print(f"sea_replay: error: --out {out} exists already: expected a new bag directory (not overwriting)", file=sys.stderr)
         return 2
     try:
-        rep = replay(args.bag, args.out, nodes, args.config, parse_set_args(args.sets))
+        rep = replay(args.bag, args.out, nodes, args.config, parse_set_args(args.sets), args.allow_realtime)
     except (BagError, ParamError, FileNotFoundError) as e:
         print(f"sea_replay: error: {e}", file=sys.stderr)
         return 2
