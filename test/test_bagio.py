@@ -234,3 +234,22 @@ def test_messages_whose_channel_was_in_a_damaged_chunk_are_counted_lost(tmp_path
     r2 = BagReader(bag)
     assert r2.recovery.messages_unknown_channel > 0 and "channel definitions" in r2.recovery.describe()
     assert all(m.topic for m in r2.messages())
+
+
+def test_parameters_of_any_ros_type_survive_close(tmp_path: Path) -> None:
+    """The recorder snapshots every node in the domain, a byte-array parameter included: close() raised
+    a TypeError on it (no footer, no recorded parameters, a traceback). Now it never raises, and the
+    recorder stores a ROS byte array as its values 0-255."""
+    from rcl_interfaces.msg import ParameterType, ParameterValue
+
+    from sea_control.nodes.recorder import _py
+
+    w = BagWriter(tmp_path / "b").open()
+    w.record_parameters("third_party", {"blob": [b"\x01", b"\x02"], "raw": b"\xff"})
+    w.close()
+    r = BagReader(tmp_path / "b")
+    assert r.recovery.complete, r.recovery.describe()
+    assert "third_party" in r.parameters, r.parameters
+    v = ParameterValue(type=ParameterType.PARAMETER_BYTE_ARRAY, byte_array_value=[b"\x01", b"\xfe"])
+    assert _py(v) == [1, 254]
+    assert _py(ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY, double_array_value=[0.5])) == [0.5]

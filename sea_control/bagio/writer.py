@@ -137,7 +137,7 @@ class BagWriter:
                 return
             mcap, self._mcap = self._mcap, None
             if self._params:
-                self.custom_data[PARAMS_METADATA] = json.dumps(self._params, sort_keys=True)
+                self.custom_data[PARAMS_METADATA] = json.dumps(self._params, sort_keys=True, default=str)  # as recorded
             try:
                 if self.error is None:
                     meta = self._metadata()

@@ -117,7 +117,11 @@ def _qos_dict(contract: Any, topic: Topic, mode: str, depth: int) -> Dict[str, A
 def _py(value: Any) -> Any:
     from rclpy.parameter import parameter_value_to_python
     v = parameter_value_to_python(value)
-    return list(v) if hasattr(v, "__len__") and not isinstance(v, (str, bytes)) else v
+    if isinstance(v, (bytes, bytearray)):
+        return list(v)                                     # a byte array: its values 0-255 (JSON has no bytes)
+    if hasattr(v, "__len__") and not isinstance(v, str):
+        return [x[0] if isinstance(x, bytes) and len(x) == 1 else x for x in v]   # rclpy: BYTE_ARRAY as 1-byte items
+    return v
 
 
 def _params_files(argv: List[str]) -> List[str]:
