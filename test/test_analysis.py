@@ -198,9 +198,10 @@ def test_walking_bag_reproduces_offline_impedance_rmse(tmp_path: Path) -> None:
     assert (out / "time.png").exists()
 
 
-def _rewrite(src: Path, dst: Path, drop=(), retype=None, keep=None) -> Path:
+def _rewrite(src: Path, dst: Path, drop=(), retype=None, keep=None, mangle=None) -> Path:
     """A real bag rewritten by the real writer without ``drop`` topics / with ``retype`` {topic: type};
-    ``keep(topic, i)`` False drops the i-th message of a topic (as best-effort transport does)."""
+    ``keep(topic, i)`` False drops the i-th message of a topic (as best-effort transport does);
+    ``mangle(topic, i, data)`` returns the bytes written instead."""
     rd = BagReader(src)
     w = BagWriter(dst).open()
     try:
@@ -212,7 +213,8 @@ def _rewrite(src: Path, dst: Path, drop=(), retype=None, keep=None) -> Path:
         for m in rd.messages():
             i = seen[m.topic] = seen.get(m.topic, -1) + 1
             if m.topic in cids and (keep is None or keep(m.topic, i)):
-                w.write(cids[m.topic], m.data, m.log_time_ns, m.publish_time_ns, m.sequence)
+                data = m.data if mangle is None else mangle(m.topic, i, m.data)
+                w.write(cids[m.topic], data, m.log_time_ns, m.publish_time_ns, m.sequence)
     finally:
         w.close()
     return dst
@@ -243,6 +245,39 @@ def test_truncated_bag_is_analysed_with_loss_reported(rf_bag: Path, tmp_path: Pa
     assert 0 < s["topics"]["/rfsea/state_estimate"]["count"] < full
     assert s["metrics"]["window_end"]["rel_pct"]  # the analysis is still produced
     assert "TRUNCATED" in (out / "report.html").read_text()
+
+
+def test_an_undecodable_diagnostics_or_parameter_event_is_skipped_and_counted(rf_bag: Path, tmp_path: Path) -> None:
+    """One damaged message of a secondary topic ended sea_analyze with rclpy's RMWError traceback (exit 1).
+    It is skipped and counted (topics.<name>.undecodable, and in the topic table), the rest analysed."""
+    cut = lambda t, i, d: d[: len(d) // 2] if (t, i) in (("/diagnostics", 4), ("/parameter_events", 0)) else d
+    bag = _rewrite(rf_bag, tmp_path / "cut_diag", mangle=cut)
+    assert BagReader(bag).topics["/parameter_events"].count >= 1
+    out = tmp_path / "an"
+    r = _analyze(str(bag), "--out", str(out), "--no-plots")
+    assert r.returncode == 0 and "Traceback" not in r.stderr, r.stderr[-2000:]
+    s = json.loads((out / "summary.json").read_text())
+    assert _analyze(str(rf_bag), "--out", str(tmp_path / "ref"), "--no-plots").returncode == 0
+    ref = json.loads((tmp_path / "ref" / "summary.json").read_text())
+    for t in ("/diagnostics", "/parameter_events"):
+        assert s["topics"][t]["undecodable"] == 1 and s["topics"][t]["count"] == ref["topics"][t]["count"] - 1, t
+    assert s["metrics"]["rls_err_pct"] == ref["metrics"]["rls_err_pct"]
+    assert "1 undecodable" in r.stdout
+
+
+def test_a_bag_cut_inside_an_estimation_window_has_no_window_end_there(rf_bag: Path, tmp_path: Path) -> None:
+    """A bag that ends inside an estimation window (2.2-2.8 s) counted its last, mid-window estimate as a
+    window end and printed it as rls_err_pct beside the paper's (7.07 % against the real first 2.14 %)."""
+    full = _analyze(str(rf_bag), "--out", str(tmp_path / "full"), "--no-plots")
+    assert full.returncode == 0, full.stderr
+    ends = json.loads((tmp_path / "full" / "summary.json").read_text())["metrics"]["window_end"]["rel_pct"]
+    bag = _rewrite(rf_bag, tmp_path / "cut", keep=lambda t, i: t.startswith("/parameter") or i < 2500)   # 2.5 s
+    r = _analyze(str(bag), "--out", str(tmp_path / "an"), "--no-plots")
+    assert r.returncode == 0, r.stderr
+    m = json.loads((tmp_path / "an" / "summary.json").read_text())["metrics"]
+    assert len(ends) >= 2 and m["window_cut_dropped"] is True, (ends, m)
+    assert m["window_end"]["rel_pct"] == [] and m["rls_err_pct"] is None, m["window_end"]
+    assert "ends inside an estimation window" in r.stdout and "window_cut_dropped" not in r.stdout, r.stdout[:2000]
 
 
 def test_missing_topic_wrong_type_foreign_and_junk_bags(rf_bag: Path, tmp_path: Path) -> None:

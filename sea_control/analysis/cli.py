@@ -168,7 +168,7 @@ def metric_rows(summaries: List[Dict[str, Any]]) -> List[List[str]]:
     flats = []
     for s in summaries:
         f = {k: v for k, v in _flat(s.get("metrics", {})).items()
-             if not k.startswith(("points.", "frequencies_hz")) and not isinstance(v, str)}
+             if not k.startswith(("points.", "frequencies_hz")) and not isinstance(v, (str, bool))}
         flats.append(f)
         keys += [k for k in f if k not in keys]
     papers = _papers(summaries)
@@ -184,8 +184,9 @@ def render(summaries: List[Dict[str, Any]], fmt: str = "table") -> str:
     trows = []
     for s in summaries:
         for n, t in s["topics"].items():
-            trows.append([run_name(s), n, str(t["count"]), str(t["k_missing"]), str(t["dds_sequence_missing"]),
-                          _fmt(t["receive_interval_p99_s"])])
+            dds = t["dds_sequence_missing"]
+            trows.append([run_name(s), n, str(t["count"]) + (f" ({t['undecodable']} undecodable)" if t.get("undecodable") else ""),
+                          str(t["k_missing"]), "-" if dds is None else str(dds), _fmt(t["receive_interval_p99_s"])])
     th = ["bag", "topic", "count", "missing (k)", "missing (DDS seq)", "recv interval p99 [s]"]
     lines: List[str] = []
     for s in summaries:
@@ -200,6 +201,8 @@ def render(summaries: List[Dict[str, Any]], fmt: str = "table") -> str:
         if (s.get("metrics") or {}).get("samples_missing"):
             state += (f"; the Table III phasors are least-squares fits over the samples received "
                       f"({s['metrics']['samples_missing']} missing)")
+        if (s.get("metrics") or {}).get("window_cut_dropped"):
+            state += "; the bag ends inside an estimation window: that window has no window end and is not counted"
         lt = s["loop_timing"].get("latency") or {}
         lines.append(f"{s['bag']}: {s['experiment']} / {s['model']} / {s['configuration'] or '-'}; {state}; "
                      f"loop latency p50 {_fmt(lt.get('p50_s'))} s p99 {_fmt(lt.get('p99_s'))} s; "

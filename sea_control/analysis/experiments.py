@@ -182,9 +182,15 @@ def rfsea_mass_estimation(sig: Mapping[str, Any], P: Mapping[str, Mapping[str, A
     active = est.values["estimation_active"] != 0.0
     m_true = np.array([sc.true_mass(x) for x in t])
     name = str(P.get("state_estimator", {}).get("estimator", "rls"))
+    cut = bool(active.size and active[-1] and t[-1] < sc.t_end - 1.5 * T_s)
+    if cut:   # the bag ends inside a window: its last estimate is not a window end (it read as one, beside the paper)
+        idle = np.flatnonzero(~active)
+        active = active.copy()
+        active[idle[-1] + 1 if idle.size else 0:] = False
     w = window_end_errors(t, m_hat, m_true, active, sc.T0 + 0.01)
     m0 = float(sc.masses[0])
     metrics: Dict[str, Any] = {"estimator": name, "loads_kg": list(sc.masses), "window_end": w,
+                               "window_cut_dropped": cut,
                                f"{name}_err_pct": w["mean_pct"]}
     if m0 > 0:
         metrics["initial"] = {name: {"err_pct_1p5s": error_at(t, m_hat, m0, 1.5) if t[-1] >= 1.5 else None,

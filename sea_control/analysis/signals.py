@@ -115,6 +115,7 @@ class TopicStats:
         self.k = array("q")
         self.recv = array("q")
         self.count = 0
+        self.undecodable = 0   # messages that could not be deserialised (skipped, counted)
 
     def add(self, seq: int, k: Optional[int], recv_ns: int) -> None:
         self.seq.append(seq)
@@ -127,12 +128,14 @@ class TopicStats:
 
     def summary(self) -> Dict[str, Any]:
         seq = np.frombuffer(self.seq, dtype=np.int64)
+        known = bool(seq.size) and bool((seq > 0).any())   # 0: not recorded (EventsExecutor, several publishers)
         seq = seq[seq > 0]
         ds = np.diff(seq)
         gaps = ds[ds > 1]
         k = np.frombuffer(self.k, dtype=np.int64)
-        out: Dict[str, Any] = {"count": len(self.recv), "dds_sequence_gaps": int(gaps.size),
-                               "dds_sequence_missing": int((gaps - 1).sum()),
+        out: Dict[str, Any] = {"count": len(self.recv), "dds_sequence_gaps": int(gaps.size) if known else None,
+                               "dds_sequence_missing": int((gaps - 1).sum()) if known else None,
+                               "undecodable": self.undecodable,
                                "k_first": None, "k_last": None, "k_missing": 0, "k_duplicates": 0, "k_gaps_first": []}
         if k.size:
             u = np.unique(k)
@@ -337,7 +340,11 @@ def extract(reader: BagReader, contract: Contract, dt_ns: int, keep_other: Tuple
             st.recv.append(m.log_time_ns)
             continue
         if kind == 2:
-            other[topic].append((m.log_time_ns, deserialize(m.data, m.msgtype)))
+            try:
+                other[topic].append((m.log_time_ns, deserialize(m.data, m.msgtype)))
+            except Exception:   # rclpy's RMWError, rosbags' errors: one damaged message of a secondary topic
+                st.undecodable += 1   # is skipped and counted (topics.<name>.undecodable), not fatal
+                continue
         st.add(0 if is_multi else m.sequence, None, m.log_time_ns)
     show(reader.recovery.messages)
     sig = {}
