@@ -10,6 +10,7 @@
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -278,6 +279,31 @@ def test_a_bag_cut_inside_an_estimation_window_has_no_window_end_there(rf_bag: P
     assert len(ends) >= 2 and m["window_cut_dropped"] is True, (ends, m)
     assert m["window_end"]["rel_pct"] == [] and m["rls_err_pct"] is None, m["window_end"]
     assert "ends inside an estimation window" in r.stdout and "window_cut_dropped" not in r.stdout, r.stdout[:2000]
+
+
+def test_default_out_of_a_dot_bag_and_of_dotted_names(tmp_path: Path) -> None:
+    """``sea_analyze .`` inside a bag directory gave a ValueError traceback; ``run.1`` and ``run.2``
+    both wrote ``run_analysis`` (the second replaced the first). Only a .mcap suffix is dropped now."""
+    from rclpy.serialization import serialize_message
+    from rosgraph_msgs.msg import Clock
+
+    for name in ("run.1", "run.2"):
+        w = BagWriter(tmp_path / name).open()
+        try:
+            cid = w.add_topic("/clock", "rosgraph_msgs/msg/Clock", {"depth": 1})
+            for k in range(5):
+                c = Clock()
+                c.clock.nanosec = k
+                w.write(cid, serialize_message(c), 10**9 + k)
+        finally:
+            w.close()
+        r = _analyze(str(tmp_path / name), "--no-plots")
+        assert r.returncode == 0, r.stderr
+        assert (tmp_path / f"{name}_analysis" / "summary.json").exists(), r.stdout[-300:]
+    r = subprocess.run([PY, "-m", "sea_control.analysis.cli", ".", "--no-plots"], cwd=tmp_path / "run.1",
+                       env={**os.environ, "PYTHONPATH": str(REPO)}, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and "Traceback" not in r.stderr, r.stderr[-2000:]
+    assert (tmp_path / "run.1_analysis" / "summary.json").exists()
 
 
 def test_missing_topic_wrong_type_foreign_and_junk_bags(rf_bag: Path, tmp_path: Path) -> None:

@@ -253,3 +253,36 @@ def test_parameters_of_any_ros_type_survive_close(tmp_path: Path) -> None:
     v = ParameterValue(type=ParameterType.PARAMETER_BYTE_ARRAY, byte_array_value=[b"\x01", b"\xfe"])
     assert _py(v) == [1, 254]
     assert _py(ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY, double_array_value=[0.5])) == [0.5]
+
+
+@pytest.mark.parametrize("content, why", [
+    ("\x00" * 64, "is not valid YAML"),                       # what a power loss mid-rewrite can leave
+    ("- a\n- b\n", "no rosbag2_bagfile_information mapping"),
+    ("rosbag2_bagfile_information: foo\n", "no rosbag2_bagfile_information mapping"),
+    ("rosbag2_bagfile_information:\n  topics_with_message_count:\n  - message_count: 3\n", "without topic_metadata.name"),
+    (None, "cannot be read"),                                  # a directory named metadata.yaml
+])
+def test_an_unusable_metadata_yaml_is_ignored_with_the_reason(tmp_path: Path, content, why) -> None:
+    """The reader needs only the MCAP file: a damaged metadata.yaml gave AttributeError / KeyError /
+    IsADirectoryError tracebacks or refused an intact bag; now it is ignored and the reason kept."""
+    bag = tmp_path / "b"
+    _write(bag, n=50)
+    meta = bag / "metadata.yaml"
+    meta.unlink()
+    if content is None:
+        meta.mkdir()
+    else:
+        meta.write_text(content)
+    r = BagReader(bag)
+    assert r.recovery.complete and r.topics["/clock"].count == 50, r.recovery.describe()
+    assert why in r.recovery.metadata_problem and r.recovery.as_dict()["metadata_yaml_problem"], r.recovery.metadata_problem
+
+
+def test_a_renamed_mcap_file_is_found(tmp_path: Path) -> None:
+    """metadata.yaml names b.mcap, the directory holds only renamed.mcap: it is read (the error said
+    'holds no .mcap file'), and the mismatch is noted."""
+    bag = tmp_path / "b"
+    _write(bag, n=20)
+    next(bag.glob("*.mcap")).rename(bag / "renamed.mcap")
+    r = BagReader(bag)
+    assert r.topics["/clock"].count == 20 and "not found: read renamed.mcap" in r.recovery.metadata_problem

@@ -191,6 +191,8 @@ def render(summaries: List[Dict[str, Any]], fmt: str = "table") -> str:
     lines: List[str] = []
     for s in summaries:
         state = caveats.truncated(s["recovery"]) or "bag file intact"
+        if s["recovery"].get("metadata_yaml_problem"):
+            state += f" ({s['recovery']['metadata_yaml_problem']})"
         if s["experiment"] == "generic":
             state += "; no known experiment in the recorded parameters: run statistics only, no experiment metrics"
         cov = s.get("coverage") or {}
@@ -228,7 +230,12 @@ def main(argv: Optional[List[str]] = None) -> int:
     bags = list(args.compare) if args.compare else ([args.bag] if args.bag else [])
     if not bags:
         ap.error("give a BAG or --compare BAG_A BAG_B")
-    out = Path(args.out or (Path(bags[0]).with_suffix("").as_posix().rstrip("/") + ("_compare" if args.compare else "_analysis")))
+    first = Path(bags[0])
+    if first.name in ("", ".", ".."):          # "." is a bag too (cd into it): name it by its directory
+        first = first.resolve()
+    # only a .mcap suffix is dropped: runs "a.1" and "a.2" wrote both to "a_analysis"
+    stem = first.parent / first.stem if first.suffix == ".mcap" else first
+    out = Path(args.out) if args.out else Path(str(stem) + ("_compare" if args.compare else "_analysis"))
     try:
         for b in bags:  # the bag's own error first, before anything about --out
             find_mcap(Path(b))

@@ -39,6 +39,7 @@ class Recovery:
     chunks_damaged: int = 0   # chunks skipped (CRC or decompression failure) with the records after them read on
     bytes_damaged: int = 0
     messages_unknown_channel: int = 0  # messages whose channel record was lost with a damaged chunk (not yielded)
+    metadata_problem: str = ""  # why metadata.yaml was ignored ("" if it was read or absent); the MCAP file is what is read
 
     @property
     def bytes_lost(self) -> int:
@@ -56,7 +57,7 @@ class Recovery:
                 "last_log_time_ns": self.last_log_time_ns, "reason": self.reason,
                 "chunks_damaged": self.chunks_damaged, "bytes_damaged": self.bytes_damaged,
                 "messages_unknown_channel": self.messages_unknown_channel,
-                "metadata_yaml_counts": self.metadata_counts}
+                "metadata_yaml_counts": self.metadata_counts, "metadata_yaml_problem": self.metadata_problem}
 
 
 def truncation_text(rec: Mapping[str, Any]) -> Optional[str]:
@@ -90,9 +91,39 @@ class BagMessage(NamedTuple):
     data: bytes
 
 
-def find_mcap(path: Path) -> Tuple[Path, Optional[Dict[str, Any]]]:
-    """``(the .mcap file, metadata.yaml's rosbag2_bagfile_information or None)`` of a bag path;
-    raises BagError saying why ``path`` is not a readable bag (missing, not MCAP, no or several files)."""
+def load_metadata(meta_file: Path) -> Tuple[Optional[Dict[str, Any]], str]:
+    """``(rosbag2_bagfile_information or None, why it is unusable or "")`` of a metadata.yaml.
+
+    The reader needs only the MCAP file, so an unusable metadata.yaml (a power loss while the
+    recorder rewrote it, a hand edit) is ignored with the reason, never fatal.
+
+    >>> load_metadata(Path("/no/such/metadata.yaml"))
+    (None, '')
+    """
+    if not meta_file.exists():
+        return None, ""
+    try:
+        doc = yaml.safe_load(meta_file.read_text())
+    except yaml.YAMLError as e:
+        return None, f"metadata.yaml is not valid YAML ({str(e).splitlines()[0]}): ignored"
+    except (OSError, UnicodeDecodeError) as e:
+        return None, f"metadata.yaml cannot be read ({e.__class__.__name__}: {e}): ignored"
+    meta = doc.get("rosbag2_bagfile_information") if isinstance(doc, dict) else None
+    if not isinstance(meta, dict):
+        return None, "metadata.yaml holds no rosbag2_bagfile_information mapping: ignored"
+    for key, kind in (("relative_file_paths", list), ("topics_with_message_count", list), ("custom_data", dict)):
+        if key in meta and meta[key] is not None and not isinstance(meta[key], kind):
+            return None, f"metadata.yaml's {key} is not a {kind.__name__}: ignored"
+    if any(not isinstance(t, dict) or not isinstance(t.get("topic_metadata"), dict) or "name" not in t["topic_metadata"]
+           for t in meta.get("topics_with_message_count") or []):
+        return None, "metadata.yaml's topics_with_message_count has an entry without topic_metadata.name: ignored"
+    return meta, ""
+
+
+def find_mcap(path: Path) -> Tuple[Path, Optional[Dict[str, Any]], str]:
+    """``(the .mcap file, metadata.yaml's rosbag2_bagfile_information or None, why metadata.yaml was
+    ignored or "")`` of a bag path; raises BagError saying why ``path`` is not a readable bag
+    (missing, not MCAP, no or several files)."""
     if not path.exists():
         raise BagError(f"bag {path} does not exist: expected a rosbag2 directory or a .mcap file")
     if path.is_file():
@@ -101,24 +132,21 @@ def find_mcap(path: Path) -> Tuple[Path, Optional[Dict[str, Any]]]:
         meta_file = path.parent / "metadata.yaml"
     else:
         meta_file = path / "metadata.yaml"
-    meta = None
-    if meta_file.exists():
-        try:
-            meta = (yaml.safe_load(meta_file.read_text()) or {}).get("rosbag2_bagfile_information")
-        except yaml.YAMLError as e:
-            raise BagError(f"{meta_file} is not valid YAML: {e}") from None
+    meta, problem = load_metadata(meta_file)
     if path.is_file():
-        return path, meta
+        return path, meta, problem
     if meta is not None and meta.get("storage_identifier") not in (None, "mcap"):
         raise BagError(f"bag {path} uses storage {meta.get('storage_identifier')!r}: expected mcap")
-    files = [path / f for f in (meta or {}).get("relative_file_paths", [])] or sorted(path.glob("*.mcap"))
-    files = [f for f in files if f.exists()]
+    listed = [path / str(f) for f in (meta or {}).get("relative_file_paths") or []]
+    files = [f for f in listed if f.exists()] or sorted(path.glob("*.mcap"))   # a renamed file: what is there
     if not files:
         raise BagError(f"bag {path} holds no .mcap file: expected a rosbag2 MCAP bag")
     if len(files) > 1:  # a split bag, or two bags in one directory: reading only the first would lose data
         raise BagError(f"bag {path} holds {len(files)} .mcap files ({', '.join(f.name for f in files[:4])}): expected one "
                        f"(split bags are not read; give the .mcap file itself to read one of them)")
-    return files[0], meta
+    if listed and files[0] not in listed:
+        problem = problem or f"metadata.yaml names {', '.join(f.name for f in listed)}, not found: read {files[0].name}"
+    return files[0], meta, problem
 
 
 class BagReader:
@@ -132,10 +160,10 @@ class BagReader:
 
     def __init__(self, path: Union[str, Path]) -> None:
         self.path = Path(path)
-        self.mcap_path, self.metadata = find_mcap(self.path)
+        self.mcap_path, self.metadata, problem = find_mcap(self.path)
         self.topics: Dict[str, TopicInfo] = {}
         self.parameters: Dict[str, Dict[str, Any]] = {}
-        self.recovery = Recovery(bytes_total=self.mcap_path.stat().st_size)
+        self.recovery = Recovery(bytes_total=self.mcap_path.stat().st_size, metadata_problem=problem)
         for t in (self.metadata or {}).get("topics_with_message_count", []) or []:
             self.recovery.metadata_counts[t["topic_metadata"]["name"]] = int(t.get("message_count", 0))
         self._channels: Dict[int, Tuple[str, str]] = {}
@@ -149,7 +177,8 @@ class BagReader:
 
     def _scan(self, wanted: Optional[set], count_only: bool = False) -> Iterator[BagMessage]:
         schemas: Dict[int, str] = {}
-        rec = Recovery(bytes_total=self.recovery.bytes_total, metadata_counts=self.recovery.metadata_counts)
+        rec = Recovery(bytes_total=self.recovery.bytes_total, metadata_counts=self.recovery.metadata_counts,
+                       metadata_problem=self.recovery.metadata_problem)
         counts: Dict[int, int] = {}
         chans = self._channels
         with open(self.mcap_path, "rb") as f:
