@@ -286,3 +286,30 @@ def test_a_renamed_mcap_file_is_found(tmp_path: Path) -> None:
     next(bag.glob("*.mcap")).rename(bag / "renamed.mcap")
     r = BagReader(bag)
     assert r.topics["/clock"].count == 20 and "not found: read renamed.mcap" in r.recovery.metadata_problem
+
+
+def test_an_unchunked_mcap_file_is_read_like_a_chunked_one(tmp_path: Path) -> None:
+    """Messages outside chunks are valid MCAP (mcap's Writer(use_chunking=False), rosbag2's no-chunking
+    option); they were skipped, so such a bag read as empty ("missing topics" while listing them)."""
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+
+    src = tmp_path / "b"
+    _write(src, n=200)
+    flat = tmp_path / "flat.mcap"
+    with open(next(src.glob("*.mcap")), "rb") as f, open(flat, "wb") as g:
+        r, w = make_reader(f), Writer(g, use_chunking=False)
+        w.start(profile="ros2", library="test")
+        sm, cm = {}, {}
+        for sch, ch, msg in r.iter_messages():
+            if sch.id not in sm:
+                sm[sch.id] = w.register_schema(sch.name, sch.encoding, sch.data)
+            if ch.id not in cm:
+                cm[ch.id] = w.register_channel(ch.topic, ch.message_encoding, sm[sch.id], ch.metadata)
+            w.add_message(cm[ch.id], msg.log_time, msg.data, msg.publish_time, msg.sequence)
+        w.finish()
+    a, b = BagReader(src), BagReader(flat)
+    assert b.recovery.complete and b.recovery.chunks_read == 0, b.recovery.describe()
+    assert {n: t.count for n, t in b.topics.items()} == {n: t.count for n, t in a.topics.items()} == {
+        "/osl/measurement": 200, "/clock": 200}
+    assert list(b.messages()) == list(a.messages())

@@ -181,6 +181,25 @@ class BagReader:
                        metadata_problem=self.recovery.metadata_problem)
         counts: Dict[int, int] = {}
         chans = self._channels
+
+        def take(buf: bytes, bo: int, end: int) -> Optional[BagMessage]:
+            """The Message record whose body is ``buf[bo:end]`` (in a chunk, or at top level in an
+            unchunked file), counted; None if it is not to be yielded."""
+            cid, seq, lt, pt = _MSG_HDR.unpack_from(buf, bo)
+            if cid not in chans:  # its channel record was in a damaged chunk: unreadable
+                rec.messages_unknown_channel += 1
+                return None
+            rec.messages += 1
+            counts[cid] = counts.get(cid, 0) + 1
+            if lt > rec.last_log_time_ns:
+                rec.last_log_time_ns = lt
+            if count_only:
+                return None
+            topic, mtype = chans[cid]
+            if wanted is not None and topic not in wanted:
+                return None
+            return BagMessage(topic, mtype, lt, pt, seq, buf[bo + 22: end])
+
         with open(self.mcap_path, "rb") as f:
             if f.read(8) != b"\x89MCAP0\r\n":
                 raise BagError(f"{self.mcap_path} is not a readable MCAP file (no MCAP magic at its start)")
@@ -219,22 +238,16 @@ class BagReader:
                             (ln2,) = _U64.unpack_from(data, o + 1)
                             bo = o + 9
                             if op2 == 0x05:
-                                cid, seq, lt, pt = _MSG_HDR.unpack_from(data, bo)
-                                if cid not in chans:  # its channel record was in a damaged chunk: unreadable
-                                    rec.messages_unknown_channel += 1
-                                    o = bo + ln2
-                                    continue
-                                rec.messages += 1
-                                counts[cid] = counts.get(cid, 0) + 1
-                                if lt > rec.last_log_time_ns:
-                                    rec.last_log_time_ns = lt
-                                if not count_only:
-                                    topic, mtype = chans.get(cid, ("", ""))
-                                    if wanted is None or topic in wanted:
-                                        yield BagMessage(topic, mtype, lt, pt, seq, data[bo + 22: bo + ln2])
+                                m = take(data, bo, bo + ln2)
+                                if m is not None:
+                                    yield m
                             elif op2 in (0x03, 0x04):
                                 self._meta_record(_record(data[o: bo + ln2]), schemas, count_only)
                             o = bo + ln2
+                    elif op == 0x05:        # a message outside chunks: an unchunked file (valid MCAP)
+                        m = take(body, 0, ln)
+                        if m is not None:
+                            yield m
                     elif op in (0x03, 0x04, 0x0C):
                         self._meta_record(_record(hdr + body), schemas, count_only)
                     elif op == 0x02:
