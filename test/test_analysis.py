@@ -139,6 +139,8 @@ def test_incomplete_run_says_whether_it_stopped_early_or_lost_samples() -> None:
     assert "the run reached its last sample; the others were lost in transport" in incomplete(lossy)
     assert "the run or the recorder stopped early" in incomplete(short)
     assert incomplete({**lossy, "complete": True}) is None
+    damaged = incomplete(lossy, {"complete": False, "chunks_damaged": 1})   # a lockstep bag with a bad chunk
+    assert "lost with the damaged chunk(s) of the bag file" in damaged and "transport" not in damaged, damaged
 
 
 def test_replay_of_an_osl_bag_says_why_not(fr_bag: Path, tmp_path: Path) -> None:
@@ -185,7 +187,7 @@ def test_walking_bag_reproduces_offline_impedance_rmse(tmp_path: Path) -> None:
     from sea_control.params import load_params_file, parse_set_args
     from sea_control.share import config_path
 
-    sets = ["experiment.strides=2"]
+    sets = ["experiment.strides=4"]   # the default: strides 2 and 3 compared
     bag = sea_run_bag("config/run_osl_walking_perturbation.yaml", sets, tmp_path)
     out = tmp_path / "an"
     r = _analyze(str(bag), "--out", str(out))
@@ -196,6 +198,17 @@ def test_walking_bag_reproduces_offline_impedance_rmse(tmp_path: Path) -> None:
     off = mod.walking_run(mod.configurations(params)["dob_on"], seed=0)
     for k in ("impedance_rmse_nm", "angle_tracking_rmse_deg", "torque_tracking_rmse_nm"):
         assert s["metrics"][k] == pytest.approx(off[k], rel=RTOL, abs=1e-12), k
+    assert s["metrics"]["strides_used"] == [2, 3] and "caveats" not in s["metrics"]
+    # a gap (lost or damaged samples) is named; it said "holds 3 complete strides ...: expected at least 2"
+    spn = int(round(1.2 / (1 / 450)))
+    gap = _rewrite(bag, tmp_path / "gap", keep=lambda t, i: not (t == "/osl/measurement" and 1380 <= i <= 1383))
+    _clean_error(_analyze(str(gap), "--out", str(tmp_path / "gap_an")),
+                 "misses 4 samples of /osl/measurement (the first gap k = ")   # k = i + the samples before
+    # a bag cut after 3 strides compares strides 0 and 1 (the start-up): said in the header
+    cut = _rewrite(bag, tmp_path / "cut", keep=lambda t, i: not t.startswith("/osl/") or i < 3 * spn + 10)
+    r = _analyze(str(cut), "--out", str(tmp_path / "cut_an"), "--no-plots")
+    assert r.returncode == 0, r.stderr
+    assert "the bag holds 3 of the run's 4 strides: strides [0, 1] compared, not the run's [2, 3]" in r.stdout, r.stdout[:1500]
     assert (out / "time.png").exists()
 
 
@@ -261,7 +274,7 @@ def test_an_undecodable_diagnostics_or_parameter_event_is_skipped_and_counted(rf
     assert _analyze(str(rf_bag), "--out", str(tmp_path / "ref"), "--no-plots").returncode == 0
     ref = json.loads((tmp_path / "ref" / "summary.json").read_text())
     for t in ("/diagnostics", "/parameter_events"):
-        assert s["topics"][t]["undecodable"] == 1 and s["topics"][t]["count"] == ref["topics"][t]["count"] - 1, t
+        assert s["topics"][t]["undecodable"] == 1 and s["topics"][t]["count"] == ref["topics"][t]["count"], t
     assert s["metrics"]["rls_err_pct"] == ref["metrics"]["rls_err_pct"]
     assert "1 undecodable" in r.stdout
 
@@ -279,6 +292,34 @@ def test_a_bag_cut_inside_an_estimation_window_has_no_window_end_there(rf_bag: P
     assert len(ends) >= 2 and m["window_cut_dropped"] is True, (ends, m)
     assert m["window_end"]["rel_pct"] == [] and m["rls_err_pct"] is None, m["window_end"]
     assert "ends inside an estimation window" in r.stdout and "window_cut_dropped" not in r.stdout, r.stdout[:2000]
+
+
+def test_a_cut_per_sample_message_and_non_finite_values_are_counted_not_fatal(rf_bag: Path, tmp_path: Path) -> None:
+    """One cut /rfsea/state_estimate message refused the whole analysis (a damaged chunk or joints in
+    another order are skipped and counted); NaN values turned metrics into '-' while the header said the
+    bag was intact. Now the message is skipped and counted (its sample missing), and NaN/inf are counted
+    per symbol and named in the header."""
+    from sea_control.contract import load_contract
+    from sea_control.nodes.sampling import codec
+
+    c = codec(load_contract().topic("/rfsea/state_estimate"))
+
+    def mangle(t: str, i: int, d: bytes) -> bytes:
+        if t != "/rfsea/state_estimate":
+            return d
+        if i == 100:
+            return d[:40]
+        if i in (200, 201):
+            k, vals = c.decode(d)
+            return c.encode({**vals, "m_hat": float("nan")}, k)
+        return d
+    bag = _rewrite(rf_bag, tmp_path / "m", mangle=mangle)
+    r = _analyze(str(bag), "--out", str(tmp_path / "an"), "--no-plots")
+    assert r.returncode == 0 and "Traceback" not in r.stderr, r.stderr[-2000:]
+    s = json.loads((tmp_path / "an" / "summary.json").read_text())
+    t = s["topics"]["/rfsea/state_estimate"]
+    assert t["undecodable"] == 1 and t["k_missing"] == 1 and t["non_finite"] == {"m_hat": 2}, t
+    assert "NaN/inf values (samples): /rfsea/state_estimate m_hat 2" in r.stdout and "1 undecodable" in r.stdout
 
 
 def test_default_out_of_a_dot_bag_and_of_dotted_names(tmp_path: Path) -> None:

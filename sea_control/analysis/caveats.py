@@ -20,11 +20,17 @@ def truncated(rec: Mapping[str, Any]) -> Optional[str]:
     return truncation_text(rec)
 
 
-def incomplete(cov: Mapping[str, Any]) -> Optional[str]:
-    """``INCOMPLETE RUN: ...`` from a summary's ``coverage``; None unless the bag is known to hold less than the run."""
+def incomplete(cov: Mapping[str, Any], rec: Optional[Mapping[str, Any]] = None) -> Optional[str]:
+    """``INCOMPLETE RUN: ...`` from a summary's ``coverage`` (and ``recovery``, which tells a damaged bag file
+    from a lossy transport); None unless the bag is known to hold less than the run."""
     if cov.get("complete") is not False:
         return None
-    why = ("the run reached its last sample; the others were lost in transport, as best-effort QoS in real time "
-           "allows: see missing (k)" if (cov.get("samples_spanned") or 0) >= cov["samples_expected"]
-           else "the run or the recorder stopped early")
+    rec = rec or {}
+    if (cov.get("samples_spanned") or 0) < cov["samples_expected"]:
+        why = "the run or the recorder stopped early"
+    elif rec.get("chunks_damaged") or rec.get("messages_unknown_channel"):
+        why = "the run reached its last sample; the others were lost with the damaged chunk(s) of the bag file: see missing (k)"
+    else:
+        why = ("the run reached its last sample; the others were lost in transport, as best-effort QoS in real time "
+               "allows: see missing (k)")
     return f"INCOMPLETE RUN: {cov['samples_recorded']} of {cov['samples_expected']} samples recorded ({why})"

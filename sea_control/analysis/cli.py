@@ -168,7 +168,7 @@ def metric_rows(summaries: List[Dict[str, Any]]) -> List[List[str]]:
     flats = []
     for s in summaries:
         f = {k: v for k, v in _flat(s.get("metrics", {})).items()
-             if not k.startswith(("points.", "frequencies_hz")) and not isinstance(v, (str, bool))}
+             if not k.startswith(("points.", "frequencies_hz", "caveats")) and not isinstance(v, (str, bool))}
         flats.append(f)
         keys += [k for k in f if k not in keys]
     papers = _papers(summaries)
@@ -198,13 +198,18 @@ def render(summaries: List[Dict[str, Any]], fmt: str = "table") -> str:
         cov = s.get("coverage") or {}
         if cov.get("complete"):
             state += f"; all {cov['samples_expected']} samples of the run"
-        elif inc := caveats.incomplete(cov):
+        elif inc := caveats.incomplete(cov, s["recovery"]):
             state += f"; {inc}"
         if (s.get("metrics") or {}).get("samples_missing"):
             state += (f"; the Table III phasors are least-squares fits over the samples received "
                       f"({s['metrics']['samples_missing']} missing)")
+        nf = [f"{n} {sym} {c}" for n, t in s["topics"].items() for sym, c in (t.get("non_finite") or {}).items()]
+        if nf:
+            state += f"; NaN/inf values (samples): {', '.join(nf)}: a metric over them is '-'"
         if (s.get("metrics") or {}).get("window_cut_dropped"):
             state += "; the bag ends inside an estimation window: that window has no window end and is not counted"
+        for c in (s.get("metrics") or {}).get("caveats") or []:
+            state += f"; {c}"
         lt = s["loop_timing"].get("latency") or {}
         lines.append(f"{s['bag']}: {s['experiment']} / {s['model']} / {s['configuration'] or '-'}; {state}; "
                      f"loop latency p50 {_fmt(lt.get('p50_s'))} s p99 {_fmt(lt.get('p99_s'))} s; "

@@ -144,7 +144,8 @@ def osl_walking_perturbation(sig: Mapping[str, Any], P: Mapping[str, Mapping[str
     ``desired_trajectory`` and ``walking_metrics``, the functions ``walking_run`` uses.
     """
     from sea_control.core.gait import gait_table
-    from sea_control.experiments.osl_walking_perturbation import desired_trajectory, walking_gait, walking_metrics
+    from sea_control.experiments.osl_walking_perturbation import (compared_strides, desired_trajectory, walking_gait,
+                                                                  walking_metrics)
 
     g = _section(P, "gait_trajectory", "the gait trajectory")
     fsf = _section(P, "fsf_controller", "K_k and B_k")
@@ -155,13 +156,23 @@ def osl_walking_perturbation(sig: Mapping[str, Any], P: Mapping[str, Mapping[str
     spn = int(round(float(gp["stride_period_s"]) / T))
     n_done = int(s["k"].size // spn)                      # complete strides in the bag
     n_str = min(int(g["strides"]), n_done)
-    if n_str < 2 or np.any(np.diff(s["k"]) != 1) or s["k"][0] != 0:
-        raise BagError(f"the walking bag holds {n_done} complete strides with every sample: expected at least 2 "
+    k = s["k"]
+    gaps = np.flatnonzero(np.diff(k) != 1)
+    if k.size and (k[0] != 0 or gaps.size):    # the stride split and (34)-(37) index the samples: no gap allowed
+        a, b = (0, int(k[0]) - 1) if k[0] != 0 else (int(k[gaps[0]]) + 1, int(k[gaps[0] + 1]) - 1)
+        lost = int(k[0]) + int(np.sum(np.diff(k)[gaps] - 1))
+        raise BagError(f"the walking bag misses {lost} samples of /osl/measurement (the first gap k = {a}..{b}): "
+                       "the walking metrics need every sample of the strides")
+    if n_str < 2:
+        raise BagError(f"the walking bag holds {n_done} complete strides: expected at least 2 "
                        f"(one unperturbed, one perturbed)")
     tk = s["t"]
     th, _, tau, _, pulse = desired_trajectory(gait, tk, g["fade_in_s"])
     metrics: Dict[str, Any] = walking_metrics(tk, s["theta_j"], s["theta_a"], s["tau_s"], th, tau, n_str, gp,
                                               K_s, fsf["K_k"], fsf["B_k"], str(g.get("rmse_window", "stride")))
+    if n_str < int(g["strides"]):   # a bag cut short: the pair it still holds (may be the start-up transient)
+        metrics["caveats"] = [f"the bag holds {n_str} of the run's {int(g['strides'])} strides: strides "
+                              f"{metrics['strides_used']} compared, not the run's {list(compared_strides(int(g['strides'])))}"]
     series = {"time": {"t": tk, "theta_j": s["theta_j"], "tau_s": s["tau_s"], "theta_ref": th, "tau_ref": tau,
                        "perturbation": pulse}}
     return metrics, series

@@ -37,7 +37,7 @@ def write_report(path: Path, summaries: Sequence[Mapping[str, Any]], files: Sequ
                         f'(also {f.with_suffix(".svg").name})</figcaption></figure>')
     warn = ""
     for s in summaries:
-        for text in (caveats.truncated(s["recovery"]), caveats.incomplete(s.get("coverage") or {})):
+        for text in (caveats.truncated(s["recovery"]), caveats.incomplete(s.get("coverage") or {}, s["recovery"])):
             if text:
                 warn += f'<p class="warn">{html.escape(s["bag"])}: {html.escape(text)}.</p>'
     params = "".join(f"<details><summary>recorded parameters of {html.escape(s['bag'])}</summary><pre>"

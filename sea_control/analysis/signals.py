@@ -115,7 +115,8 @@ class TopicStats:
         self.k = array("q")
         self.recv = array("q")
         self.count = 0
-        self.undecodable = 0   # messages that could not be deserialised (skipped, counted)
+        self.undecodable = 0   # messages that could not be deserialised (in count; skipped)
+        self.non_finite: Dict[str, int] = {}   # per-sample symbol -> samples holding NaN or inf
 
     def add(self, seq: int, k: Optional[int], recv_ns: int) -> None:
         self.seq.append(seq)
@@ -135,7 +136,7 @@ class TopicStats:
         k = np.frombuffer(self.k, dtype=np.int64)
         out: Dict[str, Any] = {"count": len(self.recv), "dds_sequence_gaps": int(gaps.size) if known else None,
                                "dds_sequence_missing": int((gaps - 1).sum()) if known else None,
-                               "undecodable": self.undecodable,
+                               "undecodable": self.undecodable, "non_finite": dict(self.non_finite),
                                "k_first": None, "k_last": None, "k_missing": 0, "k_duplicates": 0, "k_gaps_first": []}
         if k.size:
             u = np.unique(k)
@@ -218,7 +219,10 @@ class _Columns:
         return True
 
     def _set_layout(self, data: bytes) -> None:
-        lay = _layout(data) if data[1] == 1 else None
+        try:
+            lay = _layout(data) if data[1] == 1 else None
+        except (struct.error, IndexError):   # the batch's first message is not a JointState: the general path
+            lay = None
         if lay is None or not self._names_ok(_names_or_none(data)):   # the batch path compares every message with this one
             self.lay = None
             return
@@ -254,16 +258,22 @@ class _Columns:
                     cols = np.stack([arr[:, o:o + 8].copy().view("<f8").ravel() for o in offs], axis=1)
                     vals[idx] = cols
                 ok[idx] = good
+        known = np.ones(len(batch), bool)
         for i in np.flatnonzero(~ok):                      # anything else: the general decoder
-            st, _, names, p, v, e = read_joint_state(batch[i])
+            try:
+                st, _, names, p, v, e = read_joint_state(batch[i])
+            except (struct.error, ValueError, IndexError):  # not a JointState (cut, damaged): skipped, counted,
+                known[i] = False                             # its sample counted missing
+                continue
             stamps[i] = st
             if (len(p), len(v), len(e)) == self.want and self._names_ok(names):
                 vals[i] = p + v + e
                 ok[i] = True
         self.bad += int((~ok).sum())
+        self.stats.undecodable += int((~known).sum())
         k = stamps // dt_ns if dt_ns > 0 else np.full(len(batch), -1, np.int64)
         if dt_ns > 0:
-            self.stats.k.frombytes(k.astype(np.int64).tobytes())
+            self.stats.k.frombytes(k[known].astype(np.int64).tobytes())
         self.k.append(k[ok])
         self.recv.append(recv[ok])
         self.vals.append(vals[ok])
@@ -276,6 +286,8 @@ class _Columns:
             prev = np.maximum.accumulate(np.concatenate(([np.iinfo(np.int64).min], k[:-1])))
             keep = k > prev
             k, recv, vals = k[keep], recv[keep], vals[keep]
+        bad = (~np.isfinite(vals)).sum(axis=0)
+        self.stats.non_finite = {sym: int(n) for sym, n in zip(self.syms, bad) if n}
         return Signals(k, recv, {s: np.ascontiguousarray(vals[:, i]) for i, s in enumerate(self.syms)})
 
 
@@ -344,7 +356,6 @@ def extract(reader: BagReader, contract: Contract, dt_ns: int, keep_other: Tuple
                 other[topic].append((m.log_time_ns, deserialize(m.data, m.msgtype)))
             except Exception:   # rclpy's RMWError, rosbags' errors: one damaged message of a secondary topic
                 st.undecodable += 1   # is skipped and counted (topics.<name>.undecodable), not fatal
-                continue
         st.add(0 if is_multi else m.sequence, None, m.log_time_ns)
     show(reader.recovery.messages)
     sig = {}
