@@ -146,6 +146,8 @@ def test_bad_values_rejected_with_reason(bag: Path, tmp_path: Path) -> None:
     assert r.returncode == 2 and "--nodes is empty" in r.stderr
     r = _replay(str(bag), "--out", "/proc/no/such/bag")
     assert r.returncode == 2 and "--out /proc/no/such/bag" in r.stderr and "Traceback" not in r.stderr
+    r = _replay(str(bag), "--out", "/proc/x")     # its parent exists: was refused only after the whole replay
+    assert r.returncode == 2 and "cannot be created under /proc" in r.stderr and "{" not in r.stdout, r.stderr
     (tmp_path / "exists").mkdir()                  # refused before the replay is computed, not after it
     r = _replay(str(bag), "--out", str(tmp_path / "exists"))
     assert r.returncode == 2 and "exists already" in r.stderr and "{" not in r.stdout, r.stderr
