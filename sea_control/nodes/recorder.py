@@ -108,6 +108,28 @@ def drain(node: Any, spin_once: Callable[[float], None]) -> List[str]:
     return late
 
 
+#: Messages a subscription callback takes from its own queue after the one the executor gave it
+#: (SingleThreadedExecutor). One executor wake-up per message costs about 1 ms of Python on a slow
+#: host: at 1 kHz the recorder then fell behind (600 ms of received messages not yet written at a
+#: SIGKILL, test_recorder.py); taken in batches it keeps up. The timers still run between batches.
+QUEUE_BATCH = 50
+
+
+def _take_queued(sub: Any, take: Callable[[bytes, Dict[str, Any]], None]) -> None:
+    """Up to :data:`QUEUE_BATCH` messages already queued on ``sub``, with their MessageInfo, to ``take``."""
+    from rclpy.exceptions import InvalidHandle
+
+    for _ in range(QUEUE_BATCH):
+        try:
+            with sub.handle:
+                got = sub.handle.take_message(sub.msg_type, sub.raw)
+        except InvalidHandle:   # destroyed at shutdown
+            return
+        if got is None:
+            return
+        take(*got)
+
+
 def _qos_dict(contract: Any, topic: Topic, mode: str, depth: int) -> Dict[str, Any]:
     p = dict(contract.qos_profiles[topic.qos_name(mode)])
     p["depth"] = depth
@@ -213,8 +235,8 @@ def make_node(overrides: Optional[Dict[str, Any]] = None, cli_args: Optional[Lis
         from sea_control.contract import msg_class
 
         if with_info:
-            def cb(data: bytes, info: Dict[str, Any], _cid: int = cid, _name: str = t.name,
-                   _ps: bool = t.per_sample) -> None:
+            def take(data: bytes, info: Dict[str, Any], _cid: int = cid, _name: str = t.name,
+                     _ps: bool = t.per_sample) -> None:
                 try:
                     writer.write(_cid, data, int(info.get("received_timestamp") or time.time_ns()),
                                  int(info.get("source_timestamp") or 0) or None,
@@ -223,6 +245,10 @@ def make_node(overrides: Optional[Dict[str, Any]] = None, cli_args: Optional[Lis
                     return lost(e)
                 node._sea_counts[_name] = node._sea_counts.get(_name, 0) + 1
                 note(_name, data, _ps)
+
+            def cb(data: bytes, info: Dict[str, Any], _take: Callable = take, _i: int = len(node._sea_subs)) -> None:
+                _take(data, info)
+                _take_queued(node._sea_subs[_i], _take)
         else:  # EventsExecutor (rclpy 7.1) cannot deliver MessageInfo: receive time and own count
             def cb(data: bytes, _cid: int = cid, _name: str = t.name,  # type: ignore[misc]
                    _ps: bool = t.per_sample) -> None:
