@@ -207,19 +207,35 @@ def test_measurements_outlive_the_plant_until_the_recorder_has_them(tmp_path: Pa
     assert all(v == list(range(n)) for v in have.values())
 
 
+# The subscriber takes its backlog in batches (raw bytes, the queue drained per wake-up, one executor):
+# rclpy.spin_once(node) per message (it adds and removes the node each call) took 3000 messages in
+# more than SHUTDOWN_ACK_S on a slow host (session 15 CI: 2162 received), which is the test's own
+# speed, not what it checks.
 _SUBSCRIBER = """
 import os, signal, sys, rclpy
+from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import JointState
 from sea_control.contract import qos_profile
+from sea_control.nodes.cdr import stamp_of
 rclpy.init(domain_id=int(os.environ["ROS_DOMAIN_ID"]))
 node = rclpy.create_node("plant_sim")
 got = set()
-node.create_subscription(JointState, "/osl/motor_command", lambda m: got.add(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec), qos_profile("/osl/motor_command"))
+def cb(data):
+    got.add(stamp_of(data))
+    while True:
+        with sub.handle:
+            more = sub.handle.take_message(sub.msg_type, sub.raw)
+        if more is None:
+            return
+        got.add(stamp_of(more[0]))
+sub = node.create_subscription(JointState, "/osl/motor_command", cb, qos_profile("/osl/motor_command"), raw=True)
+ex = SingleThreadedExecutor()
+ex.add_node(node)
 stop = []
 signal.signal(signal.SIGINT, lambda *a: stop.append(1))
 print("ready", flush=True)
 while not stop:
-    rclpy.spin_once(node, timeout_sec=0.05)
+    ex.spin_once(timeout_sec=0.05)
 print("received", len(got), flush=True)
 """
 
