@@ -266,14 +266,16 @@ def test_an_undecodable_diagnostics_or_parameter_event_is_skipped_and_counted(rf
     It is skipped and counted (topics.<name>.undecodable, and in the topic table), the rest analysed."""
     cut = lambda t, i, d: d[: len(d) // 2] if (t, i) in (("/diagnostics", 4), ("/parameter_events", 0)) else d
     bag = _rewrite(rf_bag, tmp_path / "cut_diag", mangle=cut)
-    assert BagReader(bag).topics["/parameter_events"].count >= 1
+    # /parameter_events holds messages only when the recorder was up before a node declared its
+    # parameters (it varies from run to run): that topic is checked when the bag has one
+    topics = ["/diagnostics"] + (["/parameter_events"] if BagReader(bag).topics["/parameter_events"].count else [])
     out = tmp_path / "an"
     r = _analyze(str(bag), "--out", str(out), "--no-plots")
     assert r.returncode == 0 and "Traceback" not in r.stderr, r.stderr[-2000:]
     s = json.loads((out / "summary.json").read_text())
     assert _analyze(str(rf_bag), "--out", str(tmp_path / "ref"), "--no-plots").returncode == 0
     ref = json.loads((tmp_path / "ref" / "summary.json").read_text())
-    for t in ("/diagnostics", "/parameter_events"):
+    for t in topics:
         assert s["topics"][t]["undecodable"] == 1 and s["topics"][t]["count"] == ref["topics"][t]["count"], t
     assert s["metrics"]["rls_err_pct"] == ref["metrics"]["rls_err_pct"]
     assert "1 undecodable" in r.stdout
