@@ -163,6 +163,7 @@ def replay(bag: str, out: str, nodes: List[str], config: Optional[str], sets: Ma
         raise ParamError(f"--config {config}: section {unknown[0]!r} is not a sea_control node or experiment section{hint}: "
                          f"expected one of {', '.join(nodes)} (replayed) or /**; the bag's nodes: {', '.join(sorted(P))}")
     runners = []
+    realtime = any(P.get(n, {}).get("mode") == "realtime" for n in nodes)
     for n in [x for x in ORDER if x in nodes]:
         if n not in P:
             raise BagError(f"the bag has no recorded parameters of {n}: cannot replay it (recorded: {', '.join(sorted(P))}); "
@@ -231,8 +232,7 @@ def replay(bag: str, out: str, nodes: List[str], config: Optional[str], sets: Ma
     return {"bag": out, "nodes": [r.name for r in runners], "samples": len(ks),
             "samples_written": {n: len(v) for n, v in written.items()},
             "samples_not_recomputed": {n: len(set(ks) - set(replayed[n])) for n in topics},
-            "mode": "realtime (--allow-realtime: not a reproduction)" if any(P[r.name].get("mode") == "realtime"
-                                                                           for r in runners) else "lockstep",
+            "mode": "realtime (--allow-realtime: not a reproduction)" if realtime else "lockstep",
             "changes": json.loads(w.custom_data["sea_control.replay"])["changes"],
             "source_recovery": reader.recovery.describe()}
 
