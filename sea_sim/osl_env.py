@@ -12,7 +12,13 @@ Two modes:
   (3 theta_cmd - 4 theta_k + theta_{k-1}) / (2 T_s) (the secant on the first
   step). The velocity is continuous across samples. Pass the rate when it is
   known: the backward difference still lags, and the FSF predictor, which
-  extrapolates phi_j from phi_j and phi_j', is sensitive to that.
+  extrapolates phi_j from phi_j and phi_j', is sensitive to that. The
+  experiments (``osl_frequency_response``, ``osl_walking_perturbation``,
+  ``osl_dob_walking_limit``) and the node graph's ``/osl/environment_command``
+  give the position only, as a position-controlled environment motor receives
+  its set-points, so their results (the README's Table III block) include that
+  lag; ``freq_id.wavelet_rate`` gives the wavelets' exact rate for a caller who
+  wants the other choice.
 - ``"motor"``: the same Hermite reference tracked by a critically damped
   position servo of bandwidth ``bandwidth_hz`` (with the reference's
   acceleration as feedforward), with the acceleration and the speed clipped at the environment motor's limits (joint frame).

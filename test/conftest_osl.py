@@ -1,10 +1,13 @@
-"""Helper for the OSL stability tests: the linear loop with a DOB, simulated after a theta_j bump.
-
-Imported by test_dob_stability.py and test_osl_inductance.py.
+"""Helpers for the OSL tests: the linear loop with a DOB, simulated after a theta_j bump
+(test_dob_stability.py, test_osl_inductance.py), and an experiment refused up front
+(test_osl_experiments.py, test_osl_dob_walking_limit.py).
 """
 from __future__ import annotations
 
-from typing import Any, Mapping, Optional, Tuple
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any, List, Mapping, Optional, Tuple
 
 import numpy as np
 
@@ -33,3 +36,15 @@ def linear_loop_run(d: int, f_q: float, variant: str, predictor: bool, t_end: fl
     V = np.abs(r["V_cmd"])
     decay = V[-100:].max() / max(V[:300].max(), 1e-12)
     return rho, bool(r["diverged"]) or V.max() > 100.0, decay, V.max()
+
+
+def assert_refused_up_front(experiment: str, sets: List[str], reason: str, out: Path, timeout: float = 300.0) -> None:
+    """``sea_experiment EXPERIMENT --set ...`` exits non-zero with one line holding ``reason``, no
+    traceback and no summary."""
+    repo = Path(__file__).resolve().parents[1]
+    args = [a for x in sets for a in ("--set", x)]
+    r = subprocess.run([sys.executable, "-m", "sea_control.experiments.cli", experiment, *args, "--out", str(out)],
+                       cwd=repo, capture_output=True, text=True, timeout=timeout)
+    assert r.returncode != 0 and reason in r.stderr, r.stderr
+    assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert not (out / "summary.json").exists()

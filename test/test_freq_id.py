@@ -96,11 +96,17 @@ def test_every_grid_holds_the_table3_band_edges():
 
 def test_impedance_rmse_zero_for_ideal_and_positive_for_off():
     t = np.arange(0.0, 1.2, 1 / 450)
-    dth = np.radians(5) * np.sin(np.pi * np.clip(t / 0.3, 0, 1)) ** 2
+    A, Tp = np.radians(5), 0.3
+    dth = A * np.sin(np.pi * np.clip(t / Tp, 0, 1)) ** 2
+    dth_dot = np.where(t < Tp, A * np.pi / Tp * np.sin(2 * np.pi * t / Tp), 0.0)   # analytic, not the code's np.gradient
     Ks, Kk, Bk = 191.0, 50.0, 1.59
-    tau_ideal = Kk * dth + Bk * np.gradient(dth, t)
+    tau_ideal = Kk * dth + Bk * dth_dot
     z = np.zeros_like(t)
-    assert impedance_rmse(t, tau_ideal / Ks, z, dth, z, Ks, Kk, Bk)["impedance_rmse_nm"] < 1e-12
+    # the differentiation error of a 450 Hz sampled derivative: a few 1e-4 N m
+    assert impedance_rmse(t, tau_ideal / Ks, z, dth, z, Ks, Kk, Bk)["impedance_rmse_nm"] < 5e-3
+    # a damping term of the wrong sign (or a derivative misaligned by one sample) is seen
+    assert impedance_rmse(t, (Kk * dth - Bk * dth_dot) / Ks, z, dth, z, Ks, Kk, Bk)["impedance_rmse_nm"] > 0.1
+    assert impedance_rmse(t, (Kk * dth + Bk * np.roll(dth_dot, 1)) / Ks, z, dth, z, Ks, Kk, Bk)["impedance_rmse_nm"] > 5e-3
     r = impedance_rmse(t, 1.2 * tau_ideal / Ks, z, dth, z, Ks, Kk, Bk)
-    assert r["impedance_rmse_nm"] == pytest.approx(0.2 * np.sqrt(np.mean(tau_ideal**2)))
+    assert r["impedance_rmse_nm"] == pytest.approx(0.2 * np.sqrt(np.mean(tau_ideal**2)), rel=5e-3)
     assert tracking_rmse(np.radians([1.0, -1.0]), [0, 0], [0, 0], [0, 0])["angle_tracking_rmse_deg"] == pytest.approx(1.0)

@@ -88,3 +88,16 @@ def test_windup_is_triggered_by_the_driver_clipping() -> None:
     off = _sweep("walking", [0.7], [6.0], {"v_supply": 42.0, "enable.saturation": False})["by_zeta"]["0.7"]["rows"][0]
     assert on["spectral_radius"] < 0.98 and on["unstable"] and on["clamp_frac"] > 0.02
     assert not off["unstable"] and off["clamp_frac"] == 0.0
+
+
+@pytest.mark.parametrize("sets, reason", [
+    (["experiment.band_lo_hz=100", "experiment.band_hi_hz=50"],
+     "experiment.band_lo_hz = 100 Hz, band_hi_hz = 50 Hz: expected band_lo_hz < band_hi_hz"),
+    (["experiment.band_hi_hz=210"], "experiment.band_hi_hz = 210 Hz is above 0.45 of the sample rate (202.5 Hz"),
+])
+def test_a_band_that_cannot_be_filtered_is_refused_before_simulating(tmp_path, sets, reason) -> None:
+    """lo >= hi was scipy's "Wn[0] must be less than Wn[1]" traceback after 54 s of simulation; hi above
+    0.45 f_s was clipped silently. Refused up front, one line, no summary."""
+    from conftest_osl import assert_refused_up_front
+
+    assert_refused_up_front("osl_dob_walking_limit", sets, reason, tmp_path / "o", timeout=120)

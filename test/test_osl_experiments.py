@@ -6,6 +6,8 @@ here fewer frequencies and repetitions keep each check meaningful and the file <
 import math
 import subprocess
 import sys
+from pathlib import Path
+from typing import List
 
 import numpy as np
 import pytest
@@ -274,3 +276,19 @@ def test_a_driver_deadband_stands_in_for_the_friction_and_is_no_more_plausible()
     assert cells[0.0]["0.5"]["magnitude_rmspe_pct"] < 3.0
     assert cells[8.0]["0.5"]["magnitude_rmspe_pct"] == pytest.approx(paper, abs=2.0)
     assert cells[8.0]["0.5-50"]["magnitude_rmspe_pct"] < fr.PAPER["dob_off"]["0.5-50"]["magnitude_rmspe_pct"] - 10.0
+
+
+@pytest.mark.parametrize("sets, reason", [
+    (["experiment.strides=2"], "experiment.fade_in_s = 0.6 s reaches into stride 0, the unperturbed stride (34) compares "
+                               "(it starts at 0 s): expected experiment.strides >= 4 with this fade-in"),
+    (["experiment.fade_in_s=3.0"], "experiment.fade_in_s = 3 s reaches into stride 2"),
+    (["gait_trajectory.pulse.enable=false"], "gait_trajectory.pulse.enable = false or pulse.amplitude_deg = 0: the walking "
+                                             "test measures the impedance by a perturbation"),
+    (["gait_trajectory.pulse.amplitude_deg=0"], "pulse.amplitude_deg = 0"),
+])
+def test_walking_settings_that_measure_no_impedance_are_refused(tmp_path: Path, sets: List[str], reason: str):
+    """strides = 2 compared the faded-in stride 0 (11.4 Nm for 0.75); no pulse gave 0.003 Nm beside the
+    paper's 4.17: refused before simulating, one line, no summary."""
+    from conftest_osl import assert_refused_up_front
+
+    assert_refused_up_front("osl_walking_perturbation", sets, reason, tmp_path / "o")

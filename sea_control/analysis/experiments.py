@@ -144,8 +144,8 @@ def osl_walking_perturbation(sig: Mapping[str, Any], P: Mapping[str, Mapping[str
     ``desired_trajectory`` and ``walking_metrics``, the functions ``walking_run`` uses.
     """
     from sea_control.core.gait import gait_table
-    from sea_control.experiments.osl_walking_perturbation import (compared_strides, desired_trajectory, walking_gait,
-                                                                  walking_metrics)
+    from sea_control.experiments.osl_walking_perturbation import (compared_strides, desired_trajectory, metric_problems,
+                                                                  walking_gait, walking_metrics)
 
     g = _section(P, "gait_trajectory", "the gait trajectory")
     fsf = _section(P, "fsf_controller", "K_k and B_k")
@@ -170,9 +170,19 @@ def osl_walking_perturbation(sig: Mapping[str, Any], P: Mapping[str, Mapping[str
     th, _, tau, _, pulse = desired_trajectory(gait, tk, g["fade_in_s"])
     metrics: Dict[str, Any] = walking_metrics(tk, s["theta_j"], s["theta_a"], s["tau_s"], th, tau, n_str, gp,
                                               K_s, fsf["K_k"], fsf["B_k"], str(g.get("rmse_window", "stride")))
+    caveats = []
     if n_str < int(g["strides"]):   # a bag cut short: the pair it still holds (may be the start-up transient)
-        metrics["caveats"] = [f"the bag holds {n_str} of the run's {int(g['strides'])} strides: strides "
-                              f"{metrics['strides_used']} compared, not the run's {list(compared_strides(int(g['strides'])))}"]
+        caveats.append(f"the bag holds {n_str} of the run's {int(g['strides'])} strides: strides "
+                       f"{metrics['strides_used']} compared, not the run's {list(compared_strides(int(g['strides'])))}")
+    # settings (or a cut bag) under which (34)-(37) do not measure the impedance: said, and with no
+    # perturbation at all the impedance figures are not reported
+    problems = metric_problems(n_str, float(g["fade_in_s"]), gp, section="gait_trajectory")
+    caveats += [f"not an impedance measurement: {r}" for r in problems]
+    if any("pulse.enable" in r for r in problems):
+        for key in [k for k in metrics if k.startswith("impedance_rmse") or k.startswith("peak_d_tau")]:
+            metrics[key] = None
+    if caveats:
+        metrics["caveats"] = caveats
     series = {"time": {"t": tk, "theta_j": s["theta_j"], "tau_s": s["tau_s"], "theta_ref": th, "tau_ref": tau,
                        "perturbation": pulse}}
     return metrics, series

@@ -87,8 +87,10 @@ class ModelInversionFF:
         V_a, V_j : ndarray (n,)
             V[k] is to be *held over [t_k, t_{k+1})*; with a loop latency of d
             samples issue V[k + d] at sample k. Chained pairs from (16), starting
-            at y_0 (the plant must start in the state C^{-1} y_0); the last sample
-            repeats the one before it when n is odd.
+            at y_0 (the plant must start in the state C^{-1} y_0); after the last
+            whole pair the command is held: the last sample repeats the one before it
+            when n is odd, the last two do when n is even (y_{n-1} is then not met
+            exactly; pad the reference by a few samples).
         """
         Y = np.column_stack([np.asarray(a, dtype=float) for a in (tau_s, tau_s_dot, theta_j, theta_j_dot)])
         n = Y.shape[0]

@@ -179,7 +179,9 @@ def wavelet_signal(t: float, schedule: Sequence[Wavelet], amplitude: float = 0.1
 
 
 def wavelet_rate(t: float, schedule: Sequence[Wavelet], amplitude: float = 0.1, taper_cycles: float = 1.0) -> float:
-    """Time derivative of :func:`wavelet_signal` [rad/s] (the environment motor's commanded rate).
+    """Time derivative of :func:`wavelet_signal` [rad/s] (a commanded rate for the environment motor).
+
+    The experiments do not pass it (they command positions only; see :mod:`sea_sim.osl_env`).
 
     >>> s = [Wavelet(1.0, 0.0, 4.0)]
     >>> round(wavelet_rate(2.0, s), 6), round(2 * np.pi * 0.1, 6)

@@ -114,8 +114,16 @@ def design_fsf(K_k: float, B_k: float, p: OSLParams, p2_hz: float = 50.0, limit_
     ------
     FSFDesignError
         Non-positive targets, a pole or zero above ``limit_hz`` (named, with its
-        frequency), zeros not between the poles, or a closed loop (24) that is
-        not stable.
+        frequency), or zeros not between the poles.
+
+    Notes
+    -----
+    The continuous loop is stable by construction once p1, p2, w_z > 0: (24)'s denominator is
+    J^ (s + p1)(s + p2) (the free joint's admittance poles) and, with theta_j imposed by the
+    environment motor, the knee's own poles are the roots of (24)'s numerator, J^ (s + w_z)^2.
+    What can be unstable is the sampled loop with its latency: :func:`discrete_loop_poles`, which
+    ``FSFController`` checks. (Until session 16 a check of the denominator's roots stood here: it
+    could not fail, and it named the wrong poles.)
     """
     for name, v in (("K_k", K_k), ("B_k", B_k), ("p2_hz", p2_hz), ("limit_hz", limit_hz)):
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
@@ -139,10 +147,6 @@ def design_fsf(K_k: float, B_k: float, p: OSLParams, p2_hz: float = 50.0, limit_
     K2 = Jh * K2_t - K1 - p.K_s                            # (27), errata: K1 not K~1
     B1 = Jh * B1_t - bh                                    # (27)
     B2 = Jh * B2_t - B1 - bh                               # (27)
-    den = np.array([Jh, bh + B1, K1])                      # (24) denominator: closed-loop poles
-    poles = np.roots(den)
-    if np.any(poles.real >= 0) or K1 <= 0:
-        raise FSFDesignError(f"FSF design: closed loop (24) unstable, poles {poles} rad/s")
     return FSFDesign(K1, K2, B1, B2, K1_t, B1_t, K2_t, B2_t, p1, p2, w_z, p.K_s)
 
 

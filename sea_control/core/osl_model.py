@@ -192,6 +192,9 @@ def testbed_ss(p: OSLParams, p_env: OSLParams | None = None) -> Tuple[Array, Arr
     return A, B, C
 
 
+testbed_ss.__test__ = False  # type: ignore[attr-defined]  # a model, not a test: pytest --doctest-modules collects test* names
+
+
 def knee_ss(p: OSLParams) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The knee-motor rows of (7)-(8) with phi_j as an input: x_a' = A_c x_a + B_c V_a + E_c phi_j.
 

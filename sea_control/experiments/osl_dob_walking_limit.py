@@ -124,9 +124,21 @@ def _configs(params: Mapping[str, Mapping[str, Any]], plant_changes: Mapping[str
     return {"dob_off": cfgs["dob_off"], "dob_paper": cfgs["dob_paper"]}
 
 
+def _band_problem(ex: Mapping[str, Any], T_s: float) -> Optional[str]:
+    """Why the oscillation band [band_lo_hz, band_hi_hz] cannot be used at the sample time ``T_s``, or None
+    (it was a scipy traceback after the first sweep; a band edge above 0.45 f_s was clipped silently)."""
+    lo, hi, top = float(ex["band_lo_hz"]), float(ex["band_hi_hz"]), 0.45 / T_s
+    if not lo < hi:
+        return f"experiment.band_lo_hz = {lo:g} Hz, band_hi_hz = {hi:g} Hz: expected band_lo_hz < band_hi_hz"
+    if hi > top:
+        return (f"experiment.band_hi_hz = {hi:g} Hz is above 0.45 of the sample rate ({top:g} Hz at T_s = {T_s:g} s): "
+                f"expected band_hi_hz <= {top:g} Hz")
+    return None
+
+
 def _band_rms(x: np.ndarray, lo: float, hi: float, fs: float) -> Tuple[float, float]:
-    """(RMS [unit of x], peak frequency [Hz]) of x band-passed to [lo, hi] (4th-order Butterworth, zero phase)."""
-    hi = min(hi, 0.45 * fs)
+    """(RMS [unit of x], peak frequency [Hz]) of x band-passed to [lo, hi] (4th-order Butterworth, zero phase;
+    :func:`_band_problem` holds lo < hi <= 0.45 fs)."""
     b, a = signal.butter(4, [lo, hi], btype="band", fs=fs)
     y = signal.filtfilt(b, a, x) if len(x) > 3 * max(len(a), len(b)) else np.zeros_like(x)
     spec = np.abs(np.fft.rfft(y * np.hanning(len(y))))
@@ -274,6 +286,9 @@ def run(params: Mapping[str, Mapping[str, Any]], seed: int = 0) -> Dict[str, Any
     bad = [t for t in ex["tests"] if t not in TESTS] + [a for a in ex["ablations"] + ex["fr_ablations"] if a not in ABLATIONS]
     if bad:
         raise ParamError(f"experiment.tests/ablations: unknown {bad}: expected tests from {TESTS}, ablations from {tuple(ABLATIONS)}")
+    band = _band_problem(ex, float(params["plant_sim"]["nominal.T_s"]))
+    if band:
+        raise ParamError(band)
     m: Dict[str, Any] = {"latency_samples": int(params["plant_sim"]["latency_samples"]),
                          "v_supply": float(params["plant_sim"]["v_supply"]), "tests": {}, "ablations": {}, "fr_ablations": {}, "supply": {}}
     for test in ex["tests"]:

@@ -16,7 +16,7 @@ encoders: tau_s = K_s (phi_j - phi_a) / N, theta_j = phi_j / N.
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Dict, Mapping, Optional, Tuple
 
 import numpy as np
@@ -48,6 +48,7 @@ class OSLLoop:
     plant: OSLTestbed
     fsf: FSFController
     dob: DisturbanceObserver
+    _ran: bool = field(default=False, init=False, repr=False)
 
     @classmethod
     def build(cls, params: Mapping[str, Mapping[str, Any]], seed: int = 0, check: bool = True) -> "OSLLoop":
@@ -75,14 +76,19 @@ class OSLLoop:
                               self._b_extra(), where="dob")
 
     def reset(self) -> None:
+        """Plant, FSF and DOB back to their state after :meth:`build` (a following run is bit-identical to a fresh loop's)."""
         self.plant.reset()
         self.fsf.reset()
         self.dob.reset()
+        self._ran = False
 
     def run(self, t_end: float, theta_j_fn: Callable[[float], float], reference: Optional[Reference] = None,
             diverge_rad: float = 500.0, dob_in_prediction: bool = False,
             theta_j_dot_fn: Optional[Callable[[float], float]] = None) -> Dict[str, Array]:
         """Simulate [0, t_end) and return the sampled signals.
+
+        Once per :meth:`reset`: a second call raises RuntimeError (its time base would restart
+        at 0 while the plant, FIFO, DOB and predictor went on from the first run's end).
 
         Parameters
         ----------
@@ -113,6 +119,9 @@ class OSLLoop:
             t, theta_j, tau_s (measured, from the encoders), theta_a, V_cmd, V_hat,
             tau_s_true, theta_j_true; and scalar ``diverged`` (0/1).
         """
+        if self._ran:
+            raise RuntimeError("OSLLoop.run: this loop has run already: call reset() first (or build a new loop)")
+        self._ran = True
         plant, fsf, dob = self.plant, self.fsf, self.dob
         T = plant.T_s
         n = int(round(t_end / T))

@@ -15,13 +15,17 @@ those of ``dob_on``; every configuration is under ``per_config``.
 References (joint frame): theta_j,des = nominal gait angle, tau_s,des = knee
 moment, so theta_a,des = theta_j,des - tau_s,des / K_s (3); the FSF acts on
 measured minus desired (23, errata). The run starts at rest: the reference is
-faded in over ``fade_in_s``, and strides before ``first_compared_stride`` are
-not evaluated.
+faded in over ``fade_in_s``; (34) compares the last unperturbed/perturbed stride
+pair (:func:`compared_strides`), and :func:`metric_problems` refuses settings under
+which that pair would not measure the impedance (the fade-in reaching into the
+unperturbed stride, or no perturbation at all). (Until session 16 this docstring
+named a ``first_compared_stride`` parameter that never existed; ``strides = 2``
+compared the faded-in stride 0: 11.4 Nm for 0.75.)
 """
 from __future__ import annotations
 
 import math
-from typing import Any, Dict, Mapping, Tuple
+from typing import Any, Dict, List, Mapping, Tuple
 
 import numpy as np
 
@@ -107,6 +111,38 @@ def compared_strides(strides: int) -> Tuple[int, int]:
     if strides < 2:
         raise ValueError(f"the walking test needs at least 2 strides (one unperturbed, one perturbed), got {strides}")
     return (strides - 2, strides - 1) if (strides - 1) % 2 == 1 else (strides - 3, strides - 2)
+
+
+def metric_problems(strides: int, fade_in_s: float, gait_params: Mapping[str, Any],
+                    section: str = "experiment") -> List[str]:
+    """Why (34)-(37) on these settings would not measure the impedance (one reason each), or ``[]``.
+
+    ``section`` holds ``strides`` and ``fade_in_s`` (``experiment`` offline, ``gait_trajectory``
+    in the node graph).
+
+    - no perturbation (``pulse.enable`` false or ``pulse.amplitude_deg`` 0): (37) would compare two
+      unperturbed strides (0.003 Nm, printed beside the paper's 4.17);
+    - the fade-in from rest reaching into the compared unperturbed stride: (34) would take the fade
+      for the perturbation's effect (``strides`` = 2 compares stride 0: 11.4 Nm instead of 0.75).
+
+    >>> g = {"stride_period_s": 1.2, "pulse.enable": True, "pulse.amplitude_deg": 5.0}
+    >>> metric_problems(4, 0.6, g)
+    []
+    >>> metric_problems(2, 0.6, g)[0][:70]
+    'experiment.fade_in_s = 0.6 s reaches into stride 0, the unperturbed st'
+    """
+    out: List[str] = []
+    if not bool(gait_params.get("pulse.enable", True)) or float(gait_params.get("pulse.amplitude_deg", 1.0)) == 0.0:
+        out.append("gait_trajectory.pulse.enable = false or pulse.amplitude_deg = 0: the walking test measures the "
+                   "impedance by a perturbation (34)-(37); expected pulse.enable true and a non-zero amplitude")
+    Tst = float(gait_params["stride_period_s"])
+    iu, _ = compared_strides(int(strides))
+    if fade_in_s > iu * Tst + 1e-12:
+        need = next(n for n in range(2, 10 ** 6) if compared_strides(n)[0] * Tst + 1e-12 >= fade_in_s)
+        out.append(f"{section}.fade_in_s = {fade_in_s:g} s reaches into stride {iu}, the unperturbed stride (34) "
+                   f"compares (it starts at {iu * Tst:g} s): expected {section}.strides >= {need} with this fade-in, "
+                   f"or fade_in_s <= {iu * Tst:g} s")
+    return out
 
 
 def walking_metrics(t: np.ndarray, theta_j: np.ndarray, theta_a: np.ndarray, tau_s: np.ndarray,
@@ -214,6 +250,10 @@ def run(params: Mapping[str, Mapping[str, Any]], seed: int = 0) -> Dict[str, Any
     """Metrics (see module docstring); ParamError for a predicted-unstable DOB, before simulating."""
     cfgs = configurations(params)
     record_effective(params, cfgs)                      # summary.json: the values the run uses
+    bad = metric_problems(int(params["experiment"]["strides"]), float(params["experiment"]["fade_in_s"]),
+                          params["gait_trajectory"])
+    if bad:
+        raise ParamError("; ".join(bad))
     for cfg in cfgs.values():
         OSLLoop.build(cfg, seed=seed, check=True)
     per = {name: walking_run(cfg, seed=seed, check=False) for name, cfg in cfgs.items()}
