@@ -18,6 +18,7 @@ Examples
 """
 from __future__ import annotations
 
+import math
 import os
 
 from dataclasses import asdict, dataclass, field, replace
@@ -59,6 +60,9 @@ class ParamSpec:
         True if unsafe to change while running (ROS descriptor ``read_only``).
     min_exclusive, max_exclusive : bool
         Make the corresponding bound strict (e.g. forgetting factor in (0, 1]).
+    step : float, optional
+        Allowed values are ``min + k * step`` (ROS descriptor range ``step``; needs ``min``), e.g.
+        ``min=-1, max=1, step=2`` allows only -1 and +1.
     """
 
     name: str
@@ -71,6 +75,11 @@ class ParamSpec:
     read_only: bool = False
     min_exclusive: bool = False
     max_exclusive: bool = False
+    step: Optional[float] = None
+
+    def __post_init__(self) -> None:
+        if self.step is not None and (self.min is None or self.max is None or not self.step > 0):
+            raise ValueError(f"parameter {self.name}: a step needs both bounds and step > 0")
 
     @property
     def type(self) -> type:
@@ -139,12 +148,32 @@ class ParamSpec:
             hi_bad = self.max is not None and (v >= self.max if self.max_exclusive else v > self.max)
             if lo_bad or hi_bad:
                 return f"{full} = {v!r} is out of range: expected {self.range_text()}"
+            if self.step is not None and not self._on_step(v):
+                return f"{full} = {v!r} is not allowed: expected {self.range_text()}"
         return None
+
+    def _on_step(self, v: float) -> bool:
+        assert self.step is not None and self.min is not None
+        k = round((v - self.min) / self.step)
+        return math.isclose(self.min + k * self.step, v, rel_tol=1e-6, abs_tol=1e-12)
+
+    def _allowed_steps(self) -> Optional[List[float]]:
+        """The allowed values of a stepped parameter when there are at most 5 of them."""
+        if self.step is None or self.min is None or self.max is None:
+            return None
+        n = int(math.floor((self.max - self.min) / self.step + 1e-9)) + 1
+        return [self.min + k * self.step for k in range(n)] if n <= 5 else None
 
     def _unit_suffix(self) -> str:
         return f" {self.units}" if self.units else ""
 
     def range_text(self) -> str:
+        allowed = self._allowed_steps()
+        if allowed is not None:
+            return f"{self.name} in {{{', '.join(f'{a:g}' for a in allowed)}}}{self._unit_suffix()}"
+        if self.step is not None:
+            return (f"{self.min:g} <= {self.name} <= {self.max:g}{self._unit_suffix()}, "
+                    f"in steps of {self.step:g} from {self.min:g}")
         lo = "" if self.min is None else f"{self.min:g} {'<' if self.min_exclusive else '<='} "
         hi = "" if self.max is None else f" {'<' if self.max_exclusive else '<='} {self.max:g}"
         return f"{lo}{self.name}{hi}{self._unit_suffix()}"
@@ -203,8 +232,9 @@ class ParamTable:
             return reasons
         for check in self.checks:
             r = check(values)
-            if r:
-                reasons.append(f"{self.section}: {check.__name__}: {r}")
+            if r:   # a public check's name says what it checks; a private one's (_q_dc_applies) is noise
+                name = getattr(check, "__name__", "_")
+                reasons.append(f"{self.section}: {name}: {r}" if name[:1] not in ("_", "<") else f"{self.section}: {r}")
         return reasons
 
     def resolve(self, overrides: Optional[Mapping[str, Any]] = None, base: Optional[Mapping[str, Any]] = None) -> Dict[str, Value]:
@@ -290,8 +320,13 @@ def load_params_file(path: Union[str, Path]) -> Dict[str, Dict[str, Any]]:
         raise ParamError(f"params file {path} is not readable (permission denied)") from None
     except UnicodeDecodeError as e:
         raise ParamError(f"params file {path} is not UTF-8 text (byte {e.start}): expected a YAML file") from None
-    except yaml.YAMLError as e:
-        raise ParamError(f"params file {path} is not valid YAML: {e}") from None
+    except yaml.YAMLError as e:   # one line: where, and PyYAML's problem (its text spans several lines)
+        mark = getattr(e, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        what = getattr(e, "problem", None) or " ".join(str(e).split())
+        ctx = getattr(e, "context", None)
+        raise ParamError(f"params file {path} is not valid YAML{where}: {what}" + (f" ({ctx})" if ctx else "")
+                         + ": expected a ROS 2 params file (node: {ros__parameters: {...}})") from None
     if not isinstance(doc, Mapping):
         raise ParamError(f"params file {path}: expected a mapping of node names to {{ros__parameters: ...}}")
     out: Dict[str, Dict[str, Any]] = {}

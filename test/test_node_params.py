@@ -262,3 +262,171 @@ def test_gait_realtime_stamp_off_the_grid_is_a_compute_error(make_node: Callable
     assert node.samples_done == 0
     node._on_msg(0, c.encode(y, 3 * TS_OSL_NS))
     assert node.samples_done == 1 and node.faults.counts["compute_error"] == 1
+
+
+# ---- impedance_controller: a parameter with two allowed values -----------------------------------
+def test_contact_sign_descriptor_allows_only_plus_and_minus_one(make_node: Callable[..., Any]):
+    """impedance.contact_sign is +1 or -1: the descriptor says so (range [-1, 1], step 2, which
+    ``ros2 param describe`` shows and rclpy enforces), and 0 or 0.5 is refused with that reason."""
+    from sea_control.nodes.impedance_controller import ImpedanceNode
+
+    node = make_node(ImpedanceNode, *RFSEA_PARAMS)
+    d = node.describe_parameter("impedance.contact_sign")
+    (rng,) = d.floating_point_range
+    assert (rng.from_value, rng.to_value, rng.step) == (-1.0, 1.0, 2.0), rng
+    assert "impedance.contact_sign in {-1, 1}" in d.description, d.description
+    for bad in (0.0, 0.5):
+        r = _set(node, "impedance.contact_sign", bad)
+        assert not r.successful, bad
+        assert r.reason == f"impedance_controller.impedance.contact_sign = {bad!r} is not allowed: expected impedance.contact_sign in {{-1, 1}}", r.reason
+        assert node.model.cfg.contact_sign == -1.0
+    r = _set(node, "impedance.contact_sign", 1.0)
+    assert r.successful, r.reason
+    assert node.model.cfg.contact_sign == 1.0
+
+
+# ---- every node: the caller reads the table's reason, not rclpy's generic one --------------------
+def test_a_refused_change_answers_the_caller_with_what_and_why(make_node: Callable[..., Any]):
+    """Read-only, wrong type (an integer for a double, as ``ros2 param set /fsf_controller K_k 5``
+    sends it), unset and out of range: the SetParametersResult carries the node's reason (rclpy's own
+    would be "Trying to set a read-only parameter", "Wrong parameter type, expected 'Type.DOUBLE' got
+    'Type.INTEGER'", "Parameter K_k out of range Min: ..."); each refusal is counted once and
+    changes nothing."""
+    from rclpy.parameter import Parameter
+    from sea_control.nodes.fsf_controller import FSFNode
+
+    node = make_node(FSFNode, *OSL_PARAMS)
+    K_k = node.values["K_k"]
+    cases = [("latency_samples", 2, "fsf_controller.latency_samples is read-only: gait_trajectory leads its references"),
+             ("K_k", True, "fsf_controller.K_k = True has the wrong type: expected a double, got a bool (true or false)"),
+             ("K_k", "stiff", "fsf_controller.K_k = 'stiff' has the wrong type: expected a double, got a string"),
+             ("K_k", -5.0, "fsf_controller.K_k = -5.0 is out of range: expected 0 < K_k <= 10000 N m/rad")]
+    for i, (name, value, reason) in enumerate(cases, 1):
+        r = _set(node, name, value)
+        assert not r.successful and r.reason.startswith(reason), (name, value, r.reason)
+        assert _refusal(node) == r.reason
+        assert node.faults.counts["rejected_parameter"] == i
+    r = node.set_parameters_atomically([Parameter("K_k", Parameter.Type.NOT_SET)])
+    assert not r.successful and r.reason == "fsf_controller.K_k cannot be unset: expected a value (a double)", r.reason
+    assert node.faults.counts["rejected_parameter"] == 5
+    assert node.values["K_k"] == K_k and node.get_parameter("K_k").value == K_k
+    r = _set(node, "K_k", 0.9 * K_k)
+    assert r.successful, r.reason
+    assert node.get_parameter("K_k").value == pytest.approx(0.9 * K_k)
+    # an integer for a double (what `ros2 param set /fsf_controller K_k 60` sends): taken as 60.0
+    r = _set(node, "K_k", 60)
+    assert r.successful, r.reason
+    assert node.get_parameter("K_k").value == 60.0 and isinstance(node.get_parameter("K_k").value, float)
+    assert node.core.params["K_k"] == 60.0 and node.faults.counts["rejected_parameter"] == 5
+
+
+def test_an_integer_override_of_a_double_is_taken_at_start(make_node: Callable[..., Any]):
+    """``-p K_k:=60`` failed at start: "Trying to set parameter 'K_k' to '60' of type 'INTEGER', expecting
+    type 'DOUBLE'" (rclpy). Taken as 60.0; an integer for an integer parameter stays one."""
+    from sea_control.nodes.fsf_controller import FSFNode
+
+    node = make_node(FSFNode, "-p", "K_k:=60", "-p", "predictor.env_window:=16")
+    assert node.get_parameter("K_k").value == 60.0 and node.values["K_k"] == 60.0
+    assert node.get_parameter("predictor.env_window").value == 16
+
+
+# ---- dob: an accepted fsf_controller change that makes the loop with the DOB unstable ------------
+def _fsf_event(**values: float) -> Any:
+    from rcl_interfaces.msg import ParameterEvent
+    from rclpy.parameter import Parameter
+
+    return ParameterEvent(node="/fsf_controller", changed_parameters=[Parameter(k, value=v).to_parameter_msg()
+                                                                      for k, v in values.items()])
+
+
+PAPER_DOB = ["-p", "variant:=paper", "-p", "q_dc:=1.0", "-p", "f_q_hz:=10.0", "-p", "zeta:=0.7", "-p", "latency_samples:=4"]
+
+
+def test_dob_switches_itself_off_when_an_fsf_change_makes_its_loop_unstable(make_node: Callable[..., Any]):
+    """fsf_controller checks its own loop only: K_k = 1, B_k = 6.3 passes it, but with the paper's
+    10 Hz / 0.7 DOB at 4 samples of latency the loop is predicted unstable. The dob, following
+    fsf_controller's parameter events, switches itself off (its ``enabled`` parameter false, an
+    ``unstable_loop`` fault, /diagnostics ERROR) and refuses to be switched on again until the FSF is
+    back; an FSF change that keeps the loop stable leaves it on."""
+    from sea_control.core.fsf import FSFController, fsf_table
+    from sea_control.nodes.dob import DOBNode
+
+    node = make_node(DOBNode, *OSL_PARAMS, *PAPER_DOB)
+    assert node.values["enabled"] and node.core._on
+    fsf = fsf_table().resolve(base={**node._fsf_values(), "K_k": 1.0, "B_k": 6.3})
+    FSFController(fsf)  # fsf_controller's own check takes it
+    node._on_param_event(_fsf_event(K_k=40.0))  # stable: nothing happens
+    assert node.values["enabled"] and node.faults.counts["unstable_loop"] == 0
+    node._on_param_event(_fsf_event(K_k=1.0, B_k=6.3))
+    assert node.faults.counts["unstable_loop"] == 1, node.faults.last
+    assert "fsf_controller K_k = 1.0, B_k = 6.3: dob: f_q_hz = 10" in node.faults.last["unstable_loop"]
+    assert "predicted unstable" in node.faults.last["unstable_loop"]
+    assert node.get_parameter("enabled").value is False and not node.values["enabled"] and not node.core._on
+    assert node.faults.level() == 2
+    r = _set(node, "enabled", True)  # checked against the FSF as it is now
+    assert not r.successful and "predicted unstable" in r.reason, r.reason
+    node._on_param_event(_fsf_event(K_k=50.0, B_k=1.59))
+    assert node.faults.counts["unstable_loop"] == 1  # off: nothing to re-check
+    r = _set(node, "enabled", True)
+    assert r.successful, r.reason
+    assert node.core._on
+
+
+def _dob_event(**values: Any) -> Any:
+    from rcl_interfaces.msg import ParameterEvent
+    from rclpy.parameter import Parameter
+
+    return ParameterEvent(node="/dob", changed_parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
+
+
+def test_fsf_controller_refuses_a_change_that_destabilises_the_running_dob(make_node: Callable[..., Any], ros_domain: int):
+    """With a dob in the graph whose settings it follows (the paper's 10 Hz / 0.7 DOB at 4 samples),
+    fsf_controller refuses K_k = 1, B_k = 6.3 (stable alone, unstable with that DOB) with the reason;
+    without a dob in the graph, or with the dob disabled, it takes it."""
+    import time
+
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.parameter import Parameter
+
+    from sea_control.nodes.fsf_controller import FSFNode
+
+    node = make_node(FSFNode, *OSL_PARAMS)
+    node._on_param_event(_dob_event(variant="paper", q_dc=1.0, f_q_hz=10.0, zeta=0.7, latency_samples=4))
+    soft = [Parameter("K_k", value=1.0), Parameter("B_k", value=6.3)]
+    back = [Parameter("K_k", value=50.0), Parameter("B_k", value=1.59)]
+    assert "dob" not in node.get_node_names()
+    r = node.set_parameters_atomically(soft)
+    assert r.successful, r.reason                       # no dob running: the FSF's own check only
+    assert node.set_parameters_atomically(back).successful
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=ros_domain)
+    dob = rclpy.create_node("dob", context=ctx)
+    try:
+        t_end = time.monotonic() + 10.0
+        while "dob" not in node.get_node_names() and time.monotonic() < t_end:
+            time.sleep(0.05)
+        assert "dob" in node.get_node_names()
+        r = node.set_parameters_atomically(soft)
+        assert not r.successful, "accepted"
+        assert r.reason.startswith("fsf_controller: K_k = 1.0, B_k = 6.3 would make the loop with the running dob "
+                                   "predicted unstable (dob: f_q_hz = 10, zeta = 0.7, variant = paper"), r.reason
+        assert node.values["K_k"] == 50.0 and node.core.params["K_k"] == 50.0
+        assert _refusal(node) == r.reason
+        node._on_param_event(_dob_event(enabled=False))
+        r = node.set_parameters_atomically(soft)
+        assert r.successful, r.reason
+    finally:
+        dob.destroy_node()
+        rclpy.shutdown(context=ctx)
+
+
+def test_a_command_line_value_wins_over_the_params_file(make_node: Callable[..., Any]):
+    """rcl lets a params file's node section win over ``-p`` (it files -p under /**):
+    ``--params-file config/osl_testbed.yaml -p K_k:=60.0`` ran with the file's 50 silently."""
+    from sea_control.nodes.fsf_controller import FSFNode
+
+    node = make_node(FSFNode, *OSL_PARAMS, "-p", "K_k:=60.0")
+    assert node.get_parameter("K_k").value == 60.0 and node.core.params["K_k"] == 60.0
+    node = make_node(FSFNode, *OSL_PARAMS)
+    assert node.get_parameter("K_k").value == 50.0     # the file's value without -p

@@ -218,5 +218,6 @@ def impedance_specs(prefix: str = "impedance.") -> List[ParamSpec]:
         ParamSpec(p + "m_ref", d.m_ref, "reference mass m_ref of (33): the target impedance is set up for it", "kg", 0.0, 1000.0),
         ParamSpec(p + "inertia_comp", True, "also compensate the load inertia Delta m r^2 theta'' (beyond (32))"),
         ParamSpec(p + "theta_ddot_lpf_hz", 5.0, "low-pass of theta'' in the inertia compensation (0 = off)", "Hz", 0.0, 1e4),
-        ParamSpec(p + "contact_sign", -1.0, "sign from actuator torque to contact torque on the arm (+1 or -1)", "", -1.0, 1.0),
+        ParamSpec(p + "contact_sign", -1.0, "sign from actuator torque to contact torque on the arm (+1 or -1)", "", -1.0, 1.0,
+                  step=2.0),
     ]

@@ -61,6 +61,11 @@ _COMMON = {s.name for s in COMMON_SPECS} | {"use_sim_time"}
 _PTYPE = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER, float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}
 _ATYPE = {bool: ParameterType.PARAMETER_BOOL_ARRAY, int: ParameterType.PARAMETER_INTEGER_ARRAY, float: ParameterType.PARAMETER_DOUBLE_ARRAY, str: ParameterType.PARAMETER_STRING_ARRAY}
 _INT64 = 2**63 - 1
+_TYPE_WORD = {ParameterType.PARAMETER_BOOL: "a bool (true or false)", ParameterType.PARAMETER_INTEGER: "an integer",
+              ParameterType.PARAMETER_DOUBLE: "a double", ParameterType.PARAMETER_STRING: "a string",
+              ParameterType.PARAMETER_BOOL_ARRAY: "a list of bools", ParameterType.PARAMETER_INTEGER_ARRAY: "a list of integers",
+              ParameterType.PARAMETER_DOUBLE_ARRAY: "a list of doubles", ParameterType.PARAMETER_STRING_ARRAY: "a list of strings",
+              ParameterType.PARAMETER_BYTE_ARRAY: "a byte array"}
 
 
 class StartupError(RuntimeError):
@@ -74,19 +79,42 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
     desc = spec.description + (f" [{spec.units}]" if spec.units else "")
     if spec.choices:
         desc += f" (one of: {', '.join(spec.choices)})"
-    if spec.min_exclusive or spec.max_exclusive:
+    if spec.min_exclusive or spec.max_exclusive or spec.step is not None:
         desc += f" (range {spec.range_text()})"
     d = ParameterDescriptor(name=spec.name, type=ptype, description=desc, read_only=spec.read_only, dynamic_typing=False)
     if spec.min is not None or spec.max is not None:
         if t is float or (t is list and spec.element_type is float):
             d.floating_point_range = [FloatingPointRange(
                 from_value=float(spec.min) if spec.min is not None else -float("inf"),
-                to_value=float(spec.max) if spec.max is not None else float("inf"), step=0.0)]
+                to_value=float(spec.max) if spec.max is not None else float("inf"),
+                step=float(spec.step or 0.0))]
         elif t is int or (t is list and spec.element_type is int):
             d.integer_range = [IntegerRange(
                 from_value=int(spec.min) if spec.min is not None else -_INT64,
-                to_value=int(spec.max) if spec.max is not None else _INT64, step=0)]
+                to_value=int(spec.max) if spec.max is not None else _INT64,
+                step=int(spec.step or 0))]
     return d
+
+
+def prefer_command_line(node: Node, argv: Sequence[str]) -> None:
+    """Make ``-p name:=value`` win over a params file's section for this node, as a user expects.
+
+    rcl files ``-p`` under ``/**`` and lets a node-specific section of a ``--params-file`` win over
+    it, whatever the order on the command line: ``fsf_controller --ros-args --params-file
+    config/osl_testbed.yaml -p K_k:=60.0`` ran with the file's K_k = 50, silently. The values are
+    the ones :func:`_ros_args_overrides` parsed (and ``check_overrides`` checked) from ``argv``.
+    """
+    from sea_control.params import ParamError
+
+    try:
+        cli = _ros_args_overrides(argv, node.get_name())["-p"]
+    except ParamError:  # reported by check_overrides
+        return
+    for name, value in cli.items():
+        try:
+            node._parameter_overrides[name] = Parameter(name, value=value)
+        except (TypeError, ValueError):  # a value rclpy cannot type (a mixed list): rcl's own override stays
+            continue
 
 
 def _ros_args_overrides(argv: Sequence[str], node_name: str) -> Dict[str, Dict[str, Any]]:
@@ -179,8 +207,11 @@ class SeaNode(Node):
         self.table = ParamTable(own.section, list(COMMON_SPECS) + list(own.specs), own.checks)
         self._argv = list(argv if argv is not None else sys.argv)
         self._check_overrides(self._argv)
+        prefer_command_line(self, self._argv)
         self.values: Dict[str, Any] = {}
         for spec in self.table.specs:
+            if spec.name in self._parameter_overrides:  # -p K_k:=60 (an integer) for a double: taken as 60.0
+                self._parameter_overrides[spec.name] = self._int_as_double(self._parameter_overrides[spec.name])
             try:
                 p = (self.get_parameter(spec.name) if self.has_parameter(spec.name)
                      else self.declare_parameter(spec.name, spec.default, descriptor(spec)))
@@ -195,8 +226,6 @@ class SeaNode(Node):
             self.configure(dict(self.values))
         except ParamError as e:
             raise StartupError(str(e)) from None
-        self._precounted = False
-        self.add_pre_set_parameters_callback(self._pre_set)
         self.add_on_set_parameters_callback(self._on_set)
         from diagnostic_msgs.msg import DiagnosticArray
 
@@ -220,8 +249,8 @@ class SeaNode(Node):
         """Called once on a clean stop, before the node is destroyed."""
 
     def read_only_reason(self, name: str) -> str:
-        """Why a runtime change of the read-only parameter ``name`` is refused (logged and counted; rclpy's
-        own answer to the caller is "Trying to set a read-only parameter"). Subclasses may say why."""
+        """Why a runtime change of the read-only parameter ``name`` is refused (the answer to the caller,
+        logged and counted). Subclasses may say why."""
         return f"{self.NODE_NAME}.{name} is read-only: set it in the params file before start"
 
     # ---- helpers -------------------------------------------------------------
@@ -265,18 +294,53 @@ class SeaNode(Node):
         except ParamError as e:
             raise StartupError(str(e)) from None
 
-    def _pre_set(self, params: List[Parameter]) -> List[Parameter]:
-        """Runs before rclpy's descriptor checks: count (and log) a rejection those would make too."""
-        reasons = [r for p in params if p.name in self.table
-                   and (r := self.table.validate_one(p.name, list(p.value) if isinstance(p.value, (list, tuple)) else p.value))]
-        ro = [p.name for p in params if p.name in self.table and self.table[p.name].read_only]
-        reasons += [self.read_only_reason(n) for n in ro]
-        self._precounted = bool(reasons)
+    def set_parameters_atomically(self, parameter_list: List[Parameter]) -> SetParametersResult:
+        """rclpy's, but an integer for a double parameter is taken (:meth:`_int_as_double`), and a change
+        that rclpy's descriptor checks would refuse (read-only, wrong type, out of range) is refused here
+        first, with the table's reason: the caller (``ros2 param set``, the
+        ``set_parameters`` services, :meth:`set_parameters`) reads what and why instead of rclpy's
+        generic "Trying to set a read-only parameter". The refusal is logged and counted
+        (``rejected_parameter``); nothing changes."""
+        parameter_list = [self._int_as_double(p) for p in parameter_list]
+        reasons = [r for p in parameter_list if p.name in self.table and (r := self._static_reason(p))]
         if reasons:
             reason = "; ".join(reasons)
             self.faults.raise_("rejected_parameter", reason)
             self.get_logger().warning(f"rejected parameter change: {reason}")
-        return params
+            return SetParametersResult(successful=False, reason=reason)
+        return super().set_parameters_atomically(parameter_list)
+
+    def set_parameters(self, parameter_list: List[Parameter]) -> List[SetParametersResult]:
+        """rclpy's (each parameter on its own), through :meth:`set_parameters_atomically`."""
+        return [self.set_parameters_atomically([p]) for p in parameter_list]
+
+    def _int_as_double(self, p: Parameter) -> Parameter:
+        """An integer (array) for one of the table's double (array) parameters, as a double (array):
+        ``ros2 param set /fsf_controller K_k 60`` and ``-p K_k:=60`` send an integer, which rclpy
+        refuses for a double ("Wrong parameter type"). The conversion is exact; anything else is left
+        to :meth:`_static_reason`."""
+        spec = self.table[p.name] if p.name in self.table else None
+        if spec is None:
+            return p
+        if spec.type is float and p.type_ == Parameter.Type.INTEGER:
+            return Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
+        if spec.type is list and spec.element_type is float and p.type_ == Parameter.Type.INTEGER_ARRAY:
+            return Parameter(p.name, Parameter.Type.DOUBLE_ARRAY, [float(x) for x in p.value])
+        return p
+
+    def _static_reason(self, p: Parameter) -> Optional[str]:
+        """Why the table's parameter ``p`` cannot take its new value whatever the others are, or None."""
+        spec = self.table[p.name]
+        if spec.read_only:
+            return self.read_only_reason(p.name)
+        ptype = _ATYPE[spec.element_type or float] if spec.type is list else _PTYPE[spec.type]
+        value = list(p.value) if isinstance(p.value, (list, tuple)) else p.value
+        if p.type_ == Parameter.Type.NOT_SET:
+            return f"{self.NODE_NAME}.{p.name} cannot be unset: expected a value ({_TYPE_WORD[ptype]})"
+        if p.type_.value != ptype:
+            return (f"{self.NODE_NAME}.{p.name} = {value!r} has the wrong type: expected {_TYPE_WORD[ptype]}, "
+                    f"got {_TYPE_WORD.get(p.type_.value, p.type_.name.lower())}")
+        return self.table.validate_one(p.name, value)
 
     def _on_set(self, params: List[Parameter]) -> SetParametersResult:
         changes = {p.name: (list(p.value) if isinstance(p.value, (list, tuple)) else p.value) for p in params if p.name in self.table}
@@ -295,12 +359,9 @@ class SeaNode(Node):
                 reasons = [str(e)]
         if reasons:
             reason = "; ".join(reasons)
-            if not self._precounted:
-                self.faults.raise_("rejected_parameter", reason)
-                self.get_logger().warning(f"rejected parameter change: {reason}")
-            self._precounted = False
+            self.faults.raise_("rejected_parameter", reason)
+            self.get_logger().warning(f"rejected parameter change: {reason}")
             return SetParametersResult(successful=False, reason=reason)
-        self._precounted = False
         self.values = cand
         self.get_logger().info("parameters changed: " + ", ".join(f"{k}={cand[k]!r}" for k in changes))
         return SetParametersResult(successful=True)
