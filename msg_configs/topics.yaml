@@ -22,7 +22,8 @@
 #                     belonging to name[i]; a field not listed is left empty.
 # plant_sim subscribes to every per-sample topic of its model in lockstep mode (the
 # lockstep watchdog: it names the node that went silent); dob (OSL) follows
-# fsf_controller's parameter changes on /parameter_events for its stability check.
+# fsf_controller's parameter changes on /parameter_events for its stability check,
+# and fsf_controller follows dob's for the same check of its own changes.
 # Where a quantity is not a joint position/velocity/effort (a voltage command, a
 # disturbance estimate, an acceleration, a mass), the field used and its unit are
 # stated per topic below: read the unit from here, not from the JointState docs.
@@ -70,13 +71,13 @@ topics:
     models: [osl_testbed, rfsea_linkage]
     per_sample: false
     fields:
-      status: {quantity: "one DiagnosticStatus per node: level, name = node name, message = fault summary; values: loop period/latency p50/p99/max [s], missed deadlines [-], samples [-], faults (stale_input, non_finite_input, saturation, rejected_parameter, missed_deadline, compute_error, bad_input; recorder: fault.write_error) [count]", unit: "s, -"}
+      status: {quantity: "one DiagnosticStatus per node: level, name = node name, message = fault summary; values: loop period/latency p50/p99/max [s], missed deadlines [-], samples [-], faults (stale_input, non_finite_input, saturation, rejected_parameter, missed_deadline, compute_error, bad_input, unstable_loop; recorder: fault.write_error) [count]", unit: "s, -"}
 
   - name: /parameter_events
     type: rcl_interfaces/msg/ParameterEvent
     qos: parameter_events
     publisher: "*"
-    subscribers: [dob, recorder]
+    subscribers: [dob, fsf_controller, recorder]
     models: [osl_testbed, rfsea_linkage]
     per_sample: false
     fields:

@@ -53,6 +53,18 @@ def test_exact_variants_are_silent_on_the_nominal_plant(variant):
     assert worst < 1e-8
 
 
+def test_e_is_q_over_one_minus_q():
+    """(20): E(s) = Q(s) / (1 - Q(s)) with Q of (18), at a few frequencies (e_tf and q_tf are checked
+    against each other here; the realisation test below takes E from e_tf)."""
+    from sea_control.core.dob import e_tf, q_tf
+    for f_q, zeta in ((10.0, 0.7), (5.0, 1.5), (120.0, 0.7)):
+        qn, qd = q_tf(f_q, zeta)
+        en, ed = e_tf(f_q, zeta)
+        s = 2j * np.pi * np.array([0.3, 2.0, 10.0, 60.0])
+        Q = np.polyval(qn, s) / np.polyval(qd, s)
+        np.testing.assert_allclose(np.polyval(en, s) / np.polyval(ed, s), Q / (1 - Q), rtol=1e-12)
+
+
 def test_paper_variant_matches_eq21_transfer_functions():
     """paper: V^ = E(z)/G(z) phi_a - E(z)(V_des + Psi phi_j); check at one frequency against E, G by ZOH."""
     from scipy import signal

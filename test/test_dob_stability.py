@@ -111,6 +111,20 @@ def test_analysis_leaves_every_component_bit_identical(predictor: bool):
         assert _snapshot(loop)[1] != s1[1]
 
 
+def test_a_second_run_needs_a_reset():
+    """OSLLoop.run went on from the previous run's end state while its time base restarted at 0 (a
+    theta_j jump): a second run is refused until reset(), after which it is bit-identical to the first."""
+    loop = OSLLoop.build(fr.configurations(resolve_params(fr.tables(), None, {}))["dob_on"])
+    f = lambda t: 0.05 * np.sin(2 * np.pi * 3.0 * t)
+    r1 = loop.run(0.2, f)
+    with pytest.raises(RuntimeError, match="has run already: call reset"):
+        loop.run(0.2, f)
+    loop.reset()
+    r2 = loop.run(0.2, f)
+    for k in ("theta_j", "tau_s", "theta_a", "V_cmd", "V_hat"):
+        np.testing.assert_array_equal(r2[k], r1[k], err_msg=k)
+
+
 def test_no_latency_or_mismatch_predicts_the_papers_zeta_1_5_limit():
     """Issue 2, 7.4 (a miss, held here with its reason): the paper met 10 Hz at zeta 0.7 and 5 Hz
     at zeta 1.5 (a ratio of 0.5). In the linear loop of its own DOB (21), every latency d = 1..5,

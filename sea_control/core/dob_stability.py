@@ -184,16 +184,31 @@ def max_stable_cutoff(
     return float(f_hi)
 
 
-def require_stable(p_true: OSLParams, latency_samples: int, fsf: Any, dob: Any, b_extra: float = 0.0, where: str = "dob") -> float:
+def require_stable(p_true: OSLParams, latency_samples: int, fsf: Any, dob: Any, b_extra: float = 0.0, where: str = "dob",
+                   latency_name: str = "the plant's latency_samples") -> float:
     """Raise ParamError if the loop is predicted unstable; return the spectral radius otherwise.
 
-    The reason names the DOB setting and the predicted largest pole magnitude.
+    The reason names the DOB setting, the latency it was computed with (``latency_name``: the
+    plant's offline; the dob node's own ``latency_samples``, the latency it assumes) and the
+    predicted largest pole magnitude.
     """
     rho = spectral_radius(p_true, latency_samples, fsf, dob, b_extra)
     if not rho < 1.0:
         filt = _dob_filter(dob)
         what = (f"f_q_hz = {filt.f_q_hz:g}, zeta = {filt.zeta:g}, variant = {filt.variant}" if filt is not None else "DOB off")
         raise ParamError(
-            f"{where}: {what} is predicted unstable with the plant's latency_samples = {latency_samples}: "
+            f"{where}: {what} is predicted unstable with {latency_name} = {latency_samples}: "
             f"largest closed-loop pole magnitude {rho:.4f} >= 1")
     return rho
+
+
+def require_stable_nominal(fsf_values: Any, dob_values: Any, latency_name: str, where: str = "dob") -> float:
+    """:func:`require_stable` on the nominal plant of ``dob_values`` with the latency the DOB assumes
+    (``dob_values["latency_samples"]``), the FSF built from ``fsf_values``: the check of a controller
+    node, which never knows the true plant (the dob node at every change, fsf_controller against a
+    running dob)."""
+    from sea_control.core.fsf import FSFController
+    from sea_control.core.osl_model import params_from
+
+    return require_stable(params_from(dob_values), int(dob_values["latency_samples"]), FSFController(fsf_values),
+                          DisturbanceObserver(dob_values), 0.0, where=where, latency_name=latency_name)

@@ -23,7 +23,7 @@ from typing import Deque, Dict, List, Tuple
 #: compute_error: a core refused a sample (e.g. a measurement the linkage cannot close); nothing was published for it.
 #: bad_input: a message that does not decode to the contract's layout (field lengths, joint names and their order)
 FAULTS = ("stale_input", "non_finite_input", "saturation", "rejected_parameter", "missed_deadline", "compute_error",
-          "bad_input")
+          "bad_input", "unstable_loop")
 
 
 def _pct(sorted_vals: List[float], q: float) -> float:
@@ -93,9 +93,10 @@ class Faults:
         self.last[kind] = message
 
     def level(self) -> int:
-        """0 OK, 1 WARN (recoverable faults seen), 2 ERROR (a stale, non-finite or undecodable input, a refused sample)."""
+        """0 OK, 1 WARN (recoverable faults seen), 2 ERROR (a stale, non-finite or undecodable input, a refused
+        sample, a loop predicted unstable)."""
         if (self.counts["stale_input"] or self.counts["non_finite_input"] or self.counts["compute_error"]
-                or self.counts["bad_input"]):
+                or self.counts["bad_input"] or self.counts["unstable_loop"]):
             return 2
         if any(self.counts.values()):
             return 1

@@ -18,7 +18,9 @@ Stability check: at start and on every runtime change, the loop
 :func:`sea_control.core.dob_stability.require_stable`; otherwise the value is
 rejected with the predicted pole magnitude. The node knows the FSF from the
 ``fsf_controller`` section of the same params files and follows its runtime
-changes on ``/parameter_events``. The controller side never knows the true
+changes on ``/parameter_events``; when one of them makes the loop with this
+DOB predicted unstable, the DOB switches itself off (``enabled`` = false) and
+says why (:meth:`DOBNode._on_param_event`). The controller side never knows the true
 plant, so the check is on the nominal one (the offline experiments check the
 true plant as well).
 """
@@ -30,7 +32,7 @@ from typing import Any, Dict, List, Optional
 from sea_control.nodes.base import _ros_args_overrides
 from sea_control.nodes.runner import run_node
 from sea_control.nodes.sampling import Input, SampleNode
-from sea_control.params import ParamSpec, ParamTable
+from sea_control.params import ParamError, ParamSpec, ParamTable
 
 
 MODEL = ParamSpec("model", "osl_testbed", "plant model: osl_testbed (voltage DOB (17)-(21)) or rfsea_linkage (force DOB (8)-(10))",
@@ -67,14 +69,9 @@ class DOBNode(SampleNode):
         return t.resolve(base=base)
 
     def _check(self, values: Dict[str, Any]) -> None:
-        from sea_control.core.dob import DisturbanceObserver
-        from sea_control.core.dob_stability import require_stable
-        from sea_control.core.fsf import FSFController
-        from sea_control.core.osl_model import params_from
+        from sea_control.core.dob_stability import require_stable_nominal
 
-        fsf = FSFController(self._fsf_values())
-        obs = DisturbanceObserver(values)
-        require_stable(params_from(values), int(values["latency_samples"]), fsf, obs, 0.0, where="dob")
+        require_stable_nominal(self._fsf_values(), values, "dob.latency_samples (the loop latency this DOB assumes)")
 
     def _core_values(self, v: Dict[str, Any]) -> Dict[str, Any]:
         if self.model == "rfsea_linkage":
@@ -102,13 +99,43 @@ class DOBNode(SampleNode):
         self.setup_io([Input("/osl/measurement"), Input("/osl/voltage_desired")], ["/osl/motor_command"])
 
     def _on_param_event(self, ev: Any) -> None:
-        """Follow fsf_controller's parameters (:meth:`_fsf_values` takes the FSF's among them)."""
+        """Follow fsf_controller's parameters (:meth:`_fsf_values` takes the FSF's among them).
+
+        fsf_controller checks its own loop, not this DOB's: a change it accepted (e.g. K_k = 1, B_k = 6.3
+        with the paper's 10 Hz / 0.7 DOB at 4 samples of latency) can make the loop with this DOB
+        predicted unstable. Then this DOB switches itself off (``enabled`` = false, through its own
+        parameter: logged, counted as ``unstable_loop``, an ERROR in /diagnostics, in the bag's
+        parameter events), which leaves the FSF loop fsf_controller checked; setting ``enabled`` true
+        again is checked against the FSF as it is then."""
         if ev.node.lstrip("/") != "fsf_controller":
             return
         from rclpy.parameter import parameter_value_to_python
 
+        from sea_control.core.fsf import fsf_table
+
+        names = set(fsf_table().names())
+        before = self._fsf_values() if self.model == "osl_testbed" else {}
+        changed = []
         for p in list(ev.new_parameters) + list(ev.changed_parameters):
-            self._fsf_changes[p.name] = parameter_value_to_python(p.value)
+            value = parameter_value_to_python(p.value)
+            if p.name in names and before.get(p.name) != value:
+                changed.append(f"{p.name} = {value!r}")
+            self._fsf_changes[p.name] = value
+        if changed and self.model == "osl_testbed" and self.values["enabled"]:
+            self._recheck(", ".join(changed))
+
+    def _recheck(self, what: str) -> None:
+        from rclpy.parameter import Parameter
+
+        try:
+            self._check(self._core_values(self.values))
+        except ParamError as e:
+            self.faults.raise_("unstable_loop", f"fsf_controller {what}: {e}")
+            self.get_logger().error(f"fsf_controller changed {what}, which makes the loop with this DOB predicted "
+                                    f"unstable ({e}): the DOB switches itself off (dob.enabled = false)")
+            r = self.set_parameters([Parameter("enabled", value=False)])[0]
+            if not r.successful:  # pragma: no cover - enabled = false is always stable for the DOB
+                self.get_logger().error(f"could not switch the DOB off: {r.reason}")
 
     def apply_params(self, changes: Dict[str, Any], values: Dict[str, Any]) -> None:
         ch = {k: v for k, v in changes.items() if k in self._core_values(values)}

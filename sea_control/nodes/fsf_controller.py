@@ -12,7 +12,12 @@ its table, section ``fsf_controller``). Per sample k, exactly as
 
 Runtime changes (K_k, B_k, p2_hz, ...) are validated by the table (design
 exists, sampled loop stable) and by ``FSFController.set_params``, and apply at
-the next sample. ``latency_samples``, ``predictor.enable`` and
+the next sample. While a ``dob`` node (OSL, enabled) is in the graph, a change
+is also refused when the loop with that DOB would be predicted unstable
+(:meth:`FSFNode._check_with_dob`): the node knows the DOB from the ``dob``
+section of its params files and follows the dob's changes on
+``/parameter_events``, as the dob follows this node's (the dob also switches
+itself off if a change it learns of makes its loop unstable). ``latency_samples``, ``predictor.enable`` and
 ``predictor.offset_samples`` are read-only here (the core still takes them
 offline): ``gait_trajectory`` leads its references by them, read from the same
 params files at start, and would lead by the wrong number of samples after a change.
@@ -23,9 +28,10 @@ import sys
 from typing import Any, Dict, List, Optional
 
 from sea_control.contract import sample_index
+from sea_control.nodes.base import _ros_args_overrides
 from sea_control.nodes.runner import run_node
 from sea_control.nodes.sampling import Input, SampleNode
-from sea_control.params import ParamSpec, ParamTable, read_only
+from sea_control.params import ParamError, ParamSpec, ParamTable, read_only
 from sea_sim.osl_testbed import OSLMeasurement as _OSLMeasurement
 
 
@@ -51,8 +57,55 @@ class FSFNode(SampleNode):
                     "(+ predictor.offset_samples with predictor.enable), read from the params file at start; set it there")
         return super().read_only_reason(name)
 
+    def _dob_from_files(self) -> Dict[str, Any]:
+        """The ``dob`` section of this node's params files (``/**`` and ``dob:``), over the DOB table's defaults."""
+        from sea_control.core.dob import dob_table
+
+        t = dob_table()
+        ov = _ros_args_overrides(getattr(self, "_argv", sys.argv), "dob")
+        base = {k: x for k, x in ov["**"].items() if k in t}
+        base.update({k: x for k, x in ov["node"].items() if k in t or k == "model"})
+        return base
+
+    def _on_param_event(self, ev: Any) -> None:
+        """Follow the dob's parameters (its model, its table's entries)."""
+        if ev.node.lstrip("/") != "dob":
+            return
+        from rclpy.parameter import parameter_value_to_python
+
+        from sea_control.core.dob import dob_table
+
+        names = set(dob_table().names()) | {"model"}
+        for p in list(ev.new_parameters) + list(ev.changed_parameters):
+            if p.name in names:
+                self._dob_known[p.name] = parameter_value_to_python(p.value)
+
+    def _check_with_dob(self, values: Dict[str, Any], changes: Dict[str, Any]) -> None:
+        """ParamError when a dob (OSL, enabled) runs and the loop with it and the candidate FSF ``values``
+        would be predicted unstable (the dob's own check on the nominal plant, with its latency)."""
+        from sea_control.core.dob import dob_table
+        from sea_control.core.dob_stability import require_stable_nominal
+
+        known = dict(self._dob_known)
+        if known.pop("model", "osl_testbed") != "osl_testbed" or "dob" not in self.get_node_names():
+            return
+        dv = dob_table().resolve(base=known)
+        if not dv["enabled"]:
+            return
+        try:
+            require_stable_nominal(self._core_values(values), dv, "dob.latency_samples (the loop latency the dob assumes)")
+        except ParamError as e:
+            what = ", ".join(f"{k} = {x!r}" for k, x in changes.items())
+            raise ParamError(f"fsf_controller: {what} would make the loop with the running dob predicted unstable "
+                             f"({e}); change the dob first (e.g. a lower f_q_hz) or set dob.enabled false") from None
+
     def configure(self, v: Dict[str, Any]) -> None:
+        from rcl_interfaces.msg import ParameterEvent
+
         from sea_control.core.fsf import FSFController
+
+        self._dob_known: Dict[str, Any] = self._dob_from_files()
+        self.create_subscription(ParameterEvent, "/parameter_events", self._on_param_event, self.qos("/parameter_events"))
 
         self.core = FSFController(self._core_values(v))
         self.T_s = float(v["nominal.T_s"])
@@ -71,6 +124,7 @@ class FSFNode(SampleNode):
     def apply_params(self, changes: Dict[str, Any], values: Dict[str, Any]) -> None:
         ch = {k: v for k, v in changes.items() if k in self._core_values(values)}
         if ch:
+            self._check_with_dob(values, ch)
             self.core.set_params(ch)
 
     def compute(self, stamp_ns: int, x: Dict[str, float]) -> Dict[str, float]:
