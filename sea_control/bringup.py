@@ -1,4 +1,4 @@
-"""``sea_run SCENARIO.yaml [--processes|--single-process] [--set node.param=value ...] [--out DIR]``.
+"""``sea_run SCENARIO.yaml [--processes|--single-process] [--set node.param=value ...] [--out DIR] [--write-params]``.
 
 Starts a scenario's nodes, runs it to its end (or Ctrl-C), records it with the
 ``recorder`` node and exits 0 printing the bag path. A run whose recorder could
@@ -45,6 +45,15 @@ def _node_cmd(name: str, params: Path) -> List[str]:
     return [sys.executable, "-m", f"sea_control.nodes.{name}", "--ros-args", "--params-file", str(params)]
 
 
+def _wait_or_kill(proc: subprocess.Popen, name: str) -> None:
+    """Wait 10 s for a node signalled to stop; kill it (and say so) if it has not."""
+    try:
+        proc.wait(timeout=10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        print(f"sea_run: {name} did not stop on SIGINT: killed", file=sys.stderr)
+
+
 def run_processes(run: Mapping[str, Any], names: List[str], params: Path, out: Path) -> int:
     """Each node in its own process; returns the plant's exit status."""
     logs = out / "logs"
@@ -86,8 +95,18 @@ def run_processes(run: Mapping[str, Any], names: List[str], params: Path, out: P
             print(f"sea_run: {signal.Signals(caught[0]).name}: stopping the run", file=sys.stderr)
             status = 128 + caught[0]
     finally:
-        # the recorder first, while every publisher is alive: it drains what is queued or in flight
-        # (up to its last sample, see recorder.drain) before the others stop
+        if caught:
+            # cut short by a signal: the plant (the driver of the actuator) stops first, then the
+            # controllers, so nothing moves while the recorder drains; it takes what is queued or in
+            # flight and ends after drain.quiet_s without a message. (Until session 16 the recorder
+            # went first and waited out its 5 s drain timeout while a real-time plant kept running:
+            # 5-30 s of unrecorded motion after Ctrl-C.)
+            for n in ["plant_sim"] + [m for m in order if m not in ("plant_sim", "recorder")]:
+                if n in procs and procs[n].poll() is None:
+                    procs[n].send_signal(signal.SIGINT)
+                    _wait_or_kill(procs[n], n)
+        # at the end of the run the recorder first, while every publisher is alive: it drains what is
+        # queued or in flight (up to its last sample, see recorder.drain) before the others stop
         if "recorder" in procs and procs["recorder"].poll() is None:
             procs["recorder"].send_signal(signal.SIGINT)
             try:
@@ -103,11 +122,7 @@ def run_processes(run: Mapping[str, Any], names: List[str], params: Path, out: P
             if procs[n].poll() is None:
                 procs[n].send_signal(signal.SIGINT)
         for n in started:
-            try:
-                procs[n].wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                procs[n].kill()
-                print(f"sea_run: {n} did not stop on SIGINT: killed", file=sys.stderr)
+            _wait_or_kill(procs[n], n)
         for sg, h in old.items():
             signal.signal(sg, h)
     if status is None:  # a signal while the nodes were starting
@@ -181,6 +196,9 @@ def main(argv: Optional[List[str]] = None) -> int:
     g.add_argument("--single-process", dest="single", action="store_true", help="all nodes in this process, one executor")
     ap.add_argument("--set", dest="sets", action="append", default=[], metavar="section.param=value")
     ap.add_argument("--out", default=None, help="output directory (default runs/<scenario>_<time>)")
+    ap.add_argument("--write-params", action="store_true",
+                    help="only write DIR/params.yaml (every node's resolved parameters) and exit: the params file "
+                         "for starting the scenario's nodes by hand (node --ros-args --params-file DIR/params.yaml)")
     args = ap.parse_args(argv)
     out = Path(args.out or Path("runs") / f"{Path(args.scenario).stem}_{time.strftime('%Y%m%dT%H%M%S')}")
     try:
@@ -196,17 +214,57 @@ def main(argv: Optional[List[str]] = None) -> int:
         return 2
     names = list(run["nodes"])
     params = write_params(nodes, out / "params.yaml")
+    if args.write_params:
+        print(f"sea_run: the resolved parameters of {', '.join(names)} ({run['mode']}); start a node with "
+              f"<node> --ros-args --params-file {params}", file=sys.stderr)
+        print(params)
+        return 0
     print(f"sea_run: {len(names)} nodes, {nodes['plant_sim']['n_steps']} samples, {run['mode']}, "
           f"{'single process' if args.single else 'processes'}; params {params}", file=sys.stderr)
     t0 = time.monotonic()
     status = run_single(run, names, params, nodes) if args.single else run_processes(run, names, params, out)
     wall_s = time.monotonic() - t0
     if status != 0:
-        print(f"sea_run: run failed (status {status}); see {out}", file=sys.stderr)
+        bag = out / "bag"
+        if status > 128 and "recorder" in names and bag.exists():   # Ctrl-C, SIGTERM, SIGHUP: cut short
+            print(f"sea_run: stopped by {signal.Signals(status - 128).name} (status {status}): the run was cut short; "
+                  f"its bag (closed, readable) is {bag}" + (f", logs in {out / 'logs'}" if (out / "logs").exists() else ""),
+                  file=sys.stderr)
+        else:
+            print(f"sea_run: run failed (status {status}); see {out}", file=sys.stderr)
         return int(status)
     print(f"sea_run: done in {wall_s:.2f} s wall", file=sys.stderr)
+    if "recorder" in names:
+        short = coverage_shortfall(out / "bag", str(run["model"]), int(nodes["plant_sim"]["n_steps"]), names)
+        if short:
+            print(f"sea_run: warning: the bag holds fewer samples than the run had: {'; '.join(short)} "
+                  f"({'real time: a node skips a sample whose input came late, best-effort transport drops, a recorder on a loaded host falls behind' if run['mode'] == 'realtime' else 'lockstep should lose none: see logs/recorder.log'}); "
+                  f"sea_analyze {out / 'bag'} names the gaps", file=sys.stderr)
     print(out / "bag" if "recorder" in names else out)
     return 0
+
+
+def coverage_shortfall(bag: Path, model: str, n_steps: int, nodes: Optional[List[str]] = None) -> List[str]:
+    """``"topic n of N (x %)"`` for each per-sample contract topic of ``model`` (published by one of
+    ``nodes``, if given) with fewer than ``n_steps`` messages in ``bag`` (its summary counts), or the
+    reason the bag could not be read.
+
+    (Until session 16 sea_run said "done" with exit 0 whatever the bag held: a real-time run kept 7-55 %
+    of its samples on a slow host, seen only by a later ``sea_analyze``.)"""
+    from sea_control.bagio import BagError, BagReader
+    from sea_control.contract import load_contract
+
+    try:
+        topics = BagReader(bag).topics
+    except (BagError, OSError) as e:
+        return [f"the bag could not be read ({e})"]
+    out = []
+    for t in load_contract().topics.values():
+        if t.per_sample and model in t.models and (nodes is None or t.publisher in nodes):
+            n = topics[t.name].count if t.name in topics else 0
+            if n < n_steps:
+                out.append(f"{t.name} {n} of {n_steps} ({100.0 * n / max(n_steps, 1):.1f} %)")
+    return out
 
 
 if __name__ == "__main__":

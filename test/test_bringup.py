@@ -27,6 +27,20 @@ def _call(node, srv_type, name, req, timeout=10.0):
     return fut.result()
 
 
+def _stop_dob(dob: subprocess.Popen, node, fsf) -> str:
+    """Destroy the test's nodes, shut rclpy down, stop the dob process with SIGINT; its output (status 0 asserted)."""
+    import rclpy
+
+    if fsf is not None:
+        fsf.destroy_node()
+    node.destroy_node()
+    rclpy.shutdown()
+    dob.send_signal(signal.SIGINT)
+    out = dob.communicate(timeout=30)[0]
+    assert dob.returncode == 0, out
+    return out
+
+
 def test_runtime_parameter_change_and_rejection(tmp_path: Path, ros_domain: int):
     import rclpy
     from rcl_interfaces.msg import Parameter, ParameterEvent, ParameterType, ParameterValue
@@ -142,13 +156,44 @@ def test_dob_follows_only_the_fsf_parameters_of_fsf_controller(ros_domain: int):
             Parameter(name="q_dc", value=dbl(1.0)), Parameter(name="f_q_hz", value=dbl(60.0))])).result
         assert not r.successful and "predicted unstable" in r.reason, r.reason  # the check still runs
     finally:
-        if fsf is not None:
-            fsf.destroy_node()
-        node.destroy_node()
-        rclpy.shutdown()
-        dob.send_signal(signal.SIGINT)
-        out = dob.communicate(timeout=30)[0]
-    assert dob.returncode == 0, out
+        _stop_dob(dob, node, fsf)
+
+
+def test_dob_switches_itself_off_after_an_fsf_change_over_dds(ros_domain: int):
+    """The dob (the paper's 10 Hz / 0.7 DOB at 4 samples of latency) learns over /parameter_events that
+    fsf_controller took K_k = 1, B_k = 6.3, which fsf_controller's own check accepts but which makes
+    the loop with this DOB predicted unstable: the dob's ``enabled`` becomes false (its parameter
+    service says so) and it logs why. (test_node_params.py checks the same in process, in detail.)"""
+    import rclpy
+    from rcl_interfaces.srv import GetParameters
+    from rclpy.parameter import Parameter as P
+
+    dob = subprocess.Popen([PY, "-m", "sea_control.nodes.dob", "--ros-args", "--params-file", "config/osl_testbed.yaml",
+                            "-p", "variant:=paper", "-p", "q_dc:=1.0", "-p", "f_q_hz:=10.0", "-p", "zeta:=0.7",
+                            "-p", "latency_samples:=4"], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    rclpy.init(domain_id=int(os.environ["ROS_DOMAIN_ID"]))
+    node = rclpy.create_node("param_client")
+    fsf = None
+    enabled = lambda: _call(node, GetParameters, "/dob/get_parameters", GetParameters.Request(names=["enabled"]),
+                            timeout=30.0).values[0].bool_value
+    try:
+        assert enabled() is True  # dob is up
+        fsf = rclpy.create_node("fsf_controller")
+        fsf.declare_parameter("K_k", 50.0)
+        fsf.declare_parameter("B_k", 1.59)
+        t_end = time.monotonic() + 2.0
+        while time.monotonic() < t_end:
+            rclpy.spin_once(fsf, timeout_sec=0.05)
+        assert enabled() is True  # the start values: nothing changed
+        fsf.set_parameters([P("K_k", value=1.0), P("B_k", value=6.3)])
+        t_end, on = time.monotonic() + 10.0, True
+        while on and time.monotonic() < t_end:
+            rclpy.spin_once(fsf, timeout_sec=0.1)
+            on = enabled()
+        assert on is False, "the dob stayed on"
+    finally:
+        out = _stop_dob(dob, node, fsf)
+    assert "makes the loop with this DOB predicted unstable" in out and "switches itself off" in out, out
 
 
 def test_set_routes_node_only_parameters(tmp_path: Path):
@@ -222,3 +267,43 @@ def test_launch_files_name_their_scenario_and_its_nodes_start(tmp_path: Path, ro
 
     s = read_signals(tmp_path / "run" / "bag", ["/osl/motor_command"])
     assert len(s["/osl/motor_command"]["stamp_ns"]) == 225  # 0.5 s at 450 Hz, every sample recorded
+
+
+def test_coverage_shortfall_names_the_topics_the_bag_misses(tmp_path: Path):
+    """sea_run's end-of-run check: a per-sample topic with fewer messages than the run's samples is
+    named with its count (a real-time run kept 7-55 % of its samples and sea_run said only "done")."""
+    from sea_control.bagio import BagWriter
+    from sea_control.bringup import coverage_shortfall
+
+    w = BagWriter(tmp_path / "bag").open()
+    cm = w.add_topic("/osl/measurement", "sensor_msgs/msg/JointState")
+    cr = w.add_topic("/osl/reference", "sensor_msgs/msg/JointState")
+    for k in range(10):
+        w.write(cm, b"\\x00" * 8, 10**9 + k, None, k + 1)
+        if k % 2:
+            w.write(cr, b"\\x00" * 8, 10**9 + k, None, k // 2 + 1)
+    w.close()
+    short = coverage_shortfall(tmp_path / "bag", "osl_testbed", 10, ["plant_sim", "gait_trajectory"])
+    assert short == ["/osl/reference 5 of 10 (50.0 %)", "/osl/environment_command 0 of 10 (0.0 %)"], short
+    assert coverage_shortfall(tmp_path / "bag", "osl_testbed", 10, ["plant_sim"]) == []  # the others not in the run
+    full = coverage_shortfall(tmp_path / "bag", "osl_testbed", 10, ["plant_sim", "gait_trajectory", "fsf_controller"])
+    assert "/osl/voltage_desired 0 of 10 (0.0 %)" in full
+    assert coverage_shortfall(tmp_path / "nobag", "osl_testbed", 10)[0].startswith("the bag could not be read")
+
+
+def test_write_params_gives_the_params_file_for_nodes_started_by_hand(tmp_path: Path, ros_domain: int):
+    """``sea_run SCENARIO --write-params`` writes the graph's resolved parameters and starts nothing. A
+    dob started by hand with config/osl_frequency_response.yaml assumed latency 1 (the experiment's
+    design_for_plant_latency happens only in sea_experiment / sea_run) and took the paper's DOB at
+    60 Hz, which the graph refuses; with the written file it assumes the plant's 4 and refuses it."""
+    out = tmp_path / "hand"
+    r = subprocess.run([PY, "-m", "sea_control.bringup", "config/run_osl_frequency_response.yaml", "--write-params",
+                        "--out", str(out)], cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == str(out / "params.yaml") and sorted(p.name for p in out.iterdir()) == ["params.yaml"]
+    paper60 = ["-p", "variant:=paper", "-p", "q_dc:=1.0", "-p", "f_q_hz:=60.0"]
+    r = subprocess.run([PY, "-m", "sea_control.nodes.dob", "--ros-args", "--params-file", str(out / "params.yaml"), *paper60],
+                       cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2, (r.returncode, r.stderr[-2000:])
+    assert ("f_q_hz = 60, zeta = 0.7, variant = paper is predicted unstable with dob.latency_samples (the loop "
+            "latency this DOB assumes) = 4") in r.stderr, r.stderr

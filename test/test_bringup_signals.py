@@ -1,7 +1,7 @@
 """sea_run stopped from outside (bad-input review, session 5).
 
-- SIGTERM to sea_run ends the run as Ctrl-C does: the recorder stops first, so the bag is
-  closed and readable, no node is left running, and the status is 128 + 15 (the run was cut short);
+- SIGTERM to sea_run ends the run as Ctrl-C does: the plant and the controllers stop first, then
+  the recorder drains what is in flight, so the bag is closed and readable, no node is left running, and the status is 128 + 15 (the run was cut short);
 - the same in ``--single-process``;
 - a recorder stopped mid-run makes the run fail (status 6) instead of a silent, partial bag.
 """
@@ -84,16 +84,20 @@ def test_sigterm_stops_the_run_cleanly_and_reports_it(tmp_path: Path, ros_domain
     p.send_signal(signal.SIGTERM)
     _, err = p.communicate(timeout=120)
     assert p.returncode == 128 + signal.SIGTERM, err[-2000:]
-    assert "run failed (status 143)" in err
+    assert f"stopped by SIGTERM (status 143): the run was cut short; its bag (closed, readable) is {out / 'bag'}" in err, err
     assert mode == "single_process" or kids, "the node processes were not found"
     assert not [k for k in kids if _alive(k)], f"nodes left running: {kids}"
     n = _bag_readable(out)
     assert 0 < n < 36_200  # cut short, and what was recorded is there
+    # the plant stopped first, so the recorder did not wait out its drain timeout for samples that
+    # would never come (until session 16: "drain timeout after 5.0 s", a real-time plant running on)
+    rec_log = (out / "logs" / "recorder.log").read_text() if mode == "processes" else err
+    assert "drain timeout" not in rec_log, rec_log[-2000:]
 
 
 def test_terminal_hangup_to_the_whole_group_still_stops_in_order(tmp_path: Path, ros_domain: int) -> None:
     """SIGHUP to sea_run's whole process group (a closed terminal): the nodes run in sessions of
-    their own, so only sea_run gets it and stops them, recorder first (review, session 5: every node
+    their own, so only sea_run gets it and stops them in order (review, session 5: every node
     used to die at once and the bag had no footer)."""
     out = tmp_path / "run"
     p = subprocess.Popen([PY, "-m", "sea_control.bringup", SCENARIO, "--out", str(out)], cwd=REPO,
@@ -131,3 +135,34 @@ def test_recorder_stopped_mid_run_fails_the_run(tmp_path: Path, ros_domain: int)
     assert "INCOMPLETE RUN" in r.stdout and "of 36200 samples recorded" in r.stdout
     cov = json.loads((tmp_path / "an" / "summary.json").read_text())["coverage"]
     assert cov["complete"] is False and 0 < cov["samples_recorded"] < cov["samples_expected"] == 36_200
+
+
+@pytest.mark.parametrize("sig, cmd, mapped", [
+    (signal.SIGINT, ["plant_sim", "--ros-args", "--params-file", "config/osl_testbed.yaml"], "numpy"),
+    (signal.SIGTERM, ["recorder", "--ros-args", "-p", "output:={out}"], "_yaml")])   # then it imports rclpy
+def test_a_signal_during_the_imports_is_a_clean_stop(tmp_path: Path, ros_domain: int, sig: int, cmd: List[str],
+                                                     mapped: str) -> None:
+    """A signal in a node's first second (Python importing numpy, scipy, rclpy) gave a KeyboardInterrupt
+    traceback, or for SIGTERM exit 143 with an empty log. Sent here once a C extension the node imports
+    early is mapped into the process (the package's early handlers are in by then, the node's own not
+    yet): exit 0, one line, nothing started (the recorder wrote no bag)."""
+    import sys as _sys
+
+    exe = str(Path(_sys.executable).parent / cmd[0])
+    out = tmp_path / "bag"
+    args = [a.format(out=out) for a in cmd[1:]]
+    p = subprocess.Popen([exe, *args], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))   # as from a terminal
+    t_end = time.monotonic() + 30
+    while time.monotonic() < t_end and p.poll() is None:
+        try:
+            if mapped in (Path("/proc") / str(p.pid) / "maps").read_text():
+                break
+        except OSError:
+            pass
+        time.sleep(0.002)
+    p.send_signal(sig)
+    text = p.communicate(timeout=60)[0]
+    assert p.returncode == 0 and "Traceback" not in text, (p.returncode, text[-2000:])
+    assert f"stopping ({signal.Signals(sig).name} during start-up)" in text, text[-2000:]
+    assert not out.exists()

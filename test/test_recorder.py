@@ -7,6 +7,7 @@
 """
 from __future__ import annotations
 
+import json
 import signal
 import subprocess
 import sys
@@ -77,6 +78,10 @@ def test_count_equality_and_clean_stop(tmp_path: Path, sig: int, executor: str) 
         assert ks == list(range(n)), f"{t}: {len(ks)} recorded of {n} published ({executor})"
         if executor == "single_threaded":  # DDS publication sequence numbers recorded too
             assert [m.sequence for m in msgs] == list(range(1, n + 1))
+        else:  # none known: 0, not the recorder's own count (sea_analyze read that as DDS sequence numbers)
+            assert {m.sequence for m in msgs} == {0}
+    assert json.loads(r.metadata["custom_data"]["sea_control.recorder"])["sequence"] == \
+        ("dds" if executor == "single_threaded" else "none")
     import yaml
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}

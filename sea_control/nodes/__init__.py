@@ -1,0 +1,36 @@
+"""The ROS 2 nodes (thin adapters around the cores; see docs/readme/ros_nodes.md).
+
+Started as an executable (a console script named like a node, ``ros2 run sea_control
+<node>``, or ``python -m sea_control.nodes.<node>``), the package catches SIGINT, SIGTERM and
+SIGHUP from its first import on: the imports of numpy, scipy and rclpy take about a second,
+and a signal then gave a KeyboardInterrupt traceback (or, for SIGTERM, an exit 143 with an
+empty log). The node's own handlers replace these before anything starts and read
+:func:`early_signal`: a node signalled during start-up stops cleanly without starting.
+Imported as a library (tests, ``sea_run``, ``sea_replay``), nothing is installed.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import sys
+from typing import List, Optional
+
+#: the executables of the package's nodes (setup.py's NODES)
+EXECUTABLES = ("plant_sim", "state_estimator", "dob", "fsf_controller", "impedance_controller", "gait_trajectory",
+               "recorder")
+_EARLY: List[int] = []
+
+
+def _as_executable() -> bool:
+    a0 = sys.argv[0] if sys.argv else ""
+    return a0 == "-m" or os.path.basename(a0) in EXECUTABLES   # "-m": runpy imports the packages of the module first
+
+
+def early_signal() -> Optional[int]:
+    """The first SIGINT/SIGTERM/SIGHUP caught before the node installed its own handlers, or None."""
+    return _EARLY[0] if _EARLY else None
+
+
+if _as_executable():
+    for _sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(_sig, lambda signum, _frame: _EARLY.append(signum))

@@ -78,13 +78,16 @@ def _stamp_ns(data: bytes) -> int:
 
 def lagging(node: Any) -> List[str]:
     """Per-sample topics not yet recorded up to ``drain.final_stamp_ns`` (or all, before a quiet period):
-    those recorded so far and those with a matched publisher but nothing recorded yet."""
+    those recorded so far and those with a matched publisher but nothing recorded yet. A topic whose
+    publishers are gone is not waited for once ``drain.quiet_s`` passed without a message (a run cut
+    short: sea_run stops the nodes first, and the final stamp never comes)."""
     final = int(node._sea_drain["drain.final_stamp_ns"])
+    quiet = time.monotonic() - node._sea_t_last >= float(node._sea_drain["drain.quiet_s"])
     if final < 0:
-        quiet = time.monotonic() - node._sea_t_last >= float(node._sea_drain["drain.quiet_s"])
         return [] if quiet else sorted(node._sea_last)
     published = {t for t, sub in node._sea_ps_subs.items() if sub.get_publisher_count() > 0}
-    return sorted(t for t in set(node._sea_last) | published if node._sea_last.get(t, -1) < final)
+    return sorted(t for t in set(node._sea_last) | published
+                  if node._sea_last.get(t, -1) < final and (t in published or not quiet))
 
 
 def drain(node: Any, spin_once: Callable[[float], None]) -> List[str]:
@@ -192,7 +195,9 @@ def make_node(overrides: Optional[Dict[str, Any]] = None, cli_args: Optional[Lis
 
     node = Node("recorder", cli_args=cli_args, parameter_overrides=[])
     values: Dict[str, Any] = {}
-    from sea_control.nodes.base import descriptor
+    from sea_control.nodes.base import descriptor, prefer_command_line
+
+    prefer_command_line(node, list(cli_args) if cli_args is not None else sys.argv)
 
     for spec in TABLE.specs:
         values[spec.name] = node.declare_parameter(spec.name, spec.default, descriptor(spec)).value
@@ -203,7 +208,8 @@ def make_node(overrides: Optional[Dict[str, Any]] = None, cli_args: Optional[Lis
     out = Path(p["output"] or Path("runs") / datetime.utcnow().strftime("bag_%Y%m%dT%H%M%S"))
     writer = BagWriter(out, chunk_size=int(p["chunk_size_kib"]) * 1024, flush_period_s=float(p["flush_period_s"]),
                        compression=str(p["compression"])).open()
-    writer.custom_data["sea_control.recorder"] = json.dumps({"model": p["model"], "mode": p["mode"]})
+    writer.custom_data["sea_control.recorder"] = json.dumps({"model": p["model"], "mode": p["mode"],
+                                                             "sequence": "dds" if p["executor"] != "events" else "none"})
     node.get_logger().info(f"recording {len(topics)} contract topics to {out}")
     with_info = p["executor"] != "events"
     node._sea_subs = []
@@ -249,12 +255,14 @@ def make_node(overrides: Optional[Dict[str, Any]] = None, cli_args: Optional[Lis
             def cb(data: bytes, info: Dict[str, Any], _take: Callable = take, _i: int = len(node._sea_subs)) -> None:
                 _take(data, info)
                 _take_queued(node._sea_subs[_i], _take)
-        else:  # EventsExecutor (rclpy 7.1) cannot deliver MessageInfo: receive time and own count
+        else:  # EventsExecutor (rclpy 7.1) cannot deliver MessageInfo: receive time, sequence 0 (not known)
             def cb(data: bytes, _cid: int = cid, _name: str = t.name,  # type: ignore[misc]
                    _ps: bool = t.per_sample) -> None:
                 n = node._sea_counts.get(_name, 0) + 1
                 try:
-                    writer.write(_cid, data, time.time_ns(), None, n)
+                    # until session 16 the recorder's own count stood here, which sea_analyze read as DDS
+                    # sequence numbers: "0 missing (DDS seq)" for a real-time bag missing 92 % of its samples
+                    writer.write(_cid, data, time.time_ns(), None, 0)
                 except BagError as e:
                     return lost(e)
                 node._sea_counts[_name] = n
@@ -351,6 +359,14 @@ def main(argv: Optional[List[str]] = None) -> int:
 
     # SIGINT/SIGTERM/SIGHUP set a flag (rclpy's own handler would shut the context down: no drain possible)
     old_handlers = {sg: signal.signal(sg, on_term) for sg in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+    from sea_control.nodes import early_signal
+
+    early = early_signal()   # caught during the imports (sea_control/nodes/__init__.py)
+    if early is not None:
+        for sg, h in old_handlers.items():
+            signal.signal(sg, h)
+        print(f"recorder: stopping ({signal.Signals(early).name} during start-up): no bag written", file=sys.stderr)
+        return 0
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = writer = None
     try:

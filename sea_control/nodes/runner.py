@@ -16,6 +16,7 @@ from __future__ import annotations
 import gc
 import signal
 import sys
+import time
 from typing import Any, List, Mapping, Optional, Sequence, Type
 
 import rclpy
@@ -91,9 +92,13 @@ def _range(spec: ParamSpec) -> str:
         return "{" + ", ".join(spec.choices) + "}"
     if spec.min is None and spec.max is None:
         return ""
+    if spec.step is not None:
+        return spec.range_text().replace(spec.name + " in ", "", 1).replace(spec.name, "x", 1)
     lo = "(" if spec.min_exclusive else "["
     hi = ")" if spec.max_exclusive else "]"
-    return f"{lo}{'' if spec.min is None else f'{spec.min:g}'}, {'' if spec.max is None else f'{spec.max:g}'}{hi}"
+    integer = spec.type is int or (spec.type is list and spec.element_type is int)
+    num = (lambda x: f"{int(x)}") if integer else (lambda x: f"{x:g}")   # seed [0, 2147483647], not 2.14748e+09
+    return f"{lo}{'' if spec.min is None else num(spec.min)}, {'' if spec.max is None else num(spec.max)}{hi}"
 
 
 def usage(cls: Type[SeaNode], argv: Sequence[str]) -> str:
@@ -176,6 +181,14 @@ def run_nodes(node_classes: Sequence[Type[SeaNode]], argv: Optional[Sequence[str
         return 2
     # installed first, so a signal during start-up also ends in a clean stop
     old = {s: signal.signal(s, _handler) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+    from sea_control.nodes import early_signal
+
+    early = early_signal()   # caught while Python imported numpy, scipy, rclpy (sea_control/nodes/__init__.py)
+    if early is not None:
+        for sig, h in old.items():
+            signal.signal(sig, h)
+        print(f"{name}: stopping ({signal.Signals(early).name} during start-up): nothing started", file=sys.stderr)
+        return 128 + early if signal_status else 0
     try:
         rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as e:  # rcl rejected the arguments
@@ -211,11 +224,24 @@ def run_nodes(node_classes: Sequence[Type[SeaNode]], argv: Optional[Sequence[str
             ex.add_node(n)
         while not stop.done() and rclpy.ok():
             ex.spin_until_future_complete(stop, timeout_sec=0.1)
+        res = stop.result() if stop.done() else None
+        if isinstance(res, str) and others:
+            # a signal cut the run short: nothing moves while the recorder drains (spun on this executor, a
+            # real-time plant's timer ran on for the 5 s drain timeout), and the drain ends on a quiet
+            # period, as the run's final stamp never comes (sea_run --processes stops the nodes first)
+            for n in nodes:
+                ex.remove_node(n)
+            for n, _ in others:
+                if isinstance(getattr(n, "_sea_drain", None), dict):
+                    n._sea_drain["drain.final_stamp_ns"] = -1
+        if others:  # the nodes' last messages (the plant's final /diagnostics, published as it stopped) reach
+            t_end = time.monotonic() + 0.2   # the recorder's callbacks only through the executor: until session 16
+            while time.monotonic() < t_end:  # a drain with nothing lagging ended at once and the bag missed them
+                ex.spin_once(timeout_sec=0.02)
         for n, _ in others:  # let the recorder drain what is still queued (sea_control.nodes.recorder.drain)
             d = getattr(n, "sea_drain", None)
             if d is not None:
                 d(lambda t: ex.spin_once(timeout_sec=t))
-        res = stop.result() if stop.done() else None
         if isinstance(res, int):
             status = res
         elif isinstance(res, str) and signal_status:
