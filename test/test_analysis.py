@@ -66,6 +66,30 @@ def _offline_fr():
     return mod.frequency_response(mod.configurations(params)["dob_on"], seed=0)
 
 
+def _last_fault_counters(bag: Path) -> dict:
+    """``{node: {kind: count}}`` (counts > 0) from each node's last /diagnostics status, read by rosbags
+    (rclpy pads its CDR, which rosbags' strict reader refuses: its per-type decoder reads the message)."""
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    last: dict = {}
+    with Reader(bag) as rb:
+        conns = [c for c in rb.connections if c.topic == "/diagnostics"]
+        assert conns, "the bag has no /diagnostics"
+        md = ts.get_msgdef(conns[0].msgtype)
+        for _, _, raw in rb.messages(conns):
+            arr, _ = md.deserialize_cdr_le(raw[4:], 0, md.cls, ts)
+            for st in arr.status:
+                last[st.name] = {kv.key: kv.value for kv in st.values}
+    out: dict = {}
+    for node, vals in last.items():
+        for key, v in vals.items():
+            if key.startswith("fault.") and int(float(v)) > 0:
+                out.setdefault(node, {})[key[len("fault."):]] = int(float(v))
+    return out
+
+
 def test_frequency_response_bag_reproduces_offline_table3(fr_bag: Path, tmp_path: Path) -> None:
     out = tmp_path / "an"
     r = _analyze(str(fr_bag), "--out", str(out))
@@ -82,9 +106,13 @@ def test_frequency_response_bag_reproduces_offline_table3(fr_bag: Path, tmp_path
     # the paper's Table III beside ours, in the table and the summary
     assert s["paper"]["table3"]["0.5"]["magnitude_rmspe_pct"] == 7.2
     assert "table3.0.5.magnitude_rmspe_pct" in r.stdout and "7.2" in r.stdout
+    # the fault counters, read by an independent reader (rosbags): the last fault.* values per node
+    faults = _last_fault_counters(fr_bag)
+    assert s["diagnostics"]["faults"] == faults
+    assert s["diagnostics"]["total_faults"] == sum(c for f in faults.values() for c in f.values())
     # the header names the fault kinds, summed over the nodes: "faults 404 (saturation 404)"
     kinds = {}
-    for counts in s["diagnostics"]["faults"].values():
+    for counts in faults.values():
         for k, c in counts.items():
             kinds[k] = kinds.get(k, 0) + c
     detail = ", ".join(f"{k} {c}" for k, c in sorted(kinds.items()))
@@ -179,6 +207,17 @@ def test_rfsea_bag_reproduces_offline_errors_and_compare(rf_bag: Path, tmp_path:
     assert r.returncode == 0, r.stderr
     c = json.loads((cmp_out / "summary.json").read_text())
     assert len(c["runs"]) == 2 and (cmp_out / "mass.svg").exists()
+    assert c["caveats"] == [] and "NOTE:" not in r.stdout
+
+
+def test_compare_of_unlike_runs_says_so(fr_bag: Path, rf_bag: Path, tmp_path: Path) -> None:
+    """An OSL bag beside an RFSEA bag: a merged table and exit 0, with no word that they differ."""
+    r = _analyze("--compare", str(fr_bag), str(rf_bag), "--out", str(tmp_path / "cmp"), "--no-plots")
+    assert r.returncode == 0, r.stderr
+    c = json.loads((tmp_path / "cmp" / "summary.json").read_text())
+    assert any(x.startswith("the runs are of different experiments") for x in c["caveats"]), c["caveats"]
+    assert any(x.startswith("the runs are of different models") for x in c["caveats"]), c["caveats"]
+    assert r.stdout.startswith("NOTE: the runs are of different experiments"), r.stdout[:500]
 
 
 def test_walking_bag_reproduces_offline_impedance_rmse(tmp_path: Path) -> None:
@@ -209,11 +248,21 @@ def test_walking_bag_reproduces_offline_impedance_rmse(tmp_path: Path) -> None:
     r = _analyze(str(cut), "--out", str(tmp_path / "cut_an"), "--no-plots")
     assert r.returncode == 0, r.stderr
     assert "the bag holds 3 of the run's 4 strides: strides [0, 1] compared, not the run's [2, 3]" in r.stdout, r.stdout[:1500]
+    # ... and stride 0 is the fade-in from rest: not an impedance measurement, said
+    assert "not an impedance measurement: gait_trajectory.fade_in_s = 0.6 s reaches into stride 0" in r.stdout, r.stdout[:1500]
     assert (out / "time.png").exists()
+    # a run without the perturbation: (37) compares two unperturbed strides; no impedance figure
+    nop = _rewrite(bag, tmp_path / "nopulse", params={"gait_trajectory": {"pulse.enable": False}})
+    r = _analyze(str(nop), "--out", str(tmp_path / "nop_an"), "--no-plots")
+    assert r.returncode == 0, r.stderr
+    m = json.loads((tmp_path / "nop_an" / "summary.json").read_text())["metrics"]
+    assert m["impedance_rmse_nm"] is None and m["angle_tracking_rmse_deg"] == s["metrics"]["angle_tracking_rmse_deg"]
+    assert any("not an impedance measurement: gait_trajectory.pulse.enable = false" in c for c in m["caveats"]), m
 
 
-def _rewrite(src: Path, dst: Path, drop=(), retype=None, keep=None, mangle=None) -> Path:
+def _rewrite(src: Path, dst: Path, drop=(), retype=None, keep=None, mangle=None, params=None) -> Path:
     """A real bag rewritten by the real writer without ``drop`` topics / with ``retype`` {topic: type};
+    ``params`` {node: {name: value}} updates the recorded parameters;
     ``keep(topic, i)`` False drops the i-th message of a topic (as best-effort transport does);
     ``mangle(topic, i, data)`` returns the bytes written instead."""
     rd = BagReader(src)
@@ -222,7 +271,7 @@ def _rewrite(src: Path, dst: Path, drop=(), retype=None, keep=None, mangle=None)
         cids = {n: w.add_topic(n, (retype or {}).get(n, t.msgtype), t.qos[0] if t.qos else {})
                 for n, t in rd.topics.items() if n not in drop}
         for node, p in rd.parameters.items():
-            w.record_parameters(node, p)
+            w.record_parameters(node, {**p, **(params or {}).get(node, {})})
         seen: dict = {}
         for m in rd.messages():
             i = seen[m.topic] = seen.get(m.topic, -1) + 1

@@ -55,14 +55,31 @@ def test_replay_with_recorded_parameters_reproduces_estimates(bag: Path, tmp_pat
     # encoded by the node's own codec: an unchanged replay is the recording byte for byte (rclpy's
     # serializer left its padding uninitialised: no two replays were identical, and rosbags refused them)
     t = "/rfsea/state_estimate"
-    assert [m.data for m in ra.messages([t])] == [m.data for m in rb.messages([t])]
+    assert _first_per_stamp(ra, t) == [m.data for m in rb.messages([t])]
     rep = json.loads(r.stdout)
-    assert rep["samples_written"] == {t: ra.topics[t].count} and rep["samples_not_recomputed"] == {t: 0}, rep
+    assert rep["samples_written"] == {t: len(_first_per_stamp(ra, t))} and rep["samples_not_recomputed"] == {t: 0}, rep
+    assert rep["recorded_outputs_dropped"] == {t: 0}, rep
     assert rep["mode"] == "lockstep", rep
 
 
-def _copy_bag(src: Path, dst: Path, drop: tuple = (), params: dict = None) -> Path:
-    """``src`` rewritten by the real writer: topics in ``drop`` left out, recorded parameters updated."""
+def _first_per_stamp(reader: BagReader, topic: str) -> list:
+    """The recorded messages of ``topic``, the first of each header stamp: a loaded host's lockstep run may
+    hold a resend of a sample (seen in CI: two of them), which the replay writes once."""
+    from sea_control.nodes.cdr import stamp_of
+
+    seen, out = set(), []
+    for m in reader.messages([topic]):
+        k = stamp_of(m.data)
+        if k not in seen:
+            seen.add(k)
+            out.append(m.data)
+    return out
+
+
+def _copy_bag(src: Path, dst: Path, drop: tuple = (), params: dict = None, every: tuple = (), dup: tuple = ()) -> Path:
+    """``src`` rewritten by the real writer: topics in ``drop`` left out, recorded parameters updated;
+    ``every = (topic, n)`` leaves out every n-th message of that topic (lost samples); ``dup = (topic, i)``
+    writes its i-th message twice (a lockstep resend)."""
     from sea_control.bagio import BagWriter
 
     r = BagReader(src)
@@ -71,9 +88,18 @@ def _copy_bag(src: Path, dst: Path, drop: tuple = (), params: dict = None) -> Pa
         cids = {n: w.add_topic(n, t.msgtype, (t.qos or [{}])[0]) for n, t in r.topics.items() if n not in drop}
         for node, vals in r.parameters.items():
             w.record_parameters(node, {**vals, **(params or {}).get(node, {})})
+        seen, nd = 0, 0
         for m in r.messages():
+            if every and m.topic == every[0]:
+                seen += 1
+                if seen % every[1] == 0:
+                    continue
             if m.topic in cids:
                 w.write(cids[m.topic], m.data, m.log_time_ns, m.publish_time_ns, m.sequence)
+                if dup and m.topic == dup[0]:
+                    nd += 1
+                    if nd == dup[1] + 1:
+                        w.write(cids[m.topic], m.data, m.log_time_ns, m.publish_time_ns, m.sequence)
     finally:
         w.close()
     return dst
@@ -90,6 +116,26 @@ def test_replay_refuses_a_realtime_bag_and_one_without_the_outputs(bag: Path, tm
     assert not (tmp_path / "rt_out").exists()
     r = _replay(str(rt), "--allow-realtime", "--out", str(tmp_path / "rt_out"))
     assert r.returncode == 0 and "not a reproduction" in json.loads(r.stdout)["mode"], r.stderr
+    assert "warning" not in r.stderr and set(json.loads(r.stdout)["recorded_outputs_dropped"].values()) == {0}, r.stderr
+    # a resent sample (two copies of one stamp) is written once and is not a loss: no warning
+    d = _copy_bag(bag, tmp_path / "dup", params={"state_estimator": {"mode": "realtime"}}, dup=("/rfsea/state_estimate", 5))
+    r = _replay(str(d), "--allow-realtime", "--out", str(tmp_path / "dup_out"))
+    rep = json.loads(r.stdout)
+    assert r.returncode == 0 and "warning" not in r.stderr, r.stderr
+    assert rep["recorded_duplicates_dropped"] == {"/rfsea/state_estimate": 1 + BagReader(bag).topics["/rfsea/state_estimate"].count
+                                                  - len(_first_per_stamp(BagReader(bag), "/rfsea/state_estimate"))}, rep
+    assert rep["recorded_outputs_dropped"] == {"/rfsea/state_estimate": 0}, rep
+    # lost input samples (real time): their recorded outputs are not copied, and the replay says so
+    lossy = _copy_bag(bag, tmp_path / "rt_lossy", params={"state_estimator": {"mode": "realtime"}},
+                      every=("/rfsea/reference", 100))
+    r = _replay(str(lossy), "--allow-realtime", "--out", str(tmp_path / "lossy_out"))
+    rep, t = json.loads(r.stdout), "/rfsea/state_estimate"
+    lost = BagReader(bag).topics["/rfsea/reference"].count // 100
+    assert r.returncode == 0 and rep["samples_not_recomputed"][t] == lost > 0, (r.stderr, rep)
+    assert rep["recorded_outputs_dropped"][t] == (BagReader(lossy).topics[t].count - rep["samples_written"][t]
+                                                  - rep["recorded_duplicates_dropped"][t]) == lost, rep
+    assert BagReader(tmp_path / "lossy_out").topics[t].count == rep["samples_written"][t]
+    assert f"warning: {lost} recorded {t} messages are not in the new bag" in r.stderr, r.stderr
     no = _copy_bag(bag, tmp_path / "no_est", drop=("/rfsea/state_estimate",))
     r = _replay(str(no), "--out", str(tmp_path / "no_out"))
     assert r.returncode == 2 and "the bag has no recorded /rfsea/state_estimate" in r.stderr, r.stderr
@@ -111,6 +157,12 @@ def test_new_forgetting_factor_changes_estimates_and_compares(bag: Path, tmp_pat
     runs = json.loads((tmp_path / "cmp" / "summary.json").read_text())["runs"]
     assert runs[0]["metrics"]["rls_err_pct"] != runs[1]["metrics"]["rls_err_pct"]
     assert "rls_err_pct" in c.stdout
+    # the replayed bag says what it is (its header looked like a live run's); the recorded one does not
+    assert runs[0]["replay"] is None and runs[1]["replay"]["source"] == str(bag)
+    assert runs[1]["replay"]["changes"] == {"state_estimator": {"mass_estimator.lam": 0.98}}
+    assert (f"a sea_replay of {bag} (state_estimator recomputed open loop; changes: state_estimator: "
+            "mass_estimator.lam=0.98") in c.stdout, c.stdout[:2000]
+    assert "NOTE:" not in c.stdout and json.loads((tmp_path / "cmp" / "summary.json").read_text())["caveats"] == []
 
 
 def test_replay_accepts_the_params_file_sea_run_wrote(bag: Path, tmp_path: Path) -> None:

@@ -72,6 +72,7 @@ def analyse(path: str, progress: bool = True) -> Tuple[Dict[str, Any], Dict[str,
     summary: Dict[str, Any] = {"schema": SCHEMA, "bag": str(path), "experiment": exp, "model": model,
                                "configuration": config, "recovery": reader.recovery.as_dict(),
                                "sample_period_ns": dt_ns}
+    summary["replay"] = _replay_of(reader)
     summary["topics"] = topic_table(stats, {n: t.msgtype for n, t in reader.topics.items()})
     summary["coverage"] = coverage(summary["topics"], P)
     lt, lt_series = loop_timing(model, sig)
@@ -149,6 +150,29 @@ def _fmt(v: Any) -> str:
     return "-" if v is None else str(v)
 
 
+def _replay_of(reader: Any) -> Optional[Dict[str, Any]]:
+    """``custom_data["sea_control.replay"]`` of a bag written by sea_replay (source, nodes, changes), else None."""
+    raw = ((getattr(reader, "metadata", None) or {}).get("custom_data") or {}).get("sea_control.replay")
+    try:
+        rep = json.loads(raw) if raw else None
+    except (TypeError, ValueError):
+        return None
+    return rep if isinstance(rep, dict) else None
+
+
+def compare_caveats(summaries: List[Dict[str, Any]]) -> List[str]:
+    """Why runs compared side by side are not like for like (another experiment or model), or []."""
+    if len(summaries) < 2:
+        return []
+    out = []
+    for key in ("experiment", "model"):
+        vals = [str(s.get(key)) for s in summaries]
+        if len(set(vals)) > 1:
+            out.append(f"the runs are of different {key}s ({', '.join(f'{run_name(s)}: {v}' for s, v in zip(summaries, vals))}): "
+                       "their metrics are not comparable, rows of one are '-' for the other")
+    return out
+
+
 def run_name(s: Mapping[str, Any]) -> str:
     """Short name of a run: the bag directory, or its parent when it is sea_run's ``bag``."""
     p = Path(s["bag"])
@@ -188,9 +212,14 @@ def render(summaries: List[Dict[str, Any]], fmt: str = "table") -> str:
             trows.append([run_name(s), n, str(t["count"]) + (f" ({t['undecodable']} undecodable)" if t.get("undecodable") else ""),
                           str(t["k_missing"]), "-" if dds is None else str(dds), _fmt(t["receive_interval_p99_s"])])
     th = ["bag", "topic", "count", "missing (k)", "missing (DDS seq)", "recv interval p99 [s]"]
-    lines: List[str] = []
+    lines: List[str] = [f"NOTE: {c}" for c in compare_caveats(summaries)]
     for s in summaries:
         state = caveats.truncated(s["recovery"]) or "bag file intact"
+        if s.get("replay"):
+            rp = s["replay"]
+            ch = "; ".join(f"{n}: {', '.join(f'{k}={v}' for k, v in c.items())}" for n, c in (rp.get("changes") or {}).items() if c)
+            state = (f"a sea_replay of {rp.get('source')} ({', '.join(rp.get('nodes') or [])} recomputed open loop; "
+                     f"changes: {ch or 'none'}; loop latency and faults below are the source run's); " + state)
         if s["recovery"].get("metadata_yaml_problem"):
             state += f" ({s['recovery']['metadata_yaml_problem']})"
         if s["experiment"] == "generic":
@@ -253,7 +282,8 @@ def main(argv: Optional[List[str]] = None) -> int:
         return 2
     summaries = [r[0] for r in results]
     out.mkdir(parents=True, exist_ok=True)
-    doc: Any = summaries[0] if len(summaries) == 1 else {"schema": SCHEMA + "/compare", "runs": summaries}
+    doc: Any = (summaries[0] if len(summaries) == 1 else
+                {"schema": SCHEMA + "/compare", "runs": summaries, "caveats": compare_caveats(summaries)})
     if not args.no_plots:
         from sea_control.analysis.plots import make_plots
         from sea_control.analysis.report import write_report

@@ -213,6 +213,7 @@ def replay(bag: str, out: str, nodes: List[str], config: Optional[str], sets: Ma
                                                                                if P[r.name].get(k) != v} for r in runners}},
                                                          default=str)
         written: Dict[str, set] = {n: set() for n in topics}
+        duplicates: Dict[str, int] = {n: 0 for n in topics}
         codecs = {n: codec(t) for n, t in topics.items()}
         for m in reader.messages():
             if m.topic in topics:
@@ -220,7 +221,10 @@ def replay(bag: str, out: str, nodes: List[str], config: Optional[str], sets: Ma
                     k = stamp_of(m.data)
                 except struct.error:
                     raise BagError(f"{m.topic}: a message of {len(m.data)} bytes has no header.stamp") from None
-                if k in written[m.topic] or k not in replayed[m.topic]:
+                if k in written[m.topic]:   # a lockstep resend of sample k (a loaded host): one copy is kept
+                    duplicates[m.topic] += 1
+                    continue
+                if k not in replayed[m.topic]:
                     continue
                 written[m.topic].add(k)
                 data = codecs[m.topic].encode(replayed[m.topic][k], k)
@@ -232,6 +236,12 @@ def replay(bag: str, out: str, nodes: List[str], config: Optional[str], sets: Ma
     return {"bag": out, "nodes": [r.name for r in runners], "samples": len(ks),
             "samples_written": {n: len(v) for n, v in written.items()},
             "samples_not_recomputed": {n: len(set(ks) - set(replayed[n])) for n in topics},
+            # recorded outputs of samples not recomputed (or repeated stamps) are not copied: every output
+            # in the new bag comes from the replayed parameters
+            "recorded_outputs_dropped": {n: reader.topics[n].count - len(written[n]) - duplicates[n] for n in topics},
+            # a lockstep resend (the plant re-sent y_k after lockstep.resend_s, the node its cached output):
+            # the same sample twice in the recording, once in the replay
+            "recorded_duplicates_dropped": duplicates,
             "mode": "realtime (--allow-realtime: not a reproduction)" if realtime else "lockstep",
             "changes": json.loads(w.custom_data["sea_control.replay"])["changes"],
             "source_recovery": reader.recovery.describe()}
@@ -267,6 +277,10 @@ def main(argv: Optional[List[str]] = None) -> int:
         print(f"sea_replay: error: {e}", file=sys.stderr)
         return 2
     print(json.dumps(rep, indent=1, default=str))
+    for topic, n in rep["recorded_outputs_dropped"].items():
+        if n:
+            print(f"sea_replay: warning: {n} recorded {topic} messages are not in the new bag: their samples were not "
+                  f"recomputed ({rep['samples_not_recomputed'][topic]} samples had an input missing)", file=sys.stderr)
     return 0
 
 

@@ -129,7 +129,7 @@ class TopicStats:
 
     def summary(self) -> Dict[str, Any]:
         seq = np.frombuffer(self.seq, dtype=np.int64)
-        known = bool((seq > 0).any())   # 0: not recorded (EventsExecutor, several publishers)
+        known = bool((seq > 0).any())   # 0: not recorded (EventsExecutor: real time, one process; several publishers)
         seq = seq[seq > 0]
         ds = np.diff(seq)
         gaps = ds[ds > 1]
