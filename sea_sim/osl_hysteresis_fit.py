@@ -18,8 +18,9 @@ This script reuses the helper-B experiment code by import
    friction at plausible values, latency 4 samples.
 3. ``view``: at 0.5 Hz, the compliance error from the encoders (the paper's
    metric) beside the one from the true spring torque (a sensor behind the stage).
-4. ``fit``: Nelder-Mead over log K_g, log F_b on the 9 DOB-off cells (cost of
-   :mod:`sea_control.experiments.osl_calibrate`: sum of squared relative errors).
+4. ``fit``: Nelder-Mead over log K_g, log F_b on the 9 DOB-off cells (the cell
+   part of :mod:`sea_control.experiments.osl_calibrate`'s cost: sum of squared
+   relative errors; its stability-limit terms are not used here).
 
 Usage::
 
@@ -40,6 +41,7 @@ import argparse
 import itertools
 import json
 import math
+import sys
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional, Sequence
 
@@ -132,8 +134,9 @@ def cost(ev: Mapping[str, Any]) -> float:
     off = ev["dob_off"]
     if off.get("diverged"):
         return math.inf
-    return float(sum(((off[b][m] - fr.PAPER["dob_off"][b][m]) / fr.PAPER["dob_off"][b][m]) ** 2
-                     for b in fr.BANDS for m in fr.METRICS))
+    from sea_control.experiments.osl_calibrate import cell_cost
+
+    return float(cell_cost(off))
 
 
 def cells(ev: Mapping[str, Any]) -> List[float]:
@@ -196,6 +199,16 @@ def main(argv: Optional[List[str]] = None) -> int:
     ap.add_argument("--maxiter", type=int, default=20)
     ap.add_argument("--out", default=None)
     a = ap.parse_args(argv)
+    from sea_control.params import ParamError
+
+    try:
+        return _run(a)
+    except (ParamError, ValueError) as e:   # a stage or plant value the tables refuse: their reason, one line
+        print(f"osl_hysteresis_fit: error: {e}", file=sys.stderr)
+        return 2
+
+
+def _run(a: argparse.Namespace) -> int:
     ex = {"per_decade": a.per_decade}
     if a.mode == "bound":
         res: Any = dc_bound()

@@ -176,8 +176,7 @@ class OSLTestbed:
                        if p["enable.transmission_hysteresis"] else None)
         old = getattr(self, "_stage_prev", None)
         if self._stage is not None and old is not None and old.elements == self._stage.elements:
-            self._stage.z, self._stage.e = list(old.z), old.e      # keep the stage's state across set_params
-            self._stage.delta, self._stage.tau = old.delta, old.tau
+            self._stage.take_state(old)      # keep the stage's state (its element torques) across set_params
         self._stage_prev = self._stage
         env = getattr(self, "_env", None)
         self._env = EnvMotor(self.T_s, self._n, p["env.mode"], p["env.max_speed_rad_s"], p["env.max_accel_rad_s2"],

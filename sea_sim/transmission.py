@@ -15,26 +15,35 @@ Joint frame throughout (rad, N m). With the stage twist
 ``delta = theta_a - theta_g`` (theta_a = phi_a / N, theta_g the stage output
 that drives the spring) the massless output node balances
 
-    K_s (theta_j - theta_a + delta) + T(delta) = 0,        tau_true = -T(delta)
+    K_s (theta_j - theta_a + delta) + T(e) = 0,        tau_true = -T(e)
 
-where the stage torque T is
+with the twist split into the hysteretic element's own twist e and the backlash
+gap g in series with it, ``delta = e + g``, ``|g| <= b/2``, and
 
-    T = k_p e + sum_i k z_i,   e = dz_b(delta),   |k z_i| <= F_i   (Maxwell slip)
+    T = k_p e + sum_i k z_i,   |k z_i| <= F_i   (Maxwell slip)
 
-``dz_b`` is the backlash dead zone of total width b, ``k_p = (1 - alpha) K_g``
-the purely elastic part and ``n`` slip elements share ``alpha K_g`` equally
-(``k = alpha K_g / n``) with breakaway torques ``F_i`` proportional to ``i``
-that sum to ``F_b``. n = 1 and alpha = 1 is the elasto-plastic (stick-slip
-clutch) element; the residual stiffness k_p keeps the stage transmitting after
-full slip. The equation is monotone (slope >= K_s) and piecewise linear, so it
-is solved *exactly* per substep by an active-set iteration (no time constant,
-no chatter: the element is rate independent and a held input gives a held
-output).
+``k_p = (1 - alpha) K_g`` is the purely elastic part and ``n`` slip elements
+share ``alpha K_g`` equally (``k = alpha K_g / n``) with breakaway torques
+``F_i`` proportional to ``i`` that sum to ``F_b``. n = 1 and alpha = 1 is the
+elasto-plastic (stick-slip clutch) element; the residual stiffness k_p keeps the
+stage transmitting after full slip. While the gap is open (``|g| < b/2``) no
+torque passes: the element relaxes to its own rest twist, ``T(e) = 0`` from its
+stored state, and the spring is unloaded; a flank in contact passes torque of
+one sign only. (Until session 17 the dead zone acted on the element's twist
+instead, so that after a slip an "open" gap still passed the elements' stored
+torque, up to about alpha F_b, and a flank could pull.) Each equation is
+monotone and piecewise linear in e, so it is solved *exactly* per substep by an
+active-set iteration, which stops once the set of slipping elements repeats (no
+time constant, no chatter: the element is rate independent and a held input
+gives a held output).
 
 Why this cannot explain a large DOB-off error (see docs/readme/osl_transmission.md):
-the stage changes the knee motor's load torque only by X = tau_true - tau_s,
-which the FSF attenuates by K_s / (K_s + K1 + K2) ~ 1/99 in the encoder-based
-tau_s; X is bounded by the spring torque itself.
+the stage changes the knee motor's load torque only by X = tau_true - tau_s =
+K_s delta, which the FSF attenuates by K_s / (K_s + K1 + K2) ~ 1/99 in the
+encoder-based tau_s. For an elastic stage X is a fraction of the spring torque;
+with hysteresis K_s delta can stay nonzero at tau_true = 0 (a residual twist
+after a slip), but |K_s delta| <= K_s b / 2 + |T| bounds it by the gap and the
+stage's own torque, a few N m against the 138 N m a 28 % error needs.
 
 Examples
 --------
@@ -48,6 +57,7 @@ True
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import List, Tuple
 
@@ -89,12 +99,16 @@ class TransmissionStage:
     z: List[float] = field(default_factory=list, repr=False)
 
     def __post_init__(self) -> None:
-        if not (self.K_s > 0 and self.stiffness_nm_rad > 0 and self.breakaway_nm >= 0 and self.elements >= 1
+        values = (self.K_s, self.stiffness_nm_rad, self.breakaway_nm, self.slip_fraction, self.backlash_rad)
+        if not (all(isinstance(v, (int, float)) and math.isfinite(v) for v in values)
+                and self.K_s > 0 and self.stiffness_nm_rad > 0 and self.breakaway_nm >= 0
+                and float(self.elements) == int(self.elements) and int(self.elements) >= 1
                 and 0.0 <= self.slip_fraction <= 1.0 and self.backlash_rad >= 0):
-            raise ValueError(f"TransmissionStage: invalid parameters {self!r}: expected K_s > 0, "
-                             "stiffness_nm_rad > 0, breakaway_nm >= 0, elements >= 1, 0 <= slip_fraction <= 1, "
-                             "backlash_rad >= 0")
+            raise ValueError(f"TransmissionStage: invalid parameters {self!r}: expected finite K_s > 0, "
+                             "stiffness_nm_rad > 0, breakaway_nm >= 0, an integer elements >= 1, "
+                             "0 <= slip_fraction <= 1, backlash_rad >= 0")
         n = int(self.elements)
+        self.elements = n
         a = self.slip_fraction if self.breakaway_nm > 0 else 0.0
         self._kp = (1.0 - a) * self.stiffness_nm_rad
         self._k = a * self.stiffness_nm_rad / n
@@ -102,6 +116,17 @@ class TransmissionStage:
         self._F = [self.breakaway_nm * (i + 1) / s for i in range(n)]   # F_i ~ i, sum = F_b
         self._zmax = [f / self._k if self._k > 0 else 0.0 for f in self._F]
         self.reset()
+
+    def take_state(self, old: "TransmissionStage") -> None:
+        """Go on from ``old``'s state after a parameter change (same number of elements): each slip
+        element keeps its *torque* k z_i (clipped to its new breakaway torque), not its stretch z_i in
+        rad, so that a stiffer stage neither steps its torque nor gains stored energy; the element's
+        twist e and the outputs carry over."""
+        if old.elements != self.elements:
+            raise ValueError(f"TransmissionStage.take_state: {old.elements} elements, this stage has {self.elements}")
+        if self._k > 0 and old._k > 0:
+            self.z = [max(-zm, min(zm, zi * old._k / self._k)) for zi, zm in zip(old.z, self._zmax)]
+        self.e, self.delta, self.tau = old.e, old.delta, old.tau
 
     def reset(self) -> None:
         """Unloaded stage: zero twist, every slip element relaxed."""
@@ -111,21 +136,24 @@ class TransmissionStage:
         self.tau = 0.0
 
     # --- the stage's own constitutive law ---------------------------------------------
-    def _trial(self, e: float) -> Tuple[float, float, float, List[float]]:
-        """Stage torque at engaged twist e from the stored state: (T, slope, offset, z_i)."""
+    def _trial(self, e: float) -> Tuple[float, float, float, List[float], Tuple[int, ...]]:
+        """Stage torque at element twist e from the stored state: (T, slope, offset, z_i, slip pattern),
+        the pattern being -1 / 0 / +1 per element (clipped low / sticking / clipped high)."""
         k, de = self._k, e - self.e
-        T, slope, zs = self._kp * e, self._kp, []
+        T, slope, zs, pat = self._kp * e, self._kp, [], []
         for zi, zm in zip(self.z, self._zmax):
             zt = zi + de
             if zt > zm:
-                zt = zm
+                zt, c = zm, 1
             elif zt < -zm:
-                zt = -zm
+                zt, c = -zm, -1
             else:
                 slope += k
+                c = 0
             zs.append(zt)
+            pat.append(c)
             T += k * zt
-        return T, slope, T - slope * e, zs
+        return T, slope, T - slope * e, zs, tuple(pat)
 
     def deflect(self, e: float) -> float:
         """Impose the engaged twist e [rad] (no spring, no backlash) and return T [N m].
@@ -134,7 +162,7 @@ class TransmissionStage:
         >>> st.deflect(0.0005), st.deflect(0.01), st.deflect(0.0)
         (0.5, 1.0, -1.0)
         """
-        T, _, _, zs = self._trial(e)
+        T, _, _, zs, _ = self._trial(e)
         self.z, self.e = zs, e
         return T
 
@@ -145,44 +173,70 @@ class TransmissionStage:
         -------
         (float, float)
             delta = theta_a - theta_g [rad] and the true spring torque
-            tau = K_s (u + delta) [N m].
+            tau = K_s (u + delta) [N m] (0 while the backlash gap is open).
+
+        Raises
+        ------
+        ValueError
+            ``u`` is not finite (the stage's state is left as it was).
         """
+        if not math.isfinite(u):
+            raise ValueError(f"TransmissionStage.solve: u = theta_j - theta_a = {u!r} is not finite: expected a twist in rad")
         Ks, hb = self.K_s, 0.5 * self.backlash_rad
         if hb > 0.0:
-            T0 = self._trial(0.0)[0]
-            h0 = Ks * u + T0
-            if abs(h0) <= Ks * hb:   # inside the gap: no engagement
-                self.deflect(0.0)
-                self.delta = -u - T0 / Ks
-                self.tau = Ks * (u + self.delta)
+            e0 = self._root(0.0, 0.0)     # the element's rest twist from its stored state: T(e0) = 0
+            if abs(u + e0) <= hb:         # the gap is open: no torque through the stage or the spring
+                self.deflect(e0)
+                self.delta, self.tau = -u, 0.0
                 return self.delta, self.tau
-            s = 1.0 if h0 + Ks * hb < 0.0 else -1.0       # engaged on this side
+            s = -1.0 if u + e0 > 0.0 else 1.0     # the flank in contact: g = s b/2
         else:
             s = 0.0
-        e = self.e
-        for _ in range(4 * int(self.elements) + 4):       # active set: slope/offset of T at e
-            _, slope, off, _ = self._trial(e)
-            e_new = -(Ks * (u + s * hb) + off) / (Ks + slope)
-            if e_new == e:
-                break
-            T1, sl1, off1, _ = self._trial(e_new)
-            if sl1 == slope and off1 == off:
-                e = e_new
-                break
-            e = e_new
-        else:                                             # fallback: bisection on the monotone residual
-            e = self._bisect(u, s * hb)
+        e = self._root(Ks, Ks * (u + s * hb))     # K_s (u + e + g) + T(e) = 0
         self.deflect(e)
         self.delta = e + s * hb
         self.tau = Ks * (u + self.delta)
         return self.delta, self.tau
 
-    def _bisect(self, u: float, off_b: float) -> float:
-        Ks = self.K_s
-        lo, hi = -abs(u) - 1.0, abs(u) + 1.0
+    def _residual(self, A: float, B: float, e: float) -> float:
+        return A * e + B + self._trial(e)[0]
+
+    def _root(self, A: float, B: float) -> float:
+        """e with A e + B + T(e) = 0 (A >= 0; T from the stored state, monotone, piecewise linear).
+
+        Active set: solve on the linear piece of T at e; done once the piece at the solution is the
+        same (then the solution is exact), or the step is a few ulps (a solution on a kink)."""
+        e = self.e
+        for _ in range(4 * int(self.elements) + 4):
+            _, slope, off, _, pat = self._trial(e)
+            if A + slope <= 0.0:      # a flat piece (every element slipping, no elastic part, no spring)
+                break
+            e_new = -(B + off) / (A + slope)
+            if self._trial(e_new)[4] == pat or abs(e_new - e) <= 4.0 * math.ulp(max(abs(e), abs(e_new))):
+                return e_new
+            e = e_new
+        return self._bisect(A, B)
+
+    def _bisect(self, A: float, B: float) -> float:
+        """Fallback of :meth:`_root`: a bracket around the stored twist, widened until the residual
+        changes sign, then bisected to the last float."""
+        w = 1.0 + abs(self.e) + 2.0 * max(self._zmax, default=0.0)
+        if A + self._kp > 0.0:
+            w += (abs(B) + self.breakaway_nm) / (A + self._kp)
+        lo, hi = self.e - w, self.e + w
+        for _ in range(64):
+            if self._residual(A, B, lo) <= 0.0 <= self._residual(A, B, hi):
+                break
+            lo, hi = lo - w, hi + w
+            w *= 2.0
+        else:
+            raise ValueError(f"TransmissionStage: no equilibrium found for A = {A!r}, B = {B!r} "
+                             f"(state z = {self.z!r}, e = {self.e!r})")
         for _ in range(200):
             mid = 0.5 * (lo + hi)
-            if Ks * (u + off_b + mid) + self._trial(mid)[0] > 0.0:
+            if mid in (lo, hi):
+                break
+            if self._residual(A, B, mid) > 0.0:
                 hi = mid
             else:
                 lo = mid

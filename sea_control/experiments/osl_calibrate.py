@@ -36,6 +36,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional, Sequence
 
@@ -110,14 +111,14 @@ def cost(ev: Mapping[str, Any], w_limits: float = 1.0, form: str = "admittance")
 def fit_latency(d: int, x0: Sequence[float] = (3.5, 0.5, 2e-3), maxiter: int = 40, w_limits: float = 1.0,
                 form: str = "admittance") -> Dict[str, Any]:
     """Nelder-Mead over log(F_c), log(F_s - F_c), log(b_g) at fixed latency d, cells read in ``form``."""
-    lim = paper_limits(d)                       # limits do not depend on Coulomb/stiction
+    lim = paper_limits(d, {"friction.viscous_nms": float(x0[2])})   # at x0's b_g (not on Coulomb/stiction)
     cache: Dict[tuple, float] = {}
 
     def f(z: np.ndarray) -> float:
         F_c, dF, b_g = (float(np.exp(v)) for v in z)
         key = tuple(np.round(z, 6))
         if key not in cache and (F_c + dF > 5.0 or b_g > 0.1):
-            cache[key] = 1e3                      # outside the plant's declared ranges
+            cache[key] = 1e3                      # outside the fit's search box (F_s <= 5 N m, b_g <= 0.1 N m s/rad)
         if key not in cache:
             ev = evaluate(d, F_c, F_c + dF, b_g, limits=False)
             ev["limits"] = paper_limits(d, {"friction.viscous_nms": b_g})
@@ -168,11 +169,23 @@ def main(argv: Optional[List[str]] = None) -> int:
                     help="read the Table III cells on theta_j/tau_s (the paper's) or on tau_s/theta_j")
     ap.add_argument("--out", default="runs/calibration.json")
     args = ap.parse_args(argv)
+    from sea_control.params import ParamError
+
+    if not all(math.isfinite(x) and x > 0 for x in args.x0):
+        print(f"osl_calibrate: error: --x0 {' '.join(map(repr, args.x0))}: expected three positive numbers "
+              "(F_c, F_s - F_c [N m], b_g [N m s/rad]; the fit runs on their logarithms)", file=sys.stderr)
+        return 2
     results = []
-    for d in args.d:
-        best = fit_latency(d, x0=args.x0, maxiter=args.maxiter, w_limits=args.w_limits, form=args.form)
-        results.append(best)
-        print("\n".join(fit_report(best)), flush=True)
+    try:
+        for d in args.d:   # a latency the FSF loop cannot run at is refused before any fit
+            fr.configurations(base_params(d, {}))
+        for d in args.d:
+            best = fit_latency(d, x0=args.x0, maxiter=args.maxiter, w_limits=args.w_limits, form=args.form)
+            results.append(best)
+            print("\n".join(fit_report(best)), flush=True)
+    except ParamError as e:
+        print(f"osl_calibrate: error: {e}", file=sys.stderr)
+        return 2
     winner = min(results, key=lambda r: r["cost"])
     print("\nbest:\n" + "\n".join(fit_report(winner)))
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
