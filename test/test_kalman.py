@@ -29,6 +29,47 @@ def test_kalman_low_frequency_error_below_lowpass(result):
     assert k["theta_ddot"]["rms_lf_error"] < 0.06 * k["theta_ddot"]["rms_truth"]
 
 
+@pytest.mark.parametrize("signal", ["theta_ddot", "theta_m_ddot"])
+def test_kalman_acceleration_noise_is_small_against_the_signal(result: dict, signal: str) -> None:
+    """Fig. 6: the Kalman filter gives rate and acceleration "without noise or a time delay" (paper 000,
+    Section III). Noise = RMS of (estimate - truth) above 5 Hz (``compare``). Bound: below 10 % of the
+    truth's RMS. Measured here (seed 3, 5 s): theta'' 0.031 / 0.586 rad/s^2 (5.3 %; seeds 0, 1, 7:
+    5.3-5.6 %), theta_m'' 11.4 / 238 rad/s^2 (4.8 %). A raw double differentiator (jerk PSDs 1e9 / 1e-1)
+    gives 200 % on theta'', and ``spring.model = kinematic`` gives 13 %."""
+    k = result["kalman"][signal]
+    assert k["rms_noise"] < 0.1 * k["rms_truth"], (signal, k)
+
+
+def test_kalman_motor_acceleration_is_less_noisy_than_lowpass(result: dict) -> None:
+    """Fig. 6 (top): on theta_m'' the Kalman filter is both faster and less noisy than the low-pass.
+    Measured here (seed 3, 5 s): noise 11.4 against the low-pass's 26.4 rad/s^2 (0.43x; seeds 0, 1, 7:
+    0.43-0.44x). Bound 0.6x."""
+    k, lp = result["kalman"]["theta_m_ddot"], result["lowpass"]["theta_m_ddot"]
+    assert k["rms_noise"] < 0.6 * lp["rms_noise"], (k, lp)
+
+
+def test_kalman_spring_acceleration_beats_lowpass_delay_and_noise(result: dict) -> None:
+    """Fig. 6 (bottom), x_s'': the one signal where the Kalman filter has a delay of its own (about 15 ms,
+    docs/readme/rfsea_plant_kalman_force.md). It must still lag less and be less noisy than the low-pass.
+    Measured here (seed 3, 5 s): delay 15.6 against 35.6 ms (0.44x; seeds 0, 1, 7: 0.44-0.45x), bound 0.6x;
+    noise 0.00177 against 0.00294 m/s^2 (0.60x; seeds 0, 1, 7: 0.59-0.62x), bound 0.8x
+    (``spring.model = kinematic`` gives 1.06x)."""
+    k, lp = result["kalman"]["x_s_ddot"], result["lowpass"]["x_s_ddot"]
+    assert abs(k["delay_ms"]) < 0.6 * lp["delay_ms"], (k, lp)
+    assert k["rms_noise"] < 0.8 * lp["rms_noise"], (k, lp)
+
+
+def test_default_spring_model_is_less_noisy_than_kinematic(result: dict) -> None:
+    """Why ``spring.model`` defaults to ``force_plant_hf`` (kalman.py, docs/readme/rfsea_plant_kalman_force.md):
+    without the high-passed -N_m tau_m / M_n input the spring filter does not follow the command-driven
+    vibration that the motor filter follows, and theta'' = f(x_s'' + theta_m'' / N_m) keeps it. Measured here
+    (seed 3, 5 s): theta'' noise 0.0755 (kinematic) against 0.0314 rad/s^2 (default), 2.4x (seeds 0, 1, 7:
+    2.3-2.4x); the doc's table gives 0.076 against 0.031 (seed 0, 8 s). Bound 1.5x."""
+    kin = compare({"state_estimator": {"spring.model": "kinematic"}}, seed=3, duration=5.0)["kalman"]
+    assert kin["theta_ddot"]["rms_noise"] > 1.5 * result["kalman"]["theta_ddot"]["rms_noise"], (
+        kin["theta_ddot"], result["kalman"]["theta_ddot"])
+
+
 def test_delay_measure_recovers_a_known_lag():
     t = np.arange(3000) * 1e-3
     x = np.sin(2 * np.pi * 0.7 * t) + 0.3 * np.sin(2 * np.pi * 2.1 * t)

@@ -76,11 +76,42 @@ def test_gravity_ff_holds_the_arm():
     assert abs(plant.truth()["theta"] - 0.3) < 1e-3
 
 
-def test_encoders_quantise_to_the_papers_resolution():
-    plant = RFSEAPlant({"effects.noise": False})
-    dx = plant.dx_s                                          # (its value is the definition: 897.2 N / 20000 counts)
-    xs = [plant.measure().x_s for _ in range(3)]
-    assert all(abs(x / dx - round(x / dx)) < 1e-9 for x in xs)
+#: Spring encoder step [m]: 20 000 counts/rev (Section II: 5000 lines, interpolated), one rev spanning the
+#: full 897.2 N range over K_s = 166712 N/m (Section II's "5.38 N per 1 mm" read as 897.2 N / 166.7 N/mm =
+#: 5.38 mm; docs/readme/rfsea_plant_kalman_force.md): 0.269 um, 0.045 N per count.
+DX_SPRING_PAPER = 897.2 / 166712.0 / 20000
+
+
+def test_encoders_quantise_to_the_papers_resolution() -> None:
+    """The spring encoder step is the paper's, in the plant's defaults and in config/rfsea_linkage.yaml (which
+    rounds m_per_rev to 0.0053817361 m, 1.3e-8 relative), and it is the step the Kalman filter assumes
+    (``state_estimator.spring.resolution``, its measurement variance q^2 / 12): if the two drift apart the
+    filter's r is silently wrong. The motor encoder likewise: 4096 counts/rev (our choice, not in the paper)
+    against ``motor.resolution``. With a 5 kg load the spring is deflected by about 4660 counts and the
+    seeded 0.3-count noise makes the samples differ, so the measured values are multiples of the paper's
+    step and the smallest difference between two samples is one step (a coarser or finer encoder fails)."""
+    from sea_control.core.kalman import KalmanEstimator
+    from sea_control.params import load_params_file
+    from sea_control.share import config_path
+
+    plant = RFSEAPlant({"load.masses": [5.0]})
+    assert plant.dx_s == pytest.approx(DX_SPRING_PAPER, rel=1e-12)
+    yaml_plant = RFSEAPlant(load_params_file(config_path("rfsea_linkage"))["plant_sim"])
+    assert yaml_plant.dx_s == pytest.approx(DX_SPRING_PAPER, rel=1e-7)
+    assert plant.dth_m == pytest.approx(2 * math.pi / 4096, rel=1e-12)
+    est = KalmanEstimator({}).params
+    assert est["spring.resolution"] == pytest.approx(plant.dx_s, rel=1e-12)
+    assert est["motor.resolution"] == pytest.approx(plant.dth_m, rel=1e-12)
+    xs = []
+    for _ in range(200):
+        y = plant.measure()
+        xs.append(y.x_s)
+        plant.step(y.tau_m)                                  # hold the static torque: the arm stays put
+    n = np.array(xs) / DX_SPRING_PAPER                       # measured: 4660 ... 4662 counts
+    assert np.min(np.abs(n)) > 1000
+    assert np.max(np.abs(n - np.round(n))) < 1e-6
+    steps = np.diff(np.unique(np.round(n)))
+    assert steps.size >= 1 and steps.min() == 1.0
 
 
 def test_unmodelled_effects_are_on_and_switchable():
