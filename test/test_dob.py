@@ -103,14 +103,20 @@ def _params(plant=None, dob=None, fsf=None, exp=None):
 
 
 def test_dob_reduces_friction_induced_error():
-    """0.5-5 Hz wavelets on the calibrated testbed: the default DOB cuts the low-frequency error >= 3x."""
+    """0.5-5 Hz wavelets on the calibrated testbed, Table III's 0.5 Hz combined RMSPE.
+
+    DOB off: the friction calibration target (docs/readme/osl_dob_experiments.md: 39.8 % against the paper's
+    36.3 %; measured 39.8 % on this short schedule), so 30-45 % only checks that the calibration holds. DOB
+    on (our default design): below the paper's DOB-on 8.9 % (measured 6.8 %), which with e_off > 30 % is
+    also a >= 3x cut (the bound asserted here before).
+    """
     cfgs = fr.configurations(_params())
     off = fr.frequency_response(cfgs["dob_off"], check=False)
     on = fr.frequency_response(cfgs["dob_on"])
     e_off, e_on = off["0.5"]["combined_rmspe_pct"], on["0.5"]["combined_rmspe_pct"]
     print(f"0.5 Hz combined RMSPE: DOB off {e_off:.1f} %, on {e_on:.1f} %")
-    assert e_off > 5.0                          # friction matters on this testbed
-    assert e_on < e_off / 3.0
+    assert 30.0 < e_off < 45.0                  # calibration against the paper's 36.3 %
+    assert e_on < 8.9                           # the paper's DOB-on value (Table III)
 
 
 @pytest.mark.parametrize("q_dc,hunts", [(0.9, False), (0.95, False), (1.0, True)])

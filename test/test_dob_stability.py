@@ -39,17 +39,24 @@ def test_limit_is_a_stability_boundary():
     assert dob_spectral_radius(TRUE, NOM, d, fsf, lim + 0.1, 0.7, "paper") >= 1.0
 
 
-@pytest.mark.parametrize("d,f_q,variant,predictor", [
-    (4, 6.0, "paper", False), (4, 14.0, "paper", False),
-    (4, 40.0, "zpet", True), (2, 40.0, "paper", False),
+@pytest.mark.parametrize("d,f_q,variant,predictor,stable", [
+    (4, 6.0, "paper", False, True), (4, 14.0, "paper", False, False),
+    (4, 40.0, "zpet", True, True), (2, 40.0, "paper", False, False),
+    (1, 48.0, "paper", False, True), (1, 56.0, "paper", False, False),
 ])
-def test_prediction_matches_simulation(d, f_q, variant, predictor):
+def test_prediction_matches_simulation(d: int, f_q: float, variant: str, predictor: bool, stable: bool) -> None:
+    """Each case's class is pinned, so a bug shared by the analysis and the simulation (both use DOBFilter)
+    that moves a case across the boundary fails too. Measured rho: 0.977, 1.036, 0.850, 1.072; the d = 1
+    cases straddle the 51.7 Hz limit of test_paper_dob_limit_one_sample_latency (a code measurement, not
+    the paper's) and check it by simulation: 48 Hz rho 0.992, late/early peak 0.009; 56 Hz rho 1.009,
+    1.6e4 V (54 Hz, rho 1.005, only reaches 126 V in 3 s: too close to use)."""
     rho, diverged, decay, peak = linear_loop_run(d, f_q, variant, predictor)
     print(f"d={d} f_q={f_q} {variant}: predicted rho={rho:.4f}, peak |V_cmd| {peak:.3g} V, decay {decay:.3g}")
-    if rho < 1.0:
+    assert (rho < 1.0) == stable, rho
+    if stable:
         assert not diverged and decay < 0.5
     else:
-        assert diverged                        # > 100 V commanded (the driver has 36 V): the loop blew up
+        assert diverged                        # > 100 V commanded (the driver has 48 V): the loop blew up
 
 
 def test_unstable_setting_rejected_before_simulation(tmp_path):

@@ -28,12 +28,14 @@ def test_identify_recovers_known_lti_system():
     dsys = signal.cont2discrete((num, den), 1 / fs, method="bilinear")
     th = signal.lfilter(np.ravel(dsys[0]), dsys[1], tau)
     r = identify(t, th, tau, sched)
+    assert sorted(r) == [0.5, 5.0, 20.0], sorted(r)     # one entry per scheduled frequency: an empty result fails
     for f, v in r.items():
         s = 2j * np.pi * f
         # bilinear warping is < 1 % up to 20 Hz at 450 Hz
         H = np.polyval(num, s) / np.polyval(den, s)
         Hm = complex(v["H_re"], v["H_im"])
         assert abs(Hm - H) / abs(H) < 0.01, f
+        assert v["n"] == 2, (f, v["n"])                    # both repetitions averaged
 
 
 def test_table3_metric_definitions_and_bands():

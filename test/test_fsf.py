@@ -1,5 +1,6 @@
 """FSF compliance shaping (paper 001, (22)-(33)): Table II, rejections, sampled loop."""
 import math
+from typing import Dict, Tuple
 
 import numpy as np
 import pytest
@@ -16,7 +17,10 @@ def test_table_ii_reproduced() -> None:
     d = design_fsf(50.0, 1.59, OSLParams())
     for k in ("K1", "K2", "B2"):
         assert abs(getattr(d, k) / TABLE_II[k] - 1) < 0.005, (k, getattr(d, k))
-    assert abs(d.B1 - TABLE_II["B1"]) < 1.0
+    assert abs(d.B1 - TABLE_II["B1"]) < 1.0            # the issue's criterion: within 1 N m s/rad of the paper
+    # errata (seed-errata.md, Table II check): -5.10 derived from the published parameters, J^ B~1 - b^ =
+    # 172.8 - 177.9; the paper's -5.7 is within their rounding. B2 does not depend on b^, B1 does.
+    assert d.B1 == pytest.approx(-5.10, abs=0.05)
     # low-frequency stiffness K1 K_s / (K_s + K1 + K2) = K_k, and (26) asymptotes 1/K_k, 1/K_s
     assert d.K1 * d.K_s / (d.K_s + d.K1 + d.K2) == pytest.approx(50.0, rel=1e-9)
     num, den = d.compliance_tf()
@@ -76,26 +80,63 @@ OFF = {f"enable.{e}": False for e in EFFECTS}
 FREQS = (0.5, 1.0, 2.0, 5.0, 10.0, 15.0, 20.0)
 
 
+@pytest.mark.parametrize("latency", [5, 6])
+def test_simulated_loop_follows_the_predicted_poles(latency: int) -> None:
+    """The prediction above, simulated: the paper's law (no predictor) on the ideal testbed with ``latency``
+    samples, released from phi_a = 0.01 rad with the joint held. The late/early peak |phi_a| ratio's
+    per-sample rate equals the largest pole magnitude of discrete_loop_poles (measured: d = 5, rho 0.98851,
+    rate 0.98848, |phi_a| 0.01 -> 1e-9 rad; d = 6, rho 1.00469, rate 1.00472, growing ~700x in 1500 samples)."""
+    p = OSLParams()
+    rho = float(np.max(np.abs(discrete_loop_poles(design_fsf(50.0, 1.59, p), p, latency))))
+    plant = OSLTestbed(plant_table().resolve({**OFF, "latency_samples": latency}))
+    fsf = FSFController(fsf_table().resolve())           # predictor off: the law ignores latency_samples
+    plant.set_state(0.01, 0.0, 0.0)
+    phi = np.empty(1500)
+    for k in range(phi.size):
+        plant.step(fsf.update(plant.measure(), 0.0, 0.0), 0.0)
+        phi[k] = abs(plant.truth()["phi_a"])
+    if latency == 5:
+        assert phi[1400:].max() < 1e-4 * phi[:100].max(), phi[1400:].max()
+    else:
+        assert phi[1400:].max() > 100 * phi[:100].max(), phi[1400:].max()
+    rate = float((phi[1400:].max() / phi[400:500].max()) ** (1.0 / 1000))
+    assert rate == pytest.approx(rho, abs=1e-3), (rate, rho)
+
+
 def closed_loop_compliance(latency: int, predictor: bool, f: float, amp: float = 0.02, plant_set: dict = None) -> complex:
     """theta_j / tau_s of the simulated loop at f Hz, divided by the designed (26) (the report's own function)."""
     from sea_sim.osl_report import compliance_error
     return compliance_error(latency, {"predictor.enable": predictor}, f, plant_set, amp)
 
 
+def compliance_errors(ratios: Dict[float, complex]) -> Tuple[Dict[float, float], Dict[float, float], Dict[float, float]]:
+    """Per frequency of r = simulated / designed compliance: magnitude error ||r| - 1|, phase |arg r| [deg]
+    and the complex error |r - 1| (Table III's combined RMSPE is |H_m - H_d| / |H_d|, i.e. this)."""
+    return ({f: abs(abs(r) - 1) for f, r in ratios.items()}, {f: abs(math.degrees(np.angle(r))) for f, r in ratios.items()},
+            {f: abs(r - 1) for f, r in ratios.items()})
+
+
 def test_closed_loop_compliance_matches_26_within_2pct_latency_1() -> None:
-    ratios = [closed_loop_compliance(1, True, f) for f in FREQS]
-    mag_err = [abs(abs(r) - 1) for r in ratios]
-    assert max(mag_err) < 0.02, dict(zip(FREQS, mag_err))
+    """Ideal plant, d = 1, predictor: (26) within 2 % in magnitude, 0.5 deg in phase and 1 % in the complex
+    error (measured maxima, all at 20 Hz: +0.14 %, +0.32 deg, 0.57 %)."""
+    mag_err, phase_deg, err = compliance_errors({f: closed_loop_compliance(1, True, f) for f in FREQS})
+    assert max(mag_err.values()) < 0.02, mag_err
+    assert max(phase_deg.values()) < 0.5, phase_deg
+    assert max(err.values()) < 0.01, err
     # the paper's law without latency compensation does not: -20 % at 20 Hz
     assert abs(closed_loop_compliance(1, False, 20.0)) < 0.85
 
 
 def test_closed_loop_compliance_with_default_mismatch_latency_1() -> None:
     """With the default few-% K_t/R/J/b mismatch (and quantisation, noise) the model-based FSF is within 3 %
-    (measured 2.2 % at 5 Hz; the paper's law without compensation: 23 % at 20 Hz). Friction is off."""
+    in magnitude (measured 2.19 % at 5 Hz; the paper's law without compensation: 23 % at 20 Hz), but only
+    within 3.5 % in the complex error |r - 1| of Table III: measured 3.20 % at 15 Hz, where the magnitude is
+    off by only -0.38 % and the phase by -1.83 deg (bound 2 deg). Friction is off."""
     on = {"enable.mismatch": True, "enable.quantisation": True, "enable.noise": True}
-    mag_err = [abs(abs(closed_loop_compliance(1, True, f, plant_set=on)) - 1) for f in FREQS]
-    assert max(mag_err) < 0.03, dict(zip(FREQS, mag_err))
+    mag_err, phase_deg, err = compliance_errors({f: closed_loop_compliance(1, True, f, plant_set=on) for f in FREQS})
+    assert max(mag_err.values()) < 0.03, mag_err
+    assert max(phase_deg.values()) < 2.0, phase_deg
+    assert max(err.values()) < 0.035, err
 
 
 BANDLIMITED = {"predictor.enable": True, "predictor.env_model": "bandlimited", "predictor.env_window": 16}
@@ -104,11 +145,15 @@ BANDLIMITED = {"predictor.enable": True, "predictor.env_model": "bandlimited", "
 @pytest.mark.parametrize("latency", [2, 4])
 def test_closed_loop_compliance_within_2pct_at_calibrated_latency_bandlimited(latency: int) -> None:
     """Issue 2, 9.2 at the plant's real latency: the FSF on the prediction with the band-limited phi_j
-    predictor matches (26) within 2 % in magnitude over 0.5-20 Hz (measured at d = 4: max 0.74 %, at 15 Hz).
-    The polynomial (Hermite) predictor misses it there (+15.7 % at 20 Hz), which this also asserts."""
+    predictor matches (26) within 2 % in magnitude over 0.5-20 Hz (measured at d = 4: max 0.74 %, at 15 Hz),
+    0.6 deg in phase and 1.2 % in the complex error |r - 1| (measured maxima at 20 Hz: d = 2, 0.13 deg and
+    0.27 %; d = 4, 0.48 deg and 0.87 %). The polynomial (Hermite) predictor misses it there (+15.7 % at
+    20 Hz), which this also asserts."""
     from sea_sim.osl_report import compliance_error
-    mag_err = {f: abs(abs(compliance_error(latency, BANDLIMITED, f)) - 1) for f in FREQS}
+    mag_err, phase_deg, err = compliance_errors({f: compliance_error(latency, BANDLIMITED, f) for f in FREQS})
     assert max(mag_err.values()) < 0.02, mag_err
+    assert max(phase_deg.values()) < 0.6, phase_deg
+    assert max(err.values()) < 0.012, err
     if latency == 4:
         assert abs(closed_loop_compliance(4, True, 20.0)) > 1.10
 

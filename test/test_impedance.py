@@ -15,6 +15,7 @@ from sea_control.params import ParamError, ParamTable
 T_S = 1e-3
 R, J_A = 0.25, 0.02          # synthetic arm: load radius [m] (the linkage default is 0.20), arm inertia [kg m^2]
 G = 9.81
+K_P = 400.0                  # arm_loop's PD position gain [N m/rad]
 
 
 def test_discretisation_step_response():
@@ -41,7 +42,7 @@ def arm_loop(m_true, m_hat_fn, f_hz=0.7, amp=0.35, cycles=2, K_d=150.0, B_d=2.0,
     imp_kw.setdefault("r_I", R)
     imp = ImpedanceModel(K_d=K_d, B_d=B_d, T_s=T_S, r=R, J_a=J_A, **imp_kw)
     J = J_A + m_true * R * R
-    Kp, Kv = 400.0, 2 * 0.7 * math.sqrt(400.0 * J)
+    Kp, Kv = K_P, 2 * 0.7 * math.sqrt(K_P * J)
     th, thd = 0.0, 0.0
     u_prev = 0.0
     n = int(round(cycles / f_hz / T_S))
@@ -88,19 +89,42 @@ def test_path_invariant_with_estimation_not_without(unloaded, m):
     assert dev_without == pytest.approx(expected, rel=0.2), (dev_without, expected)
 
 
-def test_gravity_only_leaves_inertia_torque(unloaded):
-    """Paper's (32) alone (r_I = 0) leaves the load's inertia torque at the lowest point."""
+def test_gravity_only_leaves_inertia_torque(unloaded) -> None:
+    """Paper's (32) alone (r_I = 0) leaves the load's inertia torque at the lowest point.
+
+    Derived: the contact torque is -m r^2 theta'' with theta'' = -amp w^2 there, so the peak moves by
+    m r^2 amp w^2 / K_d = 7.5 x 0.0625 x 6.77 / 150 rad = +1.21 deg (leading order; the deviation's own
+    acceleration, K_d - m r^2 w^2 in the denominator, gives 1.29). Measured +1.27 deg; full compensation
+    -0.0098 deg.
+    """
     m = 7.5
     full, _ = arm_loop(m, lambda t: m)
     grav_only, _ = arm_loop(m, lambda t: m, r_I=0.0)
-    assert abs(math.degrees(grav_only - unloaded)) > 2 * abs(math.degrees(full - unloaded))
+    dev = math.degrees(grav_only - unloaded)
+    assert abs(dev) > 2 * abs(math.degrees(full - unloaded))
+    expected = math.degrees(m * R * R * 0.35 * (2 * math.pi * 0.7) ** 2 / 150.0)
+    assert dev == pytest.approx(expected, rel=0.2), (dev, expected)
 
 
-def test_stable_when_estimate_overshoots(unloaded):
-    """First window after a load decrease: m_hat = 7.5 kg on a 2.5 kg load, inertia compensated."""
+def test_stable_when_estimate_overshoots(unloaded) -> None:
+    """First window after a load decrease: m_hat = 7.5 kg on a 2.5 kg load, inertia compensated.
+
+    Derived (quasi-static, at the lowest point): the compensation and the PD loop's feedforward both carry
+    Delta m = m_hat - m = 5 kg, so the contact torque and the feedforward error are both
+    Delta m (r^2 theta_ref'' - g r cos theta), theta_ref'' = -amp w^2, and the peak moves by that over K_d
+    (impedance) plus over K_P (the position loop's lag): -6.47 deg with cos theta at theta = 2 amp + the
+    deviation (0.83). Measured -6.34 deg. (The audit's -Delta m (g r + r^2 amp w^2) / K_d = -5.5 deg leaves
+    out cos theta < 1, +0.9 deg, and the K_P share, -1.85 deg.) The approx also checks the sign: the
+    overestimated load holds the arm short of the lowest point.
+    """
     peak, ok = arm_loop(2.5, lambda t: 7.5)
     assert ok
-    assert abs(math.degrees(peak - unloaded)) < 15.0
+    dev = math.degrees(peak - unloaded)
+    w = 2 * math.pi * 0.7
+    expected = 0.0
+    for _ in range(10):                                       # cos theta at the deviated lowest point
+        expected = 5.0 * (-R * R * 0.35 * w * w - G * R * math.cos(0.7 + expected)) * (1 / 150.0 + 1 / K_P)
+    assert dev == pytest.approx(math.degrees(expected), rel=0.15), (dev, math.degrees(expected))
     _, ok_measured = arm_loop(2.5, lambda t: 7.5, use_ref=False)   # inertia from measured theta'': negative mass
     assert not ok_measured
 
