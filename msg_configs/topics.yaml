@@ -23,7 +23,9 @@
 # plant_sim subscribes to every per-sample topic of its model in lockstep mode (the
 # lockstep watchdog: it names the node that went silent); dob (OSL) follows
 # fsf_controller's parameter changes on /parameter_events for its stability check,
-# and fsf_controller follows dob's for the same check of its own changes.
+# and fsf_controller follows dob's for the same check of its own changes; each asks the
+# other's standard get_parameters service once when the other was started first (its start-up
+# events were missed). No other service is used between nodes.
 # Where a quantity is not a joint position/velocity/effort (a voltage command, a
 # disturbance estimate, an acceleration, a mass), the field used and its unit are
 # stated per topic below: read the unit from here, not from the JointState docs.

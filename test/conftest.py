@@ -12,6 +12,7 @@ import itertools
 import os
 import sys
 from pathlib import Path
+from typing import Any, Callable, Iterator, List
 
 import pytest
 
@@ -31,3 +32,34 @@ def ros_domain(monkeypatch: pytest.MonkeyPatch) -> int:
     monkeypatch.setenv("ROS_DOMAIN_ID", str(did))
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     return did
+
+
+@pytest.fixture
+def make_node(ros_domain: int, monkeypatch: pytest.MonkeyPatch) -> Iterator[Callable[..., Any]]:
+    """``make_node(NodeClass, *ros_args)``: the node built as its executable would build it (argv
+    ``[name, --ros-args, *ros_args]``) on a context of its own; destroyed and shut down afterwards."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.signals import SignalHandlerOptions
+
+    monkeypatch.chdir(REPO)  # the params files' relative paths
+    contexts: List[Any] = []
+    nodes: List[Any] = []
+
+    def make(cls: Any, *ros_args: str) -> Any:
+        argv = [cls.NODE_NAME, "--ros-args", *ros_args]
+        ctx = Context()
+        rclpy.init(args=argv, context=ctx, domain_id=ros_domain, signal_handler_options=SignalHandlerOptions.NO)
+        contexts.append(ctx)
+        nodes.append(cls(argv=argv, context=ctx))
+        return nodes[-1]
+
+    try:
+        yield make
+    finally:
+        try:
+            for n in nodes:
+                n.destroy_node()
+        finally:
+            for ctx in contexts:
+                rclpy.shutdown(context=ctx)

@@ -2,50 +2,17 @@
 faults around them: each test builds the real rclpy node in this process (its own context,
 the ``ros_domain`` fixture's domain), calls ``node.set_parameters`` (which runs the node's
 real pre-set and on-set callbacks) and inspects the answer and the node's core objects.
-No node is spun: nothing is exchanged over DDS."""
+No node is spun: nothing is exchanged over DDS. (``make_node`` is conftest.py's fixture.)"""
 from __future__ import annotations
 
 import math
-from typing import Any, Callable, Iterator, List, Tuple
+from typing import Any, Callable, List, Tuple
 
 import pytest
-
-from conftest import REPO
 
 OSL_PARAMS = ["--params-file", "config/osl_testbed.yaml"]
 RFSEA_PARAMS = ["--params-file", "config/rfsea_mass_estimation.yaml"]
 TS_OSL_NS = 2_222_222  # the OSL sample time, 1/450 s, in ns
-
-
-@pytest.fixture
-def make_node(ros_domain: int, monkeypatch: pytest.MonkeyPatch) -> Iterator[Callable[..., Any]]:
-    """``make_node(NodeClass, *ros_args)``: the node built as its executable would build it (argv
-    ``[name, --ros-args, *ros_args]``) on a context of its own; destroyed and shut down afterwards."""
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.signals import SignalHandlerOptions
-
-    monkeypatch.chdir(REPO)  # the params files' relative paths
-    contexts: List[Any] = []
-    nodes: List[Any] = []
-
-    def make(cls: Any, *ros_args: str) -> Any:
-        argv = [cls.NODE_NAME, "--ros-args", *ros_args]
-        ctx = Context()
-        rclpy.init(args=argv, context=ctx, domain_id=ros_domain, signal_handler_options=SignalHandlerOptions.NO)
-        contexts.append(ctx)
-        nodes.append(cls(argv=argv, context=ctx))
-        return nodes[-1]
-
-    try:
-        yield make
-    finally:
-        try:
-            for n in nodes:
-                n.destroy_node()
-        finally:
-            for ctx in contexts:
-                rclpy.shutdown(context=ctx)
 
 
 def _set(node: Any, name: str, value: Any) -> Any:

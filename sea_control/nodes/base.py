@@ -33,11 +33,12 @@ from __future__ import annotations
 import math
 import sys
 import time
-from typing import Any, Collection, Dict, List, Optional, Sequence, Tuple
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 from sea_control.contract import Contract, load_contract
+from sea_control.nodes.cli_args import check_overrides, prefer_command_line
 from sea_control.nodes.diag import Faults, LoopStats, to_status_values
-from sea_control.params import ParamError, ParamSpec, ParamTable, load_params_file
+from sea_control.params import ParamError, ParamSpec, ParamTable
 
 from rclpy.node import Node
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult
@@ -94,87 +95,6 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
                 to_value=int(spec.max) if spec.max is not None else _INT64,
                 step=int(spec.step or 0))]
     return d
-
-
-def prefer_command_line(node: Node, argv: Sequence[str]) -> None:
-    """Make ``-p name:=value`` win over a params file's section for this node, as a user expects.
-
-    rcl files ``-p`` under ``/**`` and lets a node-specific section of a ``--params-file`` win over
-    it, whatever the order on the command line: ``fsf_controller --ros-args --params-file
-    config/osl_testbed.yaml -p K_k:=60.0`` ran with the file's K_k = 50, silently. The values are
-    the ones :func:`_ros_args_overrides` parsed (and ``check_overrides`` checked) from ``argv``.
-    """
-    from sea_control.params import ParamError
-
-    try:
-        cli = _ros_args_overrides(argv, node.get_name())["-p"]
-    except ParamError:  # reported by check_overrides
-        return
-    for name, value in cli.items():
-        try:
-            node._parameter_overrides[name] = Parameter(name, value=value)
-        except (TypeError, ValueError):  # a value rclpy cannot type (a mixed list): rcl's own override stays
-            continue
-
-
-def _ros_args_overrides(argv: Sequence[str], node_name: str) -> Dict[str, Dict[str, Any]]:
-    """``{'node': {...}, '**': {...}, '-p': {...}}`` from ``--params-file`` and ``-p`` in ``argv``.
-
-    Raises ParamError naming the file for an unreadable or malformed params file.
-    """
-    out: Dict[str, Dict[str, Any]] = {"node": {}, "**": {}, "-p": {}}
-    in_ros = False
-    it = iter(list(argv))
-    for a in it:
-        if a == "--ros-args":
-            in_ros = True
-        elif a == "--":
-            in_ros = False
-        elif in_ros and a == "--params-file":
-            doc = load_params_file(next(it, ""))
-            for sect, vals in doc.items():
-                if sect in (node_name, f"{node_name}"):
-                    out["node"].update(vals)
-                elif sect in ("**", "*"):
-                    out["**"].update(vals)
-        elif in_ros and a in ("-p", "--param"):
-            item = next(it, "")
-            if ":=" not in item:
-                raise ParamError(f"-p {item!r}: expected name:=value")
-            k, v = item.split(":=", 1)
-            import yaml
-
-            out["-p"][k] = yaml.safe_load(v) if v else ""
-    return out
-
-
-def check_overrides(name: str, table: ParamTable, argv: Sequence[str], skip: Collection[str] = ("use_sim_time",),
-                    foreign: Sequence[ParamSpec] = (), hint: Optional[str] = None) -> None:
-    """Validate the params-file section of node ``name`` and its ``-p`` values against ``table``.
-
-    Names in ``skip`` and ``qos_overrides.*`` are not checked. ``foreign``: specs of
-    parameters another node uses (:attr:`SeaNode.FOREIGN_SPECS`), checked for type and
-    range when ``table`` lacks them. ``hint``: appended to the reason for a params-file
-    name ``table`` does not have.
-    Raises ParamError with the table's reason (unknown name, type, range) and where it came from.
-    """
-    ov = _ros_args_overrides(argv, name)
-    others = {s.name: s for s in foreign if s.name not in table}
-    for src, vals in (("params file", ov["node"]), ("-p", ov["-p"])):
-        for k, v in vals.items():
-            if k in skip or k.startswith("qos_overrides."):
-                continue
-            if k in others:
-                try:
-                    r = others[k].check_range(others[k].coerce(v), prefix=f"{name}.")
-                except ParamError as e:
-                    r = f"{name}.{e}"
-            else:
-                r = table.validate_one(k, v)
-                if r and hint is not None and k not in table and src == "params file":
-                    r += hint
-            if r:
-                raise ParamError(f"{src}: {r}")
 
 
 class SeaNode(Node):

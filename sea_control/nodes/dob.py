@@ -17,8 +17,9 @@ Stability check: at start and on every runtime change, the loop
 ``fsf_controller`` section) must be predicted stable by
 :func:`sea_control.core.dob_stability.require_stable`; otherwise the value is
 rejected with the predicted pole magnitude. The node knows the FSF from the
-``fsf_controller`` section of the same params files and follows its runtime
-changes on ``/parameter_events``; when one of them makes the loop with this
+``fsf_controller`` section of the same params files (or, for an fsf_controller started
+before it, asks it once: :class:`~sea_control.nodes.peer_params.PeerSnapshot`) and follows its
+runtime changes on ``/parameter_events``; when one of them makes the loop with this
 DOB predicted unstable, the DOB switches itself off (``enabled`` = false) and
 says why (:meth:`DOBNode._on_param_event`). The controller side never knows the true
 plant, so the check is on the nominal one (the offline experiments check the
@@ -29,7 +30,8 @@ from __future__ import annotations
 import sys
 from typing import Any, Dict, List, Optional
 
-from sea_control.nodes.base import _ros_args_overrides
+from sea_control.nodes.cli_args import node_section
+from sea_control.nodes.peer_params import PeerSnapshot
 from sea_control.nodes.runner import run_node
 from sea_control.nodes.sampling import Input, SampleNode
 from sea_control.params import ParamError, ParamSpec, ParamTable
@@ -55,14 +57,10 @@ class DOBNode(SampleNode):
         return ParamTable(self.NODE_NAME, [MODEL] + list(t.specs), t.checks)
 
     def _fsf_values(self) -> Dict[str, Any]:
-        import sys as _s
-
         from sea_control.core.fsf import fsf_table
 
         t = fsf_table()
-        ov = _ros_args_overrides(getattr(self, "_argv", _s.argv), "fsf_controller")
-        base = {k: v for k, v in ov["**"].items() if k in t}
-        base.update({k: v for k, v in ov["node"].items() if k in t})
+        base = node_section(getattr(self, "_argv", sys.argv), "fsf_controller", set(t.names()))
         # fsf_controller's events also carry use_sim_time and its common node parameters (all of
         # them as new parameters when it starts after this node): not the FSF's, so left out here too
         base.update({k: v for k, v in getattr(self, "_fsf_changes", {}).items() if k in t})
@@ -86,7 +84,9 @@ class DOBNode(SampleNode):
 
         from sea_control.core.dob import DisturbanceObserver
 
-        self._fsf_changes = {}
+        from sea_control.core.fsf import fsf_table
+
+        self._fsf_changes: Dict[str, Any] = {}
         self.create_subscription(ParameterEvent, "/parameter_events", self._on_param_event, self.qos("/parameter_events"))
         if self.model == "rfsea_linkage":
             from sea_control.core.force_control import ForceController
@@ -94,6 +94,7 @@ class DOBNode(SampleNode):
             self.core = ForceController(self._core_values(v))
             self.setup_io([Input("/rfsea/measurement"), Input("/rfsea/force_command")], ["/rfsea/motor_command"])
             return
+        self._fsf_snapshot = PeerSnapshot(self, "fsf_controller", fsf_table().names(), self._fsf_update)
 
         self.core = DisturbanceObserver(self._core_values(v), stability_check=lambda vals: self._check(vals))
         self.setup_io([Input("/osl/measurement"), Input("/osl/voltage_desired")], ["/osl/motor_command"])
@@ -107,21 +108,25 @@ class DOBNode(SampleNode):
         parameter: logged, counted as ``unstable_loop``, an ERROR in /diagnostics, in the bag's
         parameter events), which leaves the FSF loop fsf_controller checked; setting ``enabled`` true
         again is checked against the FSF as it is then."""
-        if ev.node.lstrip("/") != "fsf_controller":
+        if ev.node.lstrip("/") != "fsf_controller" or self.model != "osl_testbed":
             return
         from rclpy.parameter import parameter_value_to_python
 
+        values = {p.name: parameter_value_to_python(p.value) for p in list(ev.new_parameters) + list(ev.changed_parameters)}
+        self._fsf_snapshot.saw(values)
+        self._fsf_update(values)
+
+    def _fsf_update(self, values: Dict[str, Any]) -> None:
+        """fsf_controller's values, from its events or from the snapshot of an fsf_controller started
+        before this node (:class:`~sea_control.nodes.peer_params.PeerSnapshot`): the loop is checked
+        again when one of its FSF parameters differs from what this node knew."""
         from sea_control.core.fsf import fsf_table
 
         names = set(fsf_table().names())
-        before = self._fsf_values() if self.model == "osl_testbed" else {}
-        changed = []
-        for p in list(ev.new_parameters) + list(ev.changed_parameters):
-            value = parameter_value_to_python(p.value)
-            if p.name in names and before.get(p.name) != value:
-                changed.append(f"{p.name} = {value!r}")
-            self._fsf_changes[p.name] = value
-        if changed and self.model == "osl_testbed" and self.values["enabled"]:
+        before = self._fsf_values()
+        changed = [f"{k} = {v!r}" for k, v in values.items() if k in names and before.get(k) != v]
+        self._fsf_changes.update(values)
+        if changed and self.values["enabled"]:
             self._recheck(", ".join(changed))
 
     def _recheck(self, what: str) -> None:

@@ -17,8 +17,9 @@ is also refused when the loop with that DOB would be predicted unstable
 (:meth:`FSFNode._check_with_dob`): the node knows the DOB from the ``dob``
 section of its params files and follows the dob's changes on
 ``/parameter_events``, as the dob follows this node's (the dob also switches
-itself off if a change it learns of makes its loop unstable). ``latency_samples``, ``predictor.enable`` and
-``predictor.offset_samples`` are read-only here (the core still takes them
+itself off if a change it learns of makes its loop unstable). A dob started before this node is
+asked once for its parameters (:class:`~sea_control.nodes.peer_params.PeerSnapshot`).
+``latency_samples``, ``predictor.enable`` and ``predictor.offset_samples`` are read-only here (the core still takes them
 offline): ``gait_trajectory`` leads its references by them, read from the same
 params files at start, and would lead by the wrong number of samples after a change.
 """
@@ -28,7 +29,8 @@ import sys
 from typing import Any, Dict, List, Optional
 
 from sea_control.contract import sample_index
-from sea_control.nodes.base import _ros_args_overrides
+from sea_control.nodes.cli_args import node_section
+from sea_control.nodes.peer_params import PeerSnapshot
 from sea_control.nodes.runner import run_node
 from sea_control.nodes.sampling import Input, SampleNode
 from sea_control.params import ParamError, ParamSpec, ParamTable, read_only
@@ -58,14 +60,8 @@ class FSFNode(SampleNode):
         return super().read_only_reason(name)
 
     def _dob_from_files(self) -> Dict[str, Any]:
-        """The ``dob`` section of this node's params files (``/**`` and ``dob:``), over the DOB table's defaults."""
-        from sea_control.core.dob import dob_table
-
-        t = dob_table()
-        ov = _ros_args_overrides(getattr(self, "_argv", sys.argv), "dob")
-        base = {k: x for k, x in ov["**"].items() if k in t}
-        base.update({k: x for k, x in ov["node"].items() if k in t or k == "model"})
-        return base
+        """The dob's values in this node's params files (``/**``, then ``dob:``; the DOB table's entries and ``model``)."""
+        return node_section(getattr(self, "_argv", sys.argv), "dob", self._dob_names)
 
     def _on_param_event(self, ev: Any) -> None:
         """Follow the dob's parameters (its model, its table's entries)."""
@@ -73,12 +69,13 @@ class FSFNode(SampleNode):
             return
         from rclpy.parameter import parameter_value_to_python
 
-        from sea_control.core.dob import dob_table
+        values = {p.name: parameter_value_to_python(p.value) for p in list(ev.new_parameters) + list(ev.changed_parameters)}
+        self._dob_snapshot.saw(values)
+        self._dob_values(values)
 
-        names = set(dob_table().names()) | {"model"}
-        for p in list(ev.new_parameters) + list(ev.changed_parameters):
-            if p.name in names:
-                self._dob_known[p.name] = parameter_value_to_python(p.value)
+    def _dob_values(self, values: Dict[str, Any]) -> None:
+        """The dob's values from its events or from the snapshot of a dob started before this node."""
+        self._dob_known.update({k: x for k, x in values.items() if k in self._dob_names})
 
     def _check_with_dob(self, values: Dict[str, Any], changes: Dict[str, Any]) -> None:
         """ParamError when a dob (OSL, enabled) runs and the loop with it and the candidate FSF ``values``
@@ -104,8 +101,12 @@ class FSFNode(SampleNode):
 
         from sea_control.core.fsf import FSFController
 
+        from sea_control.core.dob import dob_table
+
+        self._dob_names = set(dob_table().names()) | {"model"}
         self._dob_known: Dict[str, Any] = self._dob_from_files()
         self.create_subscription(ParameterEvent, "/parameter_events", self._on_param_event, self.qos("/parameter_events"))
+        self._dob_snapshot = PeerSnapshot(self, "dob", self._dob_names, self._dob_values)
 
         self.core = FSFController(self._core_values(v))
         self.T_s = float(v["nominal.T_s"])

@@ -36,7 +36,8 @@ import sys
 from typing import Any, Dict, List, Optional, Tuple
 
 from sea_control.contract import sample_index, sample_stamp_ns
-from sea_control.nodes.base import _COMMON, _ros_args_overrides
+from sea_control.nodes.base import _COMMON
+from sea_control.nodes.cli_args import node_section
 from sea_control.nodes.runner import run_node
 from sea_control.nodes.sampling import Input, SampleNode
 from sea_control.nodes import sources
@@ -61,10 +62,7 @@ class GaitNode(SampleNode):
 
     def section(self, name: str) -> Dict[str, Any]:
         """Raw values of another node's section from the same params files (``/**`` first)."""
-        ov = _ros_args_overrides(self._argv, name)
-        out = dict(ov["**"])
-        out.update(ov["node"])
-        return out
+        return node_section(self._argv, name)
 
     def configure(self, v: Dict[str, Any]) -> None:
         self.source = sources.build(self.trajectory, v, self.section)

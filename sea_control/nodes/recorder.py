@@ -9,7 +9,7 @@ With ``executor:=single_threaded`` message records carry receive time
 (``log_time``), source time (``publish_time``) and the DDS publication
 sequence number (``sequence``). rclpy 7.1's EventsExecutor cannot deliver
 MessageInfo (it raises SystemError), so with ``executor:=events`` ``log_time``
-is the callback's wall time and ``sequence`` the recorder's own receive count;
+is the callback's wall time and ``sequence`` 0 (not known: the bag's ``sequence`` custom data says ``none``);
 per-sample topics still carry their sample index in ``header.stamp``.
 
 Parameters in effect: every node that appears in the graph is asked for all
@@ -30,15 +30,15 @@ from __future__ import annotations
 
 import json
 import signal
-import struct
 import sys
 import time
-from datetime import datetime
+from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Callable, Dict, List, Optional, Set
 
 from sea_control.bagio import BagError, BagWriter
 from sea_control.contract import Topic, load_contract
+from sea_control.nodes.recorder_drain import _stamp_ns, _take_queued, drain, lagging  # noqa: F401  (lagging: re-exported)
 from sea_control.params import ParamSpec, ParamTable
 
 TABLE = ParamTable("recorder", [
@@ -68,71 +68,6 @@ TABLE = ParamTable("recorder", [
 ])
 
 
-def _stamp_ns(data: bytes) -> int:
-    """``header.stamp`` [ns] of a raw CDR message whose first field is a std_msgs/Header (-1 if too short)."""
-    if len(data) < 12:
-        return -1
-    sec, nsec = struct.unpack_from("<iI" if data[1] & 1 else ">iI", data, 4)  # after the 4-byte encapsulation
-    return int(sec) * 1_000_000_000 + int(nsec)
-
-
-def lagging(node: Any) -> List[str]:
-    """Per-sample topics not yet recorded up to ``drain.final_stamp_ns`` (or all, before a quiet period):
-    those recorded so far and those with a matched publisher but nothing recorded yet. A topic whose
-    publishers are gone is not waited for once ``drain.quiet_s`` passed without a message (a run cut
-    short: sea_run stops the nodes first, and the final stamp never comes)."""
-    final = int(node._sea_drain["drain.final_stamp_ns"])
-    quiet = time.monotonic() - node._sea_t_last >= float(node._sea_drain["drain.quiet_s"])
-    if final < 0:
-        return [] if quiet else sorted(node._sea_last)
-    published = {t for t, sub in node._sea_ps_subs.items() if sub.get_publisher_count() > 0}
-    return sorted(t for t in set(node._sea_last) | published
-                  if node._sea_last.get(t, -1) < final and (t in published or not quiet))
-
-
-def drain(node: Any, spin_once: Callable[[float], None]) -> List[str]:
-    """Spin until :func:`lagging` is empty or ``drain.timeout_s``; returns (and reports) what still lags.
-
-    Called on stop, before the bag is closed: the recorder may be behind the
-    graph (under load it has a backlog when the plant ends), and a fixed wait
-    lost the last sample's messages. After a write failure nothing more can be
-    recorded, so it returns at once.
-    """
-    writer = getattr(node, "_sea_writer", None)
-    if writer is not None and writer.error is not None:
-        return []
-    until = time.monotonic() + float(node._sea_drain["drain.timeout_s"])
-    while lagging(node) and time.monotonic() < until:
-        spin_once(0.05)
-    late = lagging(node)
-    if late:
-        print(f"recorder: drain timeout after {node._sea_drain['drain.timeout_s']} s: "
-              f"{', '.join(f'{t} (last {node._sea_last.get(t, -1)} ns)' for t in late)} not complete", file=sys.stderr)
-    return late
-
-
-#: Messages a subscription callback takes from its own queue after the one the executor gave it
-#: (SingleThreadedExecutor). One executor wake-up per message costs about 1 ms of Python on a slow
-#: host: at 1 kHz the recorder then fell behind (600 ms of received messages not yet written at a
-#: SIGKILL, test_recorder.py); taken in batches it keeps up. The timers still run between batches.
-QUEUE_BATCH = 50
-
-
-def _take_queued(sub: Any, take: Callable[[bytes, Dict[str, Any]], None]) -> None:
-    """Up to :data:`QUEUE_BATCH` messages already queued on ``sub``, with their MessageInfo, to ``take``."""
-    from rclpy.exceptions import InvalidHandle
-
-    for _ in range(QUEUE_BATCH):
-        try:
-            with sub.handle:
-                got = sub.handle.take_message(sub.msg_type, sub.raw)
-        except InvalidHandle:   # destroyed at shutdown
-            return
-        if got is None:
-            return
-        take(*got)
-
-
 def _qos_dict(contract: Any, topic: Topic, mode: str, depth: int) -> Dict[str, Any]:
     p = dict(contract.qos_profiles[topic.qos_name(mode)])
     p["depth"] = depth
@@ -147,18 +82,6 @@ def _py(value: Any) -> Any:
     if hasattr(v, "__len__") and not isinstance(v, str):
         return [x[0] if isinstance(x, bytes) and len(x) == 1 else x for x in v]   # rclpy: BYTE_ARRAY as 1-byte items
     return v
-
-
-def _params_files(argv: List[str]) -> List[str]:
-    out, in_ros = [], False
-    for i, a in enumerate(argv):
-        if a == "--ros-args":
-            in_ros = True
-        elif a == "--":
-            in_ros = False
-        elif in_ros and a == "--params-file" and i + 1 < len(argv):
-            out.append(argv[i + 1])
-    return out
 
 
 def _diagnostics(node: Any, writer: BagWriter, contract: Any) -> None:
@@ -195,7 +118,8 @@ def make_node(overrides: Optional[Dict[str, Any]] = None, cli_args: Optional[Lis
 
     node = Node("recorder", cli_args=cli_args, parameter_overrides=[])
     values: Dict[str, Any] = {}
-    from sea_control.nodes.base import descriptor, prefer_command_line
+    from sea_control.nodes.base import descriptor
+    from sea_control.nodes.cli_args import params_files, prefer_command_line
 
     prefer_command_line(node, list(cli_args) if cli_args is not None else sys.argv)
 
@@ -205,7 +129,7 @@ def make_node(overrides: Optional[Dict[str, Any]] = None, cli_args: Optional[Lis
     p = TABLE.resolve(values)
     contract = load_contract()
     topics = [t for t in contract.topics.values() if p["model"] == "all" or p["model"] in t.models]
-    out = Path(p["output"] or Path("runs") / datetime.utcnow().strftime("bag_%Y%m%dT%H%M%S"))
+    out = Path(p["output"] or Path("runs") / datetime.now(timezone.utc).strftime("bag_%Y%m%dT%H%M%S"))
     writer = BagWriter(out, chunk_size=int(p["chunk_size_kib"]) * 1024, flush_period_s=float(p["flush_period_s"]),
                        compression=str(p["compression"])).open()
     writer.custom_data["sea_control.recorder"] = json.dumps({"model": p["model"], "mode": p["mode"],
@@ -319,7 +243,7 @@ def make_node(overrides: Optional[Dict[str, Any]] = None, cli_args: Optional[Lis
     # the recorder's own parameters are known now; so are those of a params file it was started with
     # (sea_run passes every node's resolved parameters that way): recorded at once, so that even a run
     # shorter than service discovery has them; the service snapshots above merge into them later
-    for path in _params_files(sys.argv if cli_args is None else cli_args):
+    for path in params_files(sys.argv if cli_args is None else cli_args):
         try:
             from sea_control.params import load_params_file
             for sect, vals in load_params_file(path).items():

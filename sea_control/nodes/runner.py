@@ -22,7 +22,8 @@ from typing import Any, List, Mapping, Optional, Sequence, Type
 import rclpy
 
 from sea_control.nodes import rt_sched
-from sea_control.nodes.base import COMMON_SPECS, SeaNode, StartupError, _ros_args_overrides, check_overrides
+from sea_control.nodes.base import COMMON_SPECS, SeaNode, StartupError
+from sea_control.nodes.cli_args import check_overrides, ros_args_overrides
 from sea_control.params import ParamError, ParamSpec, ParamTable
 
 #: Longest DDS teardown [s] (destroy_node, rclpy.shutdown) before the process gives up on it.
@@ -103,7 +104,7 @@ def _range(spec: ParamSpec) -> str:
 
 def usage(cls: Type[SeaNode], argv: Sequence[str]) -> str:
     """``--help`` text: how to start the node and every parameter (default, units, range, description)."""
-    early = _ros_args_overrides(argv, cls.NODE_NAME)["-p"]  # -p model:=rfsea_linkage selects the table it prints
+    early = ros_args_overrides(argv, cls.NODE_NAME)["-p"]  # -p model:=rfsea_linkage selects the table it prints
     return usage_text(cls.NODE_NAME, offline_table(cls, early))
 
 
@@ -175,7 +176,7 @@ def run_nodes(node_classes: Sequence[Type[SeaNode]], argv: Optional[Sequence[str
 
     name = getattr(node_classes[0], "NODE_NAME", "sea_control") if node_classes else "sea_control"
     try:  # a malformed params file gets our reason, not rcl's parser trace
-        _ros_args_overrides(argv, name)
+        ros_args_overrides(argv, name)
     except ParamError as e:
         print(f"{name}: error: {e}", file=sys.stderr)
         return 2

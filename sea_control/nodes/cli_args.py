@@ -1,0 +1,136 @@
+"""What a node's ``--ros-args`` say: its params files, their sections and its ``-p`` values.
+
+rcl applies ``--params-file`` and ``-p`` itself; the nodes read them again here for three things
+rcl does not do:
+
+- :func:`check_overrides` validates a node's section and its ``-p`` values against its
+  :class:`~sea_control.params.ParamTable` before any parameter is declared, so a bad value exits
+  with one line saying what, where and what was expected (rcl's own error names neither file nor
+  range);
+- :func:`prefer_command_line` makes ``-p`` win over the node's params-file section;
+- :func:`node_section` gives another node's values from the same files (the dob checks its loop
+  with the fsf_controller's gains, the gait trajectory reads the FSF's latency).
+
+No rclpy import at module level: ``--help`` and the offline tools use it without ROS.
+"""
+from __future__ import annotations
+
+from typing import Any, Collection, Dict, List, Optional, Sequence
+
+from sea_control.params import ParamError, ParamSpec, ParamTable, load_params_file
+
+
+def params_files(argv: Sequence[str]) -> List[str]:
+    """The ``--params-file`` paths of the ``--ros-args`` part of ``argv``, in order.
+
+    >>> params_files(["x", "--ros-args", "--params-file", "a.yaml", "-p", "k:=1", "--", "--params-file", "b"])
+    ['a.yaml']
+    """
+    out: List[str] = []
+    in_ros = False
+    it = iter(list(argv))
+    for a in it:
+        if a == "--ros-args":
+            in_ros = True
+        elif a == "--":
+            in_ros = False
+        elif in_ros and a == "--params-file":
+            out.append(next(it, ""))
+    return out
+
+
+def ros_args_overrides(argv: Sequence[str], node_name: str) -> Dict[str, Dict[str, Any]]:
+    """``{'node': {...}, '**': {...}, '-p': {...}}`` from ``--params-file`` and ``-p`` in ``argv``.
+
+    ``node``: the section of ``node_name`` in the params files (later files win), ``**``: the
+    sections for every node, ``-p``: the command-line values (YAML syntax, as rcl reads them).
+    Raises ParamError naming the file for an unreadable or malformed params file, and for a ``-p``
+    without ``:=``.
+
+    >>> ros_args_overrides(["--ros-args", "-p", "K_k:=60"], "fsf_controller")["-p"]
+    {'K_k': 60}
+    """
+    import yaml
+
+    out: Dict[str, Dict[str, Any]] = {"node": {}, "**": {}, "-p": {}}
+    in_ros = False
+    it = iter(list(argv))
+    for a in it:
+        if a == "--ros-args":
+            in_ros = True
+        elif a == "--":
+            in_ros = False
+        elif in_ros and a == "--params-file":
+            doc = load_params_file(next(it, ""))
+            for sect, vals in doc.items():
+                if sect == node_name:
+                    out["node"].update(vals)
+                elif sect in ("**", "*"):
+                    out["**"].update(vals)
+        elif in_ros and a in ("-p", "--param"):
+            item = next(it, "")
+            if ":=" not in item:
+                raise ParamError(f"-p {item!r}: expected name:=value")
+            k, v = item.split(":=", 1)
+            out["-p"][k] = yaml.safe_load(v) if v else ""
+    return out
+
+
+def node_section(argv: Sequence[str], node_name: str, keys: Optional[Collection[str]] = None) -> Dict[str, Any]:
+    """Raw values of node ``node_name`` from the params files in ``argv``: ``/**`` first, then its
+    own section; only ``keys`` when given. (Another node's ``-p`` values are not in this argv.)"""
+    ov = ros_args_overrides(argv, node_name)
+    out = dict(ov["**"])
+    out.update(ov["node"])
+    return out if keys is None else {k: v for k, v in out.items() if k in keys}
+
+
+def prefer_command_line(node: Any, argv: Sequence[str]) -> None:
+    """Make ``-p name:=value`` win over a params file's section for this node, as a user expects.
+
+    rcl files ``-p`` under ``/**`` and lets a node-specific section of a ``--params-file`` win over
+    it, whatever the order on the command line: ``fsf_controller --ros-args --params-file
+    config/osl_testbed.yaml -p K_k:=60.0`` ran with the file's K_k = 50, silently. The values are
+    the ones :func:`ros_args_overrides` parsed (and :func:`check_overrides` checked) from ``argv``;
+    ``node`` is an ``rclpy.node.Node`` (its private ``_parameter_overrides`` are rewritten).
+    """
+    from rclpy.parameter import Parameter
+
+    try:
+        cli = ros_args_overrides(argv, node.get_name())["-p"]
+    except ParamError:  # reported by check_overrides
+        return
+    for name, value in cli.items():
+        try:
+            node._parameter_overrides[name] = Parameter(name, value=value)
+        except (TypeError, ValueError):  # a value rclpy cannot type (a mixed list): rcl's own override stays
+            continue
+
+
+def check_overrides(name: str, table: ParamTable, argv: Sequence[str], skip: Collection[str] = ("use_sim_time",),
+                    foreign: Sequence[ParamSpec] = (), hint: Optional[str] = None) -> None:
+    """Validate the params-file section of node ``name`` and its ``-p`` values against ``table``.
+
+    Names in ``skip`` and ``qos_overrides.*`` are not checked. ``foreign``: specs of
+    parameters another node uses (:attr:`SeaNode.FOREIGN_SPECS`), checked for type and
+    range when ``table`` lacks them. ``hint``: appended to the reason for a params-file
+    name ``table`` does not have.
+    Raises ParamError with the table's reason (unknown name, type, range) and where it came from.
+    """
+    ov = ros_args_overrides(argv, name)
+    others = {s.name: s for s in foreign if s.name not in table}
+    for src, vals in (("params file", ov["node"]), ("-p", ov["-p"])):
+        for k, v in vals.items():
+            if k in skip or k.startswith("qos_overrides."):
+                continue
+            if k in others:
+                try:
+                    r = others[k].check_range(others[k].coerce(v), prefix=f"{name}.")
+                except ParamError as e:
+                    r = f"{name}.{e}"
+            else:
+                r = table.validate_one(k, v)
+                if r and hint is not None and k not in table and src == "params file":
+                    r += hint
+            if r:
+                raise ParamError(f"{src}: {r}")
