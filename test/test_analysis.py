@@ -313,7 +313,11 @@ def test_truncated_bag_is_analysed_with_loss_reported(rf_bag: Path, tmp_path: Pa
 def test_an_undecodable_diagnostics_or_parameter_event_is_skipped_and_counted(rf_bag: Path, tmp_path: Path) -> None:
     """One damaged message of a secondary topic ended sea_analyze with rclpy's RMWError traceback (exit 1).
     It is skipped and counted (topics.<name>.undecodable, and in the topic table), the rest analysed."""
-    cut = lambda t, i, d: d[: len(d) // 2] if (t, i) in (("/diagnostics", 4), ("/parameter_events", 0)) else d
+    # the middle /diagnostics message (there are 1 per node per wall-clock second: fewer on a fast host;
+    # the fifth, cut until session 17, did not exist in a compat-stage run)
+    n_diag = BagReader(rf_bag).topics["/diagnostics"].count
+    assert n_diag >= 1
+    cut = lambda t, i, d: d[: len(d) // 2] if (t, i) in (("/diagnostics", n_diag // 2), ("/parameter_events", 0)) else d
     bag = _rewrite(rf_bag, tmp_path / "cut_diag", mangle=cut)
     # /parameter_events holds messages only when the recorder was up before a node declared its
     # parameters (it varies from run to run): that topic is checked when the bag has one
