@@ -15,9 +15,22 @@ No rclpy import at module level: ``--help`` and the offline tools use it without
 """
 from __future__ import annotations
 
-from typing import Any, Collection, Dict, List, Optional, Sequence
+from typing import Any, Collection, Dict, Iterator, List, Optional, Sequence, Tuple
 
 from sea_control.params import ParamError, ParamSpec, ParamTable, load_params_file
+
+
+def _ros_options(argv: Sequence[str]) -> Iterator[Tuple[str, str]]:
+    """``(option, value)`` of each ``--params-file`` and ``-p``/``--param`` of the ``--ros-args`` part of ``argv``."""
+    in_ros = False
+    it = iter(list(argv))
+    for a in it:
+        if a == "--ros-args":
+            in_ros = True
+        elif a == "--":
+            in_ros = False
+        elif in_ros and a in ("--params-file", "-p", "--param"):
+            yield a, next(it, "")
 
 
 def params_files(argv: Sequence[str]) -> List[str]:
@@ -26,17 +39,7 @@ def params_files(argv: Sequence[str]) -> List[str]:
     >>> params_files(["x", "--ros-args", "--params-file", "a.yaml", "-p", "k:=1", "--", "--params-file", "b"])
     ['a.yaml']
     """
-    out: List[str] = []
-    in_ros = False
-    it = iter(list(argv))
-    for a in it:
-        if a == "--ros-args":
-            in_ros = True
-        elif a == "--":
-            in_ros = False
-        elif in_ros and a == "--params-file":
-            out.append(next(it, ""))
-    return out
+    return [v for a, v in _ros_options(argv) if a == "--params-file"]
 
 
 def ros_args_overrides(argv: Sequence[str], node_name: str) -> Dict[str, Dict[str, Any]]:
@@ -53,25 +56,17 @@ def ros_args_overrides(argv: Sequence[str], node_name: str) -> Dict[str, Dict[st
     import yaml
 
     out: Dict[str, Dict[str, Any]] = {"node": {}, "**": {}, "-p": {}}
-    in_ros = False
-    it = iter(list(argv))
-    for a in it:
-        if a == "--ros-args":
-            in_ros = True
-        elif a == "--":
-            in_ros = False
-        elif in_ros and a == "--params-file":
-            doc = load_params_file(next(it, ""))
-            for sect, vals in doc.items():
+    for a, value in _ros_options(argv):
+        if a == "--params-file":
+            for sect, vals in load_params_file(value).items():
                 if sect == node_name:
                     out["node"].update(vals)
                 elif sect in ("**", "*"):
                     out["**"].update(vals)
-        elif in_ros and a in ("-p", "--param"):
-            item = next(it, "")
-            if ":=" not in item:
-                raise ParamError(f"-p {item!r}: expected name:=value")
-            k, v = item.split(":=", 1)
+        else:
+            if ":=" not in value:
+                raise ParamError(f"-p {value!r}: expected name:=value")
+            k, v = value.split(":=", 1)
             out["-p"][k] = yaml.safe_load(v) if v else ""
     return out
 
