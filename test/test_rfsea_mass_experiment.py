@@ -6,6 +6,7 @@ issue's targets with the unmodelled effects and the default mismatch on; the
 full run (all loads, three initial masses) is in docs/readme/rfsea_mass_impedance.md.
 """
 import json
+import math
 
 import pytest
 
@@ -34,16 +35,42 @@ def test_summary_layout(summary):
 
 
 def test_rls_targets(summary):
+    """Issue targets (< 5 % initial, < 1 % window error), LMS far behind, and the torque-chain scale.
+
+    The calibration absorbs any proportional torque-chain error, so ``rls_err_pct < 1`` alone cannot
+    see one (a 6 % error in tau_L passed it). In simulation the scale is known: the calibration run
+    (4 kg, seed + 1000) does not depend on the test loads, so the short run's tau_scale is the full
+    run's, measured 0.98620 here and 0.986 in docs/readme/rfsea_mass_impedance.md; its raw window
+    estimates are +1.40 % / +1.40 % (mismatch + CoM offset of the true plant), above the 1 % target,
+    so the calibration is what meets it. abs 0.004 = a 0.4 % chain error; a paired calibration-off
+    run would cost another ~13 s for the same +1.4 %.
+    """
     m = summary["metrics"]
     assert m["initial"]["rls"]["err_pct_1p5s"] < 5.0
     for run in ("increasing", "decreasing"):
         assert m[run]["rls_err_pct"] < 1.0, m[run]["rls"]
         assert m[run]["lms_err_pct"] >= 10 * m[run]["rls_err_pct"]          # paper-like LMS step
         assert m[run]["lms_best_err_pct"] >= 10 * m[run]["rls_err_pct"]     # best-tuned LMS too (short run: ~900x)
-    assert 0.9 < m["calibration"]["tau_scale"] < 1.1
+    cal = m["calibration"]
+    assert cal["tau_scale"] == pytest.approx(0.986, abs=0.004), cal                  # measured (see docstring)
+    raw_pct = [100.0 * (x / cal["mass_kg"] - 1.0) for x in cal["raw_window_estimates_kg"]]
+    assert all(1.0 < e < 1.8 for e in raw_pct), (raw_pct, cal)                       # uncalibrated: misses 1 %
 
 
 def test_lowest_point_invariant_with_estimation_not_without(summary):
+    """Fig. 10: with the RLS in the loop the lowest point and the impedance output do not depend on the
+    load; without estimation (m_hat = m_ref = 0) the impedance output at the lowest point is the load
+    torque over K_d (derived from (13), (18), (32)): m (g r cos(dip) + r^2 A w^2 / 2) / K_d, the
+    gravity of the load at the 40 deg dip plus its inertia at the dip's acceleration (A w^2 / 2 for
+    the reference A (1 - cos w t) / 2), with the nominal r, K_d and the scenario of this run. The
+    calibration makes the measured torque read the nominal model, so the true plant's r + dr and beta
+    do not enter. 2.988 / 1.494 deg at 5 / 2.5 kg; measured 2.940 / 1.482 (-1.6 / -0.8 %: the arm,
+    not at the reference, sits 0.94 / 0.33 deg deeper, cos falls by 1.4 / 0.5 %). rel 4 %.
+    """
+    p = summary["parameters"]
+    r_arm, K_d = p["state_estimator"]["geometry.r"], p["impedance_controller"]["impedance.K_d"]
+    A, w = math.radians(p["experiment"]["dip_deg"]), 2 * math.pi / p["experiment"]["period_s"]
+    per_kg = math.degrees((9.81 * r_arm * math.cos(A) + r_arm ** 2 * A * w * w / 2) / K_d)   # 0.598 deg/kg
     for run in ("increasing", "decreasing"):
         r = summary["metrics"][run]
         by_mass = dict(zip(r["loads_kg"], zip(r["lowest_point_dev_deg_with"], r["lowest_point_dev_deg_without"])))
@@ -53,7 +80,8 @@ def test_lowest_point_invariant_with_estimation_not_without(summary):
         assert w5 > abs(by_mass[5.0][0]) + 0.4, r
         imp = dict(zip(r["loads_kg"], zip(r["delta_theta_deg_at_lowest_with"], r["delta_theta_deg_at_lowest_without"])))
         assert max(abs(v[0]) for v in imp.values()) < 0.3, r                   # impedance output: mass-independent
-        assert imp[5.0][1] > 2.5 and imp[2.5][1] > 1.2, r                        # ... and not without (g r m cos / K_d)
+        for mass, (_, without) in imp.items():                                  # ... and not without: derived
+            assert without == pytest.approx(mass * per_kg, rel=0.04, abs=0.02), (mass, without, mass * per_kg)
 
 
 QUICK = {"loads_increasing": [2.5], "loads_decreasing": [2.5], "initial_masses": [2.5], "calibration": False,
@@ -125,7 +153,19 @@ def test_impedance_loop_stable_when_estimate_overshoots(inertia_acc: str):
     """A 7.5 kg estimate on a 2.5 kg load for a whole run (worse than the first samples after a
     decrease) on the true plant: the loop stays bounded, Delta theta stays near (m_hat - m) g r cos / K_d,
     with the inertia of Delta m taken on the desired acceleration (the default) and on the measured one
-    (with this arm PID, softer than K_d, both are bounded: rfsea_mass_impedance.md)."""
+    (with this arm PID, softer than K_d, both are bounded: rfsea_mass_impedance.md).
+
+    Numbers (K_d 150 N m/rad, r 0.2 m, 40 deg dip, 3 s period, windows +-0.3 s, no calibration here):
+    - static = 5 kg g r cos(40 deg) / K_d = 2.87 deg. Delta theta peaks at the window's end, where the
+      reference is back at 36.2 deg: 5 kg g r cos(36.2 deg) / K_d = 3.02 deg (derived); measured
+      -3.084 / -3.100 deg (desired / measured theta''; +2.0 / +2.5 %: mostly the load inertia and the
+      uncalibrated +1.4 % torque chain); rel 6 %, so a 10 % error in K_d fails. The sign: an
+      overshooting estimate lifts the arm (theta is positive down), Delta theta never goes positive.
+    - tracking: the largest error, 13.96 deg, is the 1-s move from 30 deg to 0, before any window
+      (Delta theta = 0 there): the bound 18 deg only says the run did not diverge. From the first
+      window on, where the overshoot acts: measured 3.30 deg (arm PID lag about 3 deg, plus
+      Delta theta), bound 5 deg.
+    """
     import numpy as np
 
     from sea_control.core.gating import WindowGate
@@ -151,9 +191,16 @@ def test_impedance_loop_stable_when_estimate_overshoots(inertia_acc: str):
         hook = Measured(ImpedanceModel(imp), sc, WindowGate(sc.centres, 0.3), imp.T_s)
     log = RFSEALoop(loop_params, seed=0, mass_estimator=FixedMass(7.5), impedance=hook).run(ref[:, 0], ref[:, 1])
     assert np.all(np.isfinite(log.theta)) and np.all(np.isfinite(log.delta_theta))
-    assert np.degrees(np.abs(log.theta - ref[:, 0])).max() < 25.0
-    static = np.degrees(5.0 * 9.81 * imp.r * np.cos(np.radians(ex["dip_deg"])) / imp.K_d)   # 2.3 deg
-    assert np.degrees(np.abs(log.delta_theta)).max() < 2.0 * static
+    err = np.degrees(np.abs(log.theta - ref[:, 0]))
+    from_window = np.arange(n) * imp.T_s >= sc.centres[0] - 0.3     # from the first window on
+    assert err.max() < 18.0, err.max()                                      # 13.96 deg, in the initial move
+    assert err[from_window].max() < 5.0, err[from_window].max()             # 3.30 deg
+    static = np.degrees(5.0 * 9.81 * imp.r * np.cos(np.radians(ex["dip_deg"])) / imp.K_d)   # 2.87 deg
+    assert static == pytest.approx(2.87, abs=0.01)
+    edge = np.radians(ex["dip_deg"]) / 2 * (1 + np.cos(2 * np.pi * 0.3 / ex["period_s"]))   # 36.2 deg, window end
+    peak = np.degrees(5.0 * 9.81 * imp.r * np.cos(edge) / imp.K_d)                         # 3.02 deg
+    dth = np.degrees(log.delta_theta)
+    assert dth.max() < 0.05 and dth.min() == pytest.approx(-peak, rel=0.06), (dth.min(), dth.max(), peak)
 
 
 def test_first_dip_after_load_change_bumpless(summary):
