@@ -2,18 +2,22 @@
 
 The full sweep (docs/readme/osl_dob_walking_limit.md, seed 0, 18 cutoffs) gives:
 walking 11 Hz at zeta 0.7 (first unstable 12), 20 Hz at zeta 1.5 (first unstable
-25); frequency test 12 / 25 Hz; linear prediction 10.3 / 14.1 Hz; paper 5 Hz at
-zeta 1.5 in walking. These tests run a few grid points on each side of the
-measured limits (fixed seed), so each assertion can fail if the behaviour moves.
+25); frequency test 12 / 25 Hz; linear prediction 10.3 / 14.1 Hz (regression values
+of dob_stability, checked here against the loop's spectral radius); paper 5 Hz at
+zeta 1.5 in walking (not reproduced: a recorded negative result). These tests run a
+few grid points on each side of the measured limits (fixed seed), so each assertion
+can fail if the behaviour moves.
 """
 from __future__ import annotations
 
+import copy
 from typing import Any, Dict, List
 
 import pytest
 
 from sea_control.experiments import osl_dob_walking_limit as L
 from sea_control.experiments.cli import resolve_params
+from sea_control.experiments.osl_loop import OSLLoop
 
 
 def _params(**ex: Any) -> Dict[str, Dict[str, Any]]:
@@ -29,6 +33,14 @@ def _sweep(test: str, zetas: List[float], grid: List[float], plant: Dict[str, An
 @pytest.fixture(scope="module")
 def walking() -> Dict[str, Any]:
     return _sweep("walking", [0.7, 1.5], [5.0, 9.0, 14.0, 16.0, 30.0])
+
+
+def _spectral_radius(zeta: float, f_q: float) -> float:
+    """Largest closed-loop pole magnitude (OSLLoop.spectral_radius, i.e. dob_stability.spectral_radius) of
+    the walking test's paper-DOB loop at (f_q, zeta), the configuration the sweep uses."""
+    cfg = copy.deepcopy(L._configs(_params(), {})["dob_paper"])
+    cfg["dob"].update(f_q_hz=float(f_q), zeta=float(zeta))
+    return OSLLoop.build(cfg, check=False).spectral_radius()
 
 
 def _row(s: Dict[str, Any], zeta: float, f: float) -> Dict[str, Any]:
@@ -52,9 +64,13 @@ def test_walking_limits_where_the_full_run_puts_them(walking: Dict[str, Any]) ->
     assert z15["limit_hz"] == 16.0 and z15["first_unstable_hz"] == 30.0
     # the paper's ~5 Hz at zeta 1.5 is NOT reproduced: the simulated limit is >= 3x it
     assert z15["limit_hz"] >= 3.0 * L.PAPER["limit_hz"]["walking"]["1.5"]
-    # linear prediction of the same loop (dob_stability): 10.3 / 14.1 Hz
-    assert z07["linear_limit_hz"] == pytest.approx(10.3, abs=0.2)
-    assert z15["linear_limit_hz"] == pytest.approx(14.1, abs=0.2)
+    # linear prediction of the same loop: regression values of dob_stability.max_stable_cutoff
+    # (10.34 / 14.06 Hz, session 17; the README prints 10.3 / 14.1), and the core's closed-loop
+    # spectral radius of this configuration puts the pole on the unit circle there
+    for z, f_lin in (("0.7", 10.34), ("1.5", 14.06)):
+        f = walking["by_zeta"][z]["linear_limit_hz"]
+        assert f == pytest.approx(f_lin, abs=0.1), (z, f)
+        assert _spectral_radius(float(z), f) < 1.0 <= _spectral_radius(float(z), f + 0.1), (z, f)
     # zeta 1.5 between its linear limit and 20 Hz: linearly unstable, but bounded by friction
     assert _row(walking, 1.5, 16.0)["spectral_radius"] > 1.0
 

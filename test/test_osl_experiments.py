@@ -37,21 +37,114 @@ def test_summary_keys_are_the_contract(freq_summary):
 
 
 def test_calibrated_dob_off_column_close_to_table3(freq_summary):
-    """DOB off on the calibrated testbed vs Table III 'Off' (fit quality; tolerances as reached)."""
+    """Calibration-drift guard, not evidence: osl_calibrate fits the testbed's friction so that these
+    DOB-off cells match Table III 'Off' (its cost is the squared relative error of the nine cells),
+    so agreement with the paper is fitted here, not found.
+
+    The bounds are this file's short run (5 frequencies, 2 repetitions, seed 0; measured in session
+    17; seeds 1-3 give the same cells to 0.01, F_c +-0.1 % moves them by at most 0.03) +- 1.5 points,
+    which F_c 3.8 N m (-8 %) already leaves (0.5 Hz magnitude 26.9 %):
+
+    =====================  =========  =====  ===================
+    cell                   short run  paper  full run (README)
+    =====================  =========  =====  ===================
+    0.5 Hz magnitude %     29.24      28.0   29.2
+    0.5 Hz combined %      39.83      36.3   39.8
+    [0.5, 5] combined %    36.59      38.7   36.7
+    (0.5, 50] magnitude %  32.87      46.2   32.3
+    (0.5, 50] phase deg    16.66      30.1   19.2
+    (0.5, 50] combined %   41.58      53.2   43.2
+    =====================  =========  =====  ===================
+
+    Recorded negative result (README "Where we differ"; docs/readme/issue2_audit.md, 7.4 "partly"):
+    the high band stays 10-14 points below the paper's. The fitted disturbance, gearbox friction at
+    the motor, reaches tau_s only as about f/99 under the FSF (docs/readme/osl_transmission.md) and
+    fits the low band only; none of the mechanisms tried in sessions 4-13 closes the high band.
+    Asserted: magnitude < 46.2 - 10 and combined < 53.2 - 8 over (0.5, 50] Hz.
+    """
     off, paper = freq_summary["metrics"]["dob_off"], fr.PAPER["dob_off"]
-    assert off["0.5"]["magnitude_rmspe_pct"] == pytest.approx(paper["0.5"]["magnitude_rmspe_pct"], abs=4.0)
-    assert off["0.5"]["combined_rmspe_pct"] == pytest.approx(paper["0.5"]["combined_rmspe_pct"], abs=6.0)
-    assert off["0.5-5"]["combined_rmspe_pct"] == pytest.approx(paper["0.5-5"]["combined_rmspe_pct"], abs=6.0)
-    assert off["0.5-50"]["combined_rmspe_pct"] == pytest.approx(paper["0.5-50"]["combined_rmspe_pct"], abs=15.0)
+    for band, metric, ours in (("0.5", "magnitude_rmspe_pct", 29.24), ("0.5", "combined_rmspe_pct", 39.83),
+                               ("0.5-5", "combined_rmspe_pct", 36.59), ("0.5-50", "magnitude_rmspe_pct", 32.87),
+                               ("0.5-50", "phase_rmse_deg", 16.66), ("0.5-50", "combined_rmspe_pct", 41.58)):
+        assert off[band][metric] == pytest.approx(ours, abs=1.5), (band, metric, off[band][metric])
+    assert off["0.5-50"]["magnitude_rmspe_pct"] < paper["0.5-50"]["magnitude_rmspe_pct"] - 10.0   # the known gap
+    assert off["0.5-50"]["combined_rmspe_pct"] < paper["0.5-50"]["combined_rmspe_pct"] - 8.0
+
+
+#: The paper's DOB (10 Hz, zeta 0.7) on this file's short run (5 frequencies, 2 repetitions, seed 0),
+#: measured in session 17: (magnitude %, phase deg, combined %) per Table III band.
+PAPER_DOB_SHORT = {"0.5": (3.73, 0.89, 4.05), "0.5-5": (14.08, 9.20, 22.52), "0.5-50": (30.09, 19.09, 41.56)}
+#: Their bounds. Seeds 1-3 move the cells by up to 0.05 / 0.05 / 0.02 at 0.5 Hz, 0.45 / 0.65 / 1.29
+#: over [0.5, 5] and 0.17 / 0.25 / 0.54 over (0.5, 50] (session 17); about twice that is allowed.
+PAPER_DOB_TOL = {"0.5": (1.0, 0.5, 1.0), "0.5-5": (1.5, 1.5, 2.5), "0.5-50": (1.5, 1.5, 2.0)}
 
 
 def test_paper_dob_limits_and_validation(freq_summary):
+    """The paper's DOB at its Table III setting (10 Hz, zeta 0.7) on the calibrated testbed against
+    Table III 'On': the only column the calibration did not fit, so the only held-out validation.
+
+    Measured (session 17; the full run from the README / issue2_audit.md 7.5; the last column is the
+    same short run with the paper's DOB at 5 Hz, half its setting):
+
+    =====================  =========  =====  ========  =========================================  =====
+    cell                   short run  paper  full run  against the paper                          5 Hz
+    =====================  =========  =====  ========  =========================================  =====
+    0.5 Hz magnitude %     3.73       7.2    3.7       **disagrees**: about half                  7.02
+    0.5 Hz phase deg       0.89       2.88   0.9       **disagrees**: a third                     2.75
+    0.5 Hz combined %      4.05       8.9    4.0       **disagrees**: about half                  8.60
+    [0.5, 5] magnitude %   14.08      11.8   12.4      agrees within 3                            13.95
+    [0.5, 5] phase deg     9.20       14.9   8.1       **disagrees**: 5.7 (full run 6.8) below    16.85
+    [0.5, 5] combined %    22.52      28.3   19.7      **disagrees**: 5.8 (full run 8.6) below    30.70
+    (0.5, 50] magnitude %  30.09      31.1   35.9      agrees here; the full run is 4.8 above     28.88
+    (0.5, 50] phase deg    19.09      21.7   18.2      2.6 (full run 3.5) below                   20.34
+    (0.5, 50] combined %   41.56      47.0   44.9      5.4 (full run 2.1) below                   43.09
+    =====================  =========  =====  ========  =========================================  =====
+
+    So the model matches the paper's DOB-on magnitude over the two wide bands and not at 0.5 Hz, where
+    our loop is about twice as accurate as the paper's (3.7 against 7.2 %). Asserted: every cell
+    two-sided at this run's value (PAPER_DOB_TOL), the two wide-band magnitudes within 3.5 points of
+    the paper, and the 0.5 Hz magnitude below 0.6 x the paper's (a recorded negative result).
+
+    The setting is told apart from half of it by the 0.5 Hz cells (the wide-band magnitudes are within
+    1.3 points of each other): asserted, the 10 Hz magnitude at 0.5 Hz below 0.6 x the 5 Hz one (one
+    extra configuration, about 1.5 s; seeds 0-2 give the 5 Hz cell as 7.02-7.03 %). Eight of the nine
+    cells of the paper's column lie closer to our 5 Hz run than to our 10 Hz run on this grid (all but
+    the (0.5, 50] magnitude); Table III states 10 Hz, and that is what is asserted against.
+
+    The limits: 10.34 Hz at zeta 0.7 is a calibration-drift guard, not a prediction of the paper's
+    ~10 Hz: osl_calibrate's cost penalises limits below LIMIT_FLOOR_HZ = 10.3 and pulls the limit
+    toward 10 Hz. 14.06 Hz at zeta 1.5 is a recorded miss (paper ~5 Hz; README "The paper's DOB
+    limit at zeta 1.5 is not reproduced": no latency or parameter error of the linear loop gives it).
+    Both are regression values of dob_stability.max_stable_cutoff (the README prints 10.3 / 14.1).
+    """
+    from sea_control.experiments.cli import resolve_params
+    from sea_control.params import load_params_file
+    from sea_control.share import config_path
+
     m = freq_summary["metrics"]
     lim = m["dob_max_stable_cutoff_hz"]["paper"]
-    assert 10.0 < lim["0.7"] < 12.0                      # the paper ran 10 Hz / 0.7; found it the limit
+    assert lim["0.7"] == pytest.approx(10.34, abs=0.1)                # drift guard (fitted; floor 10.3)
+    assert lim["1.5"] == pytest.approx(14.06, abs=0.1)                # recorded miss: paper about 5 Hz
+    assert lim["1.5"] > 2.5 * fr.PAPER["dob_max_stable_cutoff_hz"]["paper"]["1.5"]
     on_p, paper = m["dob_paper"], fr.PAPER["dob_paper"]
-    assert on_p["0.5"]["magnitude_rmspe_pct"] < paper["0.5"]["magnitude_rmspe_pct"] + 2.0
-    assert on_p["0.5-50"]["combined_rmspe_pct"] == pytest.approx(paper["0.5-50"]["combined_rmspe_pct"], abs=10.0)
+    assert not on_p["diverged"]
+    for band, values in PAPER_DOB_SHORT.items():
+        for metric, ours, tol in zip(fr.METRICS, values, PAPER_DOB_TOL[band]):
+            assert on_p[band][metric] == pytest.approx(ours, abs=tol), (band, metric, on_p[band][metric])
+    for band in ("0.5-5", "0.5-50"):                                  # the held-out agreement
+        assert on_p[band]["magnitude_rmspe_pct"] == pytest.approx(paper[band]["magnitude_rmspe_pct"], abs=3.5), band
+    mag05 = on_p["0.5"]["magnitude_rmspe_pct"]
+    assert mag05 < 0.6 * paper["0.5"]["magnitude_rmspe_pct"]           # recorded miss: 3.7 against 7.2 %
+
+    # the paper's setting against half of it, everything else equal
+    scenario = load_params_file(config_path("osl_frequency_response"))
+    cfg10, cfg5 = (fr.configurations(resolve_params(fr.tables(), scenario, {"experiment": dict(SHORT, paper_f_q_hz=f)}))
+                   ["dob_paper"] for f in (10.0, 5.0))
+    assert (cfg10["dob"]["f_q_hz"], cfg5["dob"]["f_q_hz"], cfg5["dob"]["zeta"]) == (10.0, 5.0, 0.7)
+    for sec in cfg10:
+        assert {k for k in cfg10[sec] if cfg5[sec][k] != cfg10[sec][k]} <= {"f_q_hz", "paper_f_q_hz"}, sec
+    half = fr.frequency_response(cfg5, seed=0)
+    assert not half["diverged"] and mag05 < 0.6 * half["0.5"]["magnitude_rmspe_pct"], (mag05, half["0.5"])
 
 
 def test_default_design_targets(freq_summary):
@@ -120,17 +213,46 @@ def test_phi_j_extrapolation_order_2_default_against_hermite_and_bandlimited():
     assert lo["bandlimited", "plausible"] < lo["order2", "plausible"] < 0.5 * lo["hermite", "plausible"], lo
 
 
+#: Walking test, 4 strides, seed 0 (session 17): impedance RMSE (37) and torque tracking RMSE [N m] per
+#: configuration. Seeds 1 and 2 and F_c +0.1 % move them by at most 0.0014 / 0.0023 N m.
+WALKING_MEASURED = {"dob_on": (0.7533, 1.1903), "dob_paper": (1.0221, 1.7402), "dob_off": (1.1001, 2.4686)}
+
+
 def test_walking_runs_and_reports(tmp_path):
+    """Walking perturbation (34)-(37), 4 strides, seed 0. Impedance RMSE / torque tracking RMSE:
+    ours 0.75 / 1.19 N m, the paper's DOB (5 Hz, zeta 1.5) 1.02 / 1.74, DOB off 1.10 / 2.47 (the full
+    run is the same, README). Asserted two-sided at these values (WALKING_MEASURED, +-0.05 / +-0.1
+    N m), the ordering, and the target of issue 2 (8.5): ours < 1 N m.
+
+    Recorded negative result: the paper's 4.17 N m (Sec. III-D, its DOB at 5 Hz / 1.5, on the
+    hardware) is not reproduced; its DOB measures 1.02 N m here, a quarter of that (asserted < 0.35 x
+    4.17). The docs name no cause: the supply does not move it (1.01 N m at 41 V, 1.02 at 48 V,
+    docs/readme/osl_dob_walking_limit.md); the error left in simulation is mostly stick-slip of the
+    calibrated friction after the pulse (docs/readme/osl_dob_experiments.md); and the set-up departs
+    from the paper where the paper cannot be read as printed (the "3-second" pulse is 0.3 s here; (36)
+    uses Delta theta_j; docs/readme/paper_errata.md).
+
+    Angle tracking: the environment motor is ideal (``env.mode: ideal``), so theta_j is the imposed
+    angle and its "tracking error" is the encoder's own error, quantisation and noise, in the joint
+    frame: sqrt(q^2 / 12 + sigma^2) / N = sqrt(0.022^2 / 12 + 0.00573^2) deg / 50 = 1.71e-4 deg
+    (measured 1.747e-4 in every configuration, session 17). Asserted within 10 %: it fails if theta_j
+    is not the imposed angle at the reference's sample (one sample of misalignment gives 0.35 deg). With ``env.mode: motor``, the 30 Hz servo,
+    it is 0.036 deg, also the same in every configuration: the servo sets it, not the knee, so that
+    mode is not asserted.
+    """
     s = run_experiment("osl_walking_perturbation", {"experiment": {"strides": 4}})
-    m, per = s["metrics"], s["metrics"]["per_config"]
-    for k in ("impedance_rmse_nm", "angle_tracking_rmse_deg", "torque_tracking_rmse_nm"):
-        assert math.isfinite(m[k]) and m[k] > 0.0, k
-    # measured (4 strides, seed 0): 0.75 Nm, 1.7e-4 deg, 1.19 Nm (session 5 default: 0.71, 1.12); paper's DOB 1.02, DOB off 1.10 Nm
-    assert m["impedance_rmse_nm"] < 1.0                     # target (paper: 4.17 Nm)
-    assert m["angle_tracking_rmse_deg"] < 1e-3              # ideal environment motor: theta_j imposed
-    assert m["torque_tracking_rmse_nm"] < 1.5
-    assert per["dob_paper"]["impedance_rmse_nm"] < 1.25     # paper 4.17 on hardware
+    m, per, ps = s["metrics"], s["metrics"]["per_config"], s["parameters"]["plant_sim"]
+    for c, (imp, torque) in WALKING_MEASURED.items():
+        assert per[c]["impedance_rmse_nm"] == pytest.approx(imp, abs=0.05), (c, per[c])
+        assert per[c]["torque_tracking_rmse_nm"] == pytest.approx(torque, abs=0.1), (c, per[c])
+    assert m["impedance_rmse_nm"] == per["dob_on"]["impedance_rmse_nm"] < 1.0     # target (paper: 4.17 Nm)
     assert m["impedance_rmse_nm"] < per["dob_paper"]["impedance_rmse_nm"] < per["dob_off"]["impedance_rmse_nm"]
+    paper = s["paper"]["dob_paper"]["impedance_rmse_nm"]
+    assert paper == 4.17 and per["dob_paper"]["impedance_rmse_nm"] < 0.35 * paper   # recorded miss, see above
+    assert ps["env.mode"] == "ideal" and ps["enable.quantisation"] and ps["enable.noise"]
+    encoder_deg = math.hypot(ps["encoder_resolution_deg"] / math.sqrt(12.0), math.degrees(ps["noise.phi_std_rad"]))
+    for c in per:
+        assert per[c]["angle_tracking_rmse_deg"] == pytest.approx(encoder_deg / ps["nominal.N"], rel=0.1), (c, per[c])
     assert per["dob_on"]["strides_used"] == [2, 3]
 
 
@@ -241,21 +363,27 @@ def test_table3_is_read_on_the_admittance(freq_summary):
     ``osl_calibrate --form impedance``: F_c 3.0 against 4.15 N m at d = 4), but the paper's DOB at
     10 Hz / 0.7 then measures about twice Table III's 31.1 % magnitude RMSPE over (0.5, 50] Hz, at
     the calibrated friction (61.6 % on this 5-frequency run) and at the refitted one (64.5 %; the
-    refit's DOB-off 0.5 Hz cell is 26.8 %, paper 28.0). On the admittance it is 30.1 % in both."""
+    refit's DOB-off 0.5 Hz cell is 26.8 %, paper 28.0). On the admittance it is 30.1 % in both.
+
+    The refit's friction (3.005 / 3.493 N m) is pasted from ``osl_calibrate --form impedance``, which
+    fitted it to these DOB-off cells: its 0.5 Hz cell against 28.0 is a calibration-drift guard
+    (measured 26.78 % here, session 17; bound +-1.5). The content is the other assertions: the
+    admittance reading keeps the paper's DOB at Table III's 31.1 % (both 30.1 %, asserted two-sided at
+    this run's value +-1.5, seed 1 moves them by 0.34), the impedance reading doubles it."""
     from sea_control.experiments import osl_calibrate as cal
 
     target = fr.PAPER["dob_paper"]["0.5-50"]["magnitude_rmspe_pct"]
     m = freq_summary["metrics"]
     calibrated = {"bode": m["bode"]["dob_paper"]}
     assert cal.reread(calibrated, "admittance") is calibrated
-    assert m["dob_paper"]["0.5-50"]["magnitude_rmspe_pct"] == pytest.approx(target, abs=6.0)
+    assert m["dob_paper"]["0.5-50"]["magnitude_rmspe_pct"] == pytest.approx(PAPER_DOB_SHORT["0.5-50"][0], abs=1.5)
     assert cal.reread(calibrated, "impedance")["0.5-50"]["magnitude_rmspe_pct"] > 1.5 * target
     refit = cal.base_params(4, {"friction.coulomb_nm": 3.005, "friction.stiction_nm": 3.493}, SHORT)
     cfgs = fr.configurations(refit)
     off = cal.reread(fr.frequency_response(cfgs["dob_off"], check=False), "impedance")
-    assert off["0.5"]["magnitude_rmspe_pct"] == pytest.approx(fr.PAPER["dob_off"]["0.5"]["magnitude_rmspe_pct"], abs=4.0)
+    assert off["0.5"]["magnitude_rmspe_pct"] == pytest.approx(26.78, abs=1.5)    # drift guard: fitted to 28.0
     paper = fr.frequency_response(cfgs["dob_paper"], check=False)
-    assert paper["0.5-50"]["magnitude_rmspe_pct"] == pytest.approx(target, abs=6.0)
+    assert paper["0.5-50"]["magnitude_rmspe_pct"] == pytest.approx(30.11, abs=1.5)   # Table III 31.1
     assert cal.reread(paper, "impedance")["0.5-50"]["magnitude_rmspe_pct"] > 1.5 * target
 
 
@@ -265,7 +393,11 @@ def test_a_driver_deadband_stands_in_for_the_friction_and_is_no_more_plausible()
     48 V supply, no more plausible (PWM dead time costs a few percent). The high band stays short.
     Measured on the calibration's run (11 frequencies, 1 repetition), magnitude RMSPE at 0.5 Hz /
     over (0.5, 50] Hz: 0.9 / 24.8 % without the dead band, 28.4 / 32.0 % with it (paper 28.0 / 46.2;
-    the calibrated 4.15 N m: 29.2 / 32.3)."""
+    the calibrated 4.15 N m: 29.2 / 32.3).
+
+    The 8 V was chosen by hand to reach 28.0 %, so the 0.5 Hz check with 8 V is a calibration-drift
+    guard; the content is the first and the last assertion (no dead band: the cell collapses; with
+    it: the high band stays short)."""
     from sea_control.experiments import osl_calibrate as cal
 
     paper = fr.PAPER["dob_off"]["0.5"]["magnitude_rmspe_pct"]
