@@ -47,6 +47,12 @@ def main() -> None:
     pairs = [(_per_call_us(_driven(p2), n // 4, 1), _per_call_us(_driven(p3), n // 4, 1)) for _ in range(11)]
     out["plant_step_us_substeps_10_inductance"] = statistics.median(b for _, b in pairs)
     out["plant_step_inductance_cost_ratio"] = statistics.median(b / a for a, b in pairs)
+    # the hysteretic output stage (enable.transmission_hysteresis, sea_sim/transmission.py), timed
+    # alternately with the stage off in the same way
+    p0, p1 = (OSLTestbed(plant_table().resolve({"enable.transmission_hysteresis": on})) for on in (False, True))
+    pairs = [(_per_call_us(_driven(p0), n // 4, 1), _per_call_us(_driven(p1), n // 4, 1)) for _ in range(11)]
+    out["plant_step_us_substeps_10_transmission"] = statistics.median(b for _, b in pairs)
+    out["plant_step_transmission_cost_ratio"] = statistics.median(b / a for a, b in pairs)
     plant = OSLTestbed(plant_table().resolve())
     out["plant_measure_us"] = _per_call_us(lambda k: plant.measure(), n)
     m = OSLMeasurement(0.0, 0.01, 0.02, 0.1, 0.2)
