@@ -190,6 +190,27 @@ class SeaNode(Node):
         expect = set(self.expected_nodes())
         return [s for s in topic.subscribers if s in expect]
 
+    def watch_input_types(self, topics: Sequence[Any], period_s: float = 2.0) -> None:
+        """Look at the graph every ``period_s`` (wall clock) for a publisher of one of this node's input
+        ``topics`` (contract :class:`~sea_control.contract.Topic`) with another message type: DDS never
+        matches it, so its messages would be lost without a word. Each (topic, type) seen is a
+        ``bad_input`` fault once, naming both types (an ERROR in /diagnostics)."""
+        wanted = {t.name: t.type for t in topics}
+        seen: set = set()
+
+        def check() -> None:
+            for name, types in self.get_topic_names_and_types():
+                if name not in wanted:
+                    continue
+                for other in types:
+                    if other != wanted[name] and (name, other) not in seen:
+                        seen.add((name, other))
+                        self.fault("bad_input", f"{name} has a publisher of type {other} in the graph: the contract "
+                                   f"(msg_configs/topics.yaml) and this node's subscription say {wanted[name]}, so "
+                                   "none of its messages reach this node", throttle_s=0.0)
+
+        self._type_timer = self.steady_timer(period_s, check)
+
     def qos(self, topic: str) -> Any:
         from sea_control.contract import qos_profile
 

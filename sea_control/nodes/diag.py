@@ -21,7 +21,8 @@ from dataclasses import dataclass, field
 from typing import Deque, Dict, List, Tuple
 
 #: compute_error: a core refused a sample (e.g. a measurement the linkage cannot close); nothing was published for it.
-#: bad_input: a message that does not decode to the contract's layout (field lengths, joint names and their order)
+#: bad_input: a message that does not decode to the contract's layout (field lengths, joint names and their order),
+#:   or a publisher of another message type on an input topic (SeaNode.watch_input_types)
 FAULTS = ("stale_input", "non_finite_input", "saturation", "rejected_parameter", "missed_deadline", "compute_error",
           "bad_input", "unstable_loop")
 

@@ -86,6 +86,7 @@ class PlantSim(SeaNode):
         self.latest: List[Optional[tuple]] = [None for _ in self.cmd_topics]
         for i, t in enumerate(self.cmd_topics):
             self.create_subscription(msg_class(t.type), t.name, lambda m, i=i: self._on_cmd(i, m), self.qos(t.name), raw=True)
+        self.watch_input_types(self.cmd_topics)
         self.started = False
         self.done = False
         self.t_pub = 0.0

@@ -108,6 +108,7 @@ class SampleNode(SeaNode):
             self.stats.deadline_s = float(T_s or 0.0)
         for idx, t in enumerate(self._in_topics):
             self.create_subscription(msg_class(t.type), t.name, lambda m, i=idx: self._on_msg(i, m), self.qos(t.name), raw=True)
+        self.watch_input_types(self._in_topics)
         self._held: List[List[Tuple[Any, Any]]] = []  # lockstep: outputs computed before the match, in order
         gate = [SubscriberGate(self, p, t.name, self.expected_subscribers(t), t.type) for p, t in zip(self._pubs, self._out_topics)]
         self._gate = [g for g in gate if not g.is_open] if self.mode == "lockstep" else []
