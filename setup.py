@@ -43,7 +43,7 @@ setup(
         ],
         # Bag writing/reading and plots (apt has no rosbags; pip it on Jazzy too).
         "bags": ["rosbags>=0.10", "mcap>=1.1", "matplotlib>=3.6"],
-        "dev": ["pytest>=7", "pyflakes>=3", "colcon-core", "colcon-python-setup-py"],
+        "dev": ["pytest>=7", "pytest-timeout>=2.1", "pyflakes>=3", "colcon-core", "colcon-python-setup-py"],
     },
     zip_safe=True,
     maintainer="sea_control maintainers",
