@@ -27,12 +27,29 @@ def test_every_topic_well_formed():
 
 
 def test_symbols_unique_per_model_and_every_subscriber_has_a_publisher():
+    """Per model: the per-sample symbols are unique; every subscriber of a per-sample topic other than the
+    recorder publishes a per-sample topic of that model (it is a node of the loop, not a dangling reader);
+    and in each scenario config/run_*.yaml (sea_run.model, sea_run.nodes) the per-sample topics of its model
+    are published exactly by its nodes other than the recorder, plant_sim among them."""
+    import yaml
+
     c = load_contract()
     for model in ("osl_testbed", "rfsea_linkage"):
         syms = [s for t in c.for_model(model) if t.per_sample for s in t.symbols()]
         assert len(syms) == len(set(syms)), model
-        publishers = {t.publisher for t in c.for_model(model)}
+        per = [t for t in c.for_model(model) if t.per_sample]
+        publishers = {t.publisher for t in per}
         assert "plant_sim" in publishers
+        for t in per:
+            assert set(t.subscribers) - {"recorder"} <= publishers, (model, t.name, t.subscribers, publishers)
+    runs = sorted((Path(__file__).resolve().parents[1] / "config").glob("run_*.yaml"))
+    seen = set()
+    for f in runs:
+        run = yaml.safe_load(f.read_text())["sea_run"]["ros__parameters"]
+        seen.add(run["model"])
+        publishers = {t.publisher for t in c.for_model(run["model"]) if t.per_sample}
+        assert "recorder" in run["nodes"] and publishers == set(run["nodes"]) - {"recorder"}, (f.name, publishers, run["nodes"])
+    assert seen == {"osl_testbed", "rfsea_linkage"}, [f.name for f in runs]
 
 
 def test_pack_unpack_is_bit_exact():

@@ -8,7 +8,7 @@ import signal
 import subprocess
 import time
 from pathlib import Path
-from typing import Dict, List, Set, Tuple
+from typing import Any, Callable, Dict, List, Set, Tuple
 
 import pytest
 
@@ -112,7 +112,7 @@ def test_live_graph_matches_contract(tmp_path: Path, ros_domain: int, model: str
 
 BAD = [
     ("fsf_controller", ["-p", "K_k:=-5.0"], "fsf_controller.K_k = -5.0 is out of range"),
-    ("fsf_controller", ["-p", "K_k:=stiff"], "K_k"),
+    ("fsf_controller", ["-p", "K_k:=stiff"], "fsf_controller: error: -p: fsf_controller.K_k = 'stiff' has the wrong type: expected a number"),
     ("fsf_controller", ["-p", "predictor.enable:=true", "-p", "predictor.env_model:=bandlimited"], "expected >= 4, e.g. 16"),
     ("dob", ["-p", "variant:=paper", "-p", "q_dc:=1.0", "-p", "f_q_hz:=60.0"], "predicted unstable"),
     ("dob", ["-p", "variant:=paper"], "q_dc = 0.95 with variant = paper: expected 1.0"),
@@ -135,13 +135,42 @@ def test_bad_value_fails_with_reason(ros_domain: int, name: str, args: List[str]
     assert reason in out, out
 
 
+#: One node-specific row of each node's --help: (name, default, units, range), as in docs/readme/ros_nodes.md and
+#: the node's table (plant_sim's mismatch.b, gait_trajectory's walking-gait stride, the FSF stiffness, the Q cutoff, ...)
+HELP_ROWS = {
+    "plant_sim": ("mismatch.b", "0.05", "-", "[-0.5, 5]"),
+    "gait_trajectory": ("stride_period_s", "1.2", "s", "[0.3, 10]"),
+    "fsf_controller": ("K_k", "50.0", "N m/rad", "(0, 10000]"),
+    "dob": ("f_q_hz", "120.0", "Hz", "[0.1, 220]"),
+    "state_estimator": ("spring.hp_hz", "15.0", "Hz", "[0.01, 200]"),
+    "impedance_controller": ("impedance.K_d", "150.0", "N m/rad", "(0, 100000]"),
+}
+
+
 @pytest.mark.parametrize("name", ["plant_sim", "gait_trajectory", "fsf_controller", "dob", "state_estimator", "impedance_controller"])
 def test_help_lists_the_parameters_and_starts_nothing(name: str):
-    """``<node> --help`` prints the usage and every parameter with default, units, range; exit 0, no node."""
+    """``<node> --help`` prints the usage and every parameter with default, units, range; exit 0, no node.
+
+    Every parameter: each spec of the node's table (runner.offline_table of the node class, the table the
+    node declares) has a row giving its name and repr(default). With its units and range, written out
+    here: a common one (diagnostics_period_s) and a node-specific one (HELP_ROWS)."""
+    import importlib
+    import re
+
+    from sea_control.nodes.base import SeaNode
+    from sea_control.nodes.runner import offline_table
+
     r = subprocess.run([PY, "-m", f"sea_control.nodes.{name}", "--help"], cwd=REPO, capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     assert r.stdout.startswith(f"usage: {name} [--help] [--ros-args") and "ready:" not in r.stdout + r.stderr
-    assert "diagnostics_period_s" in r.stdout and "[0.05, 60]" in r.stdout
+    rows = {ln.split()[0]: ln.split()[1] for ln in r.stdout.splitlines()[3:] if ln.startswith("  ")}
+    mod = importlib.import_module(f"sea_control.nodes.{name}")
+    cls = next(c for c in vars(mod).values() if isinstance(c, type) and issubclass(c, SeaNode) and c.NODE_NAME == name)
+    specs = offline_table(cls).specs
+    assert len(specs) > 8 and {sp.name: repr(sp.default).split()[0] for sp in specs} == rows, r.stdout
+    for row in (("diagnostics_period_s", "1.0", "s", "[0.05, 60]"), HELP_ROWS[name]):
+        pattern = r"^  " + r"\s+".join(re.escape(f) for f in row) + r"\s"
+        assert re.search(pattern, r.stdout, re.M), (row, r.stdout)
 
 
 @pytest.mark.parametrize("name", ["plant_sim", "recorder"])
@@ -223,10 +252,38 @@ def test_diverging_simulation_ends_the_run_with_the_reason(ros_domain: int):
 
 
 @pytest.mark.parametrize("action", ["zero_voltage", "damping"])
-def test_realtime_watchdog_without_controller(ros_domain: int, action: str):
-    """Real time, no controller: every step after the first is a watchdog step (``action``), run ends."""
+def test_realtime_watchdog_without_controller(ros_domain: int, make_node: Callable[..., Any], action: str):
+    """Real time, no controller: every step after the first is a watchdog step (``action``), run ends;
+    the stale_input fault (k > 0 only: 199 of 200 steps) is logged naming the action.
+
+    The action itself is observed in process on a moving plant: a PlantSim node (real-time mode, its
+    timer not spun) whose plant was spun up by 40 steps at 6 V, ticked by hand with no command ever
+    received. Each watchdog step must step the plant with ``safe_command(action)``: V_a = 0 for
+    zero_voltage, -gain * phi_a_dot(y_k) for damping (gain 0.5 V s/rad here). A twin OSLAdapter built
+    from the node's values and stepped with that voltage must match the node's plant exactly; the
+    two actions give different voltages here (|phi_a_dot| > 0.1 rad/s), so one in place of the other fails."""
     import json
     import re
+
+    from sea_control.nodes.plant_sim import PlantSim
+    from sea_control.nodes.plants import OSLAdapter
+
+    gain = 0.5
+    node = make_node(PlantSim, "-p", "mode:=realtime", "-p", "watchdog.timeout_s:=0.005", "-p", f"watchdog.action:={action}",
+                     "-p", f"watchdog.damping_v_s_per_rad:={gain}")
+    twin = OSLAdapter(node.values)
+    for _ in range(40):
+        for a in (node.plant, twin):
+            a.step({"V_a": 6.0, "theta_j_cmd": 0.0})
+    node._realtime_tick()  # no lockstep.expect_nodes: publishes y_0 and starts
+    assert node.started and node.k == 0
+    for k in range(20):
+        y = dict(node.y)
+        assert abs(y["phi_a_dot"]) > 0.1, y
+        twin.step({"V_a": 0.0 if action == "zero_voltage" else -gain * y["phi_a_dot"], "theta_j_cmd": 0.0})
+        node._realtime_tick()
+        assert node.plant.measure() == twin.measure(), (k, node.plant.measure(), twin.measure())
+    assert node.k == 20 and node.watchdog_steps == 20
 
     p = _start("plant_sim", ["-p", "mode:=realtime", "-p", "n_steps:=200", "-p", "watchdog.timeout_s:=0.005",
                              "-p", f"watchdog.action:={action}"])
@@ -234,7 +291,8 @@ def test_realtime_watchdog_without_controller(ros_domain: int, action: str):
     assert p.returncode == 0, out
     s = json.loads(re.search(r"summary: (\{.*\})", out).group(1))
     assert s["samples"] == 200 and s["fresh_fraction"] == 0.0
-    assert s["watchdog_steps"] == 200 and s["faults"]["stale_input"] >= 199, s
+    assert s["watchdog_steps"] == 200 and s["faults"]["stale_input"] == 199, s
+    assert f"stale_input: command older than 0.005 s: watchdog {action}" in out, out
 
 
 def _probe(name: str, args: List[str], inputs: List[str], output: str, samples: List[Tuple[int, Dict[str, Dict[str, float]]]],
@@ -326,12 +384,33 @@ def test_watchdog_commands():
 
 
 @pytest.mark.parametrize("estimator", ["lms", "nlms", "none"])
-def test_state_estimator_takes_each_estimator(ros_domain: int, estimator: str):
-    """``state_estimator`` builds each mass estimator from its parameters, comes up and stops
-    cleanly (rls is the default of every graph test; the estimators' accuracy is in
-    test_mass_estimation.py)."""
+def test_state_estimator_takes_each_estimator(ros_domain: int, make_node: Callable[..., Any], estimator: str):
+    """``state_estimator`` builds the mass estimator named by ``estimator``: LMSMassEstimator, plain
+    for lms and normalised for nlms, FixedMass at ``impedance.m_ref`` for none (rls is the default of
+    every graph test; the estimators' accuracy is in test_mass_estimation.py). Checked on the node
+    built in process, and by its behaviour: the same excited samples move an lms/nlms estimate (the
+    two differently) and leave none's at m_ref = 1.5 kg. The executable then comes up and stops cleanly."""
     import signal
     import time
+
+    from sea_control.core.mass_estimation import LMSMassEstimator
+    from sea_control.experiments.rfsea_loop import FixedMass
+    from sea_control.nodes.state_estimator import StateEstimatorNode
+
+    def run(e: str) -> Tuple[Any, float]:
+        mass = make_node(StateEstimatorNode, "-p", f"estimator:={e}", "-p", "impedance.m_ref:=1.5").core["mass"]
+        m0 = mass.m_hat
+        for i in range(200):  # a static load with the arm moving slowly (excited, active)
+            m = mass.update(0.3 + 0.001 * i, 0.5 * (-1) ** i, -9.81 * 0.2 * 2.0, True)
+        return mass, m - m0
+
+    mass, moved = run(estimator)
+    if estimator == "none":
+        assert type(mass) is FixedMass and mass.m_hat == 1.5 and moved == 0.0, (type(mass), mass.m_hat)
+    else:
+        assert type(mass) is LMSMassEstimator and mass.normalized == (estimator == "nlms"), type(mass)
+        other = run("nlms" if estimator == "lms" else "lms")[1]
+        assert moved != 0.0 and moved != other, (moved, other)
 
     p = _start("state_estimator", ["-p", f"estimator:={estimator}"])
     lines: List[str] = []
