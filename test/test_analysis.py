@@ -66,8 +66,8 @@ def _offline_fr():
     return mod.frequency_response(mod.configurations(params)["dob_on"], seed=0)
 
 
-def _last_fault_counters(bag: Path) -> dict:
-    """``{node: {kind: count}}`` (counts > 0) from each node's last /diagnostics status, read by rosbags
+def _last_status(bag: Path) -> dict:
+    """``{node: {key: value}}``: each node's last /diagnostics status, read by rosbags
     (rclpy pads its CDR, which rosbags' strict reader refuses: its per-type decoder reads the message)."""
     from rosbags.rosbag2 import Reader
     from rosbags.typesys import Stores, get_typestore
@@ -82,8 +82,13 @@ def _last_fault_counters(bag: Path) -> dict:
             arr, _ = md.deserialize_cdr_le(raw[4:], 0, md.cls, ts)
             for st in arr.status:
                 last[st.name] = {kv.key: kv.value for kv in st.values}
+    return last
+
+
+def _last_fault_counters(bag: Path) -> dict:
+    """``{node: {kind: count}}`` (counts > 0) from each node's last /diagnostics status (:func:`_last_status`)."""
     out: dict = {}
-    for node, vals in last.items():
+    for node, vals in _last_status(bag).items():
         for key, v in vals.items():
             if key.startswith("fault.") and int(float(v)) > 0:
                 out.setdefault(node, {})[key[len("fault."):]] = int(float(v))
@@ -107,6 +112,12 @@ def test_frequency_response_bag_reproduces_offline_table3(fr_bag: Path, tmp_path
     assert s["paper"]["table3"]["0.5"]["magnitude_rmspe_pct"] == 7.2
     assert "table3.0.5.magnitude_rmspe_pct" in r.stdout and "7.2" in r.stdout
     # the fault counters, read by an independent reader (rosbags): the last fault.* values per node
+    # the plant's final /diagnostics status (published at its last sample, so deterministic) is the one
+    # sea_analyze read: the fault comparison below is not {} == {} by a status nobody read (this short
+    # run has no faults)
+    plant = _last_status(fr_bag)["plant_sim"]
+    assert plant["samples"] == str(s["parameters"]["plant_sim"]["n_steps"]) and "fault.saturation" in plant, plant
+    assert s["diagnostics"]["nodes"]["plant_sim"]["values"] == plant
     faults = _last_fault_counters(fr_bag)
     assert s["diagnostics"]["faults"] == faults
     assert s["diagnostics"]["total_faults"] == sum(c for f in faults.values() for c in f.values())
@@ -260,11 +271,12 @@ def test_walking_bag_reproduces_offline_impedance_rmse(tmp_path: Path) -> None:
     assert any("not an impedance measurement: gait_trajectory.pulse.enable = false" in c for c in m["caveats"]), m
 
 
-def _rewrite(src: Path, dst: Path, drop=(), retype=None, keep=None, mangle=None, params=None) -> Path:
+def _rewrite(src: Path, dst: Path, drop=(), retype=None, keep=None, mangle=None, params=None, append=()) -> Path:
     """A real bag rewritten by the real writer without ``drop`` topics / with ``retype`` {topic: type};
     ``params`` {node: {name: value}} updates the recorded parameters;
     ``keep(topic, i)`` False drops the i-th message of a topic (as best-effort transport does);
-    ``mangle(topic, i, data)`` returns the bytes written instead."""
+    ``mangle(topic, i, data)`` returns the bytes written instead;
+    ``append`` ((topic, msgtype, data), ...) are written after the bag's messages, 1 ms apart."""
     rd = BagReader(src)
     w = BagWriter(dst).open()
     try:
@@ -273,11 +285,17 @@ def _rewrite(src: Path, dst: Path, drop=(), retype=None, keep=None, mangle=None,
         for node, p in rd.parameters.items():
             w.record_parameters(node, {**p, **(params or {}).get(node, {})})
         seen: dict = {}
+        t_last = 0
         for m in rd.messages():
             i = seen[m.topic] = seen.get(m.topic, -1) + 1
+            t_last = max(t_last, m.log_time_ns)
             if m.topic in cids and (keep is None or keep(m.topic, i)):
                 data = m.data if mangle is None else mangle(m.topic, i, m.data)
                 w.write(cids[m.topic], data, m.log_time_ns, m.publish_time_ns, m.sequence)
+        for j, (topic, msgtype, data) in enumerate(append, 1):
+            if topic not in cids:
+                cids[topic] = w.add_topic(topic, msgtype, {})
+            w.write(cids[topic], data, t_last + j * 1_000_000)
     finally:
         w.close()
     return dst
@@ -312,24 +330,37 @@ def test_truncated_bag_is_analysed_with_loss_reported(rf_bag: Path, tmp_path: Pa
 
 def test_an_undecodable_diagnostics_or_parameter_event_is_skipped_and_counted(rf_bag: Path, tmp_path: Path) -> None:
     """One damaged message of a secondary topic ended sea_analyze with rclpy's RMWError traceback (exit 1).
-    It is skipped and counted (topics.<name>.undecodable, and in the topic table), the rest analysed."""
+    It is skipped and counted (topics.<name>.undecodable, and in the topic table), the rest analysed.
+
+    Both topics every run: the middle /diagnostics message is cut, and a real serialised ParameterEvent
+    (dob's f_q_hz = 80) and a copy of it cut in half are appended to /parameter_events (the recorder
+    catches the nodes' start-up events in some runs only). The whole one is read: it is the last entry
+    of ``parameter_changes``, the cut one is not."""
+    from rcl_interfaces.msg import Parameter, ParameterEvent, ParameterType, ParameterValue
+    from rclpy.serialization import serialize_message
+
     # the middle /diagnostics message (there are 1 per node per wall-clock second: fewer on a fast host;
     # the fifth, cut until session 17, did not exist in a compat-stage run)
     n_diag = BagReader(rf_bag).topics["/diagnostics"].count
     assert n_diag >= 1
-    cut = lambda t, i, d: d[: len(d) // 2] if (t, i) in (("/diagnostics", n_diag // 2), ("/parameter_events", 0)) else d
-    bag = _rewrite(rf_bag, tmp_path / "cut_diag", mangle=cut)
-    # /parameter_events holds messages only when the recorder was up before a node declared its
-    # parameters (it varies from run to run): that topic is checked when the bag has one
-    topics = ["/diagnostics"] + (["/parameter_events"] if BagReader(bag).topics["/parameter_events"].count else [])
+    cut = lambda t, i, d: d[: len(d) // 2] if (t, i) == ("/diagnostics", n_diag // 2) else d
+    ev = serialize_message(ParameterEvent(node="/dob", changed_parameters=[Parameter(
+        name="f_q_hz", value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=80.0))]))
+    pe = "rcl_interfaces/msg/ParameterEvent"
+    bag = _rewrite(rf_bag, tmp_path / "cut_diag", mangle=cut, append=(("/parameter_events", pe, ev),
+                                                                       ("/parameter_events", pe, ev[: len(ev) // 2])))
     out = tmp_path / "an"
     r = _analyze(str(bag), "--out", str(out), "--no-plots")
     assert r.returncode == 0 and "Traceback" not in r.stderr, r.stderr[-2000:]
     s = json.loads((out / "summary.json").read_text())
     assert _analyze(str(rf_bag), "--out", str(tmp_path / "ref"), "--no-plots").returncode == 0
     ref = json.loads((tmp_path / "ref" / "summary.json").read_text())
-    for t in topics:
-        assert s["topics"][t]["undecodable"] == 1 and s["topics"][t]["count"] == ref["topics"][t]["count"], t
+    n_ref = ref["topics"].get("/parameter_events", {}).get("count", 0)
+    for t, count in (("/diagnostics", ref["topics"]["/diagnostics"]["count"]), ("/parameter_events", n_ref + 2)):
+        assert s["topics"][t]["undecodable"] == 1 and s["topics"][t]["count"] == count, (t, s["topics"].get(t))
+    ch = s["parameter_changes"]
+    assert len(ch) == len(ref["parameter_changes"]) + 1, ch
+    assert {k: ch[-1][k] for k in ("node", "name", "value")} == {"node": "/dob", "name": "f_q_hz", "value": 80.0}, ch[-1]
     assert s["metrics"]["rls_err_pct"] == ref["metrics"]["rls_err_pct"]
     assert "1 undecodable" in r.stdout
 

@@ -120,17 +120,41 @@ def test_truncated_file_recovers_complete_chunks(tmp_path: Path, frac: float) ->
 
 
 def test_damaged_chunk_stops_at_damage(tmp_path: Path) -> None:
-    """Zeroed bytes across record frames: the rest of the file cannot be framed, reading stops there."""
+    """A damaged record frame (the middle chunk's length field overwritten, 0xff bytes: implausible):
+    the rest of the file cannot be framed, so reading stops there. Exactly the messages of the chunks
+    before it are read (byte for byte the first ones written; their number from the previous chunk's
+    message_end_time, not from the reader), the bytes read end with that chunk, and the reason names
+    the frame, not a damaged chunk body or the end of the file.
+
+    The chunks are closed by size only (no timed flush): with the writer's 25 ms flush the chunk layout
+    depended on the host, and zeroed bytes at mid-file hit a chunk body in some runs, a frame or the
+    end of the file in others (session 17 review), each passing the loose checks this test had."""
     bag = tmp_path / "bag"
-    _write(bag, n=3000, chunk_size=16 * 1024)
+    w = _write(bag, n=3000, chunk_size=16 * 1024, flush_period_s=NO_TIMED_FLUSH_S)
     f = bag / "bag.mcap"
     data = bytearray(f.read_bytes())
-    i = len(data) // 2
-    data[i:i + 4000] = bytes(4000)  # spans at least one compressed chunk body
+    pos, chunks = 8, []   # the chunk records (op 0x06): (offset, end of the record, message_end_time)
+    while pos + 9 <= len(data):
+        op, ln = data[pos], int.from_bytes(data[pos + 1:pos + 9], "little")
+        if op == 0x06:
+            chunks.append((pos, pos + 9 + ln, int.from_bytes(data[pos + 17:pos + 25], "little")))
+        if op == 0x02 or ln > len(data):
+            break
+        pos += 9 + ln
+    j = len(chunks) // 2
+    assert j >= 2, f"{len(chunks)} chunks"
+    p0 = chunks[j][0]
+    expect = (chunks[j - 1][2] - 10**9) // DT + 1   # /osl/measurement k = 0 .. expect-1 are in the chunks before
+    assert 0 < expect < 3000
+    data[p0 + 1:p0 + 9] = b"\xff" * 8
     f.write_bytes(bytes(data))
     r = BagReader(bag)
-    assert not r.recovery.complete and r.recovery.reason
-    assert 0 < r.topics["/osl/measurement"].count < 3000
+    rec = r.recovery
+    assert not rec.complete and rec.reason.startswith("damaged record (ValueError: record length") \
+        and "is implausible" in rec.reason, rec.reason
+    assert rec.chunks_read == j and rec.chunks_damaged == 0 and rec.bytes_read == chunks[j - 1][1], rec.as_dict()
+    assert r.topics["/osl/measurement"].count == expect
+    assert [m.data for m in r.messages(["/osl/measurement"])] == w.written[:expect]
 
 
 def test_damaged_chunk_body_is_skipped_and_the_rest_read(tmp_path: Path) -> None:

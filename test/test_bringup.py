@@ -1,8 +1,9 @@
 """sea_run end to end: a runtime parameter change through the parameter services
-takes effect at the next sample and is in the bag; a rejected one keeps the run
-going (issue 4, secs. 1, 4, 9)."""
+takes effect at the next sample and is in the bag (and in sea_analyze's
+parameter_changes); a rejected one keeps the run going (issue 4, secs. 1, 4, 9)."""
 from __future__ import annotations
 
+import json
 import os
 import re
 import signal
@@ -53,7 +54,9 @@ def test_runtime_parameter_change_and_rejection(tmp_path: Path, ros_domain: int)
 
     out = tmp_path / "run"
     proc = subprocess.Popen([PY, "-m", "sea_control.bringup", "config/run_osl_frequency_response.yaml", "--out", str(out),
-                             "--set", "sea_run.duration_s=8.0"], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             "--set", "sea_run.duration_s=8.0",  # the first wavelet (0.5 Hz) ends within the 8 s: sea_analyze
+                             "--set", "experiment.cycles=3.0", "--set", "experiment.min_wavelet_s=0.0",  # reads the bag
+                             "--set", "experiment.pause_s=0.3"], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     rclpy.init(domain_id=int(os.environ["ROS_DOMAIN_ID"]))
     node = rclpy.create_node("param_client")
     try:
@@ -97,8 +100,19 @@ def test_runtime_parameter_change_and_rejection(tmp_path: Path, ros_domain: int)
     events = [deserialize_message(m.data, ParameterEvent) for m in BagReader(bag).messages(["/parameter_events"])]
     dob_changes = [(p.name, p.value) for e in events if e.node == "/dob" for p in e.changed_parameters]
     assert [n for n, _ in dob_changes] == ["enabled"] and dob_changes[0][1].bool_value is False, dob_changes
-    fsf_changes = sorted(p.name for e in events if e.node == "/fsf_controller" for p in e.changed_parameters)
-    assert fsf_changes == ["predictor.env_model", "predictor.env_window"], fsf_changes
+    fsf_changes = sorted((p.name, p.value.string_value or p.value.integer_value) for e in events if e.node == "/fsf_controller"
+                         for p in e.changed_parameters)
+    assert fsf_changes == [("predictor.env_model", "bandlimited"), ("predictor.env_window", 16)], fsf_changes
+    # sea_analyze lists them under parameter_changes (docs/readme/recorder_analysis.md), in the bag's order
+    an = subprocess.run([PY, "-m", "sea_control.analysis.cli", str(bag), "--out", str(tmp_path / "an"), "--no-plots"],
+                        cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert an.returncode == 0, an.stderr[-3000:]
+    pc = json.loads((tmp_path / "an" / "summary.json").read_text())["parameter_changes"]
+    assert [(c["node"], c["name"], c["value"]) for c in pc if c["node"] in ("/dob", "/fsf_controller")] == [
+        ("/dob", "enabled", False), ("/fsf_controller", "predictor.env_model", "bandlimited"),
+        ("/fsf_controller", "predictor.env_window", 16)], pc
+    assert len(pc) == sum(len(e.changed_parameters) for e in events), pc   # every change of the bag, no other
+    assert f"parameter changes {len(pc)}" in an.stdout, an.stdout[:1000]
     # /diagnostics: the dob counted both rejections, the plant reports its loop timing
     from diagnostic_msgs.msg import DiagnosticArray
 
@@ -127,7 +141,12 @@ def test_dob_follows_only_the_fsf_parameters_of_fsf_controller(ros_domain: int):
     is an FSF parameter, and a DOB change must still be checked and taken. Session 13's CI caught
     the race in the test above: every DOB change was refused with "fsf_controller.use_sim_time is
     not a parameter of fsf_controller". Here the order is forced: dob first, then a node named
-    fsf_controller declares them."""
+    fsf_controller declares them, with K_k = 1, B_k = 6.3 (not the params file's 50, 1.59).
+
+    That the dob learned them is observed, not assumed: the paper's DOB at 60 Hz (q_dc 1) is predicted
+    unstable with the file's FSF and stable with this one, so it is taken only once the dob follows
+    the new FSF (tried until taken, 15 s at most); then 10 Hz / 0.7 at 4 samples of latency, stable
+    with the file's FSF and unstable with this one, is refused (the check still runs, on the new FSF)."""
     import rclpy
     from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
     from rcl_interfaces.srv import SetParameters, SetParametersAtomically
@@ -141,20 +160,29 @@ def test_dob_follows_only_the_fsf_parameters_of_fsf_controller(ros_domain: int):
         dbl = lambda v: ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=v)
         set_f_q = lambda v: _call(node, SetParameters, "/dob/set_parameters",
                                   SetParameters.Request(parameters=[Parameter(name="f_q_hz", value=dbl(v))]), timeout=30.0).results[0]
+        pv = lambda v: (ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=v) if isinstance(v, str) else
+                        ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=v) if isinstance(v, int) else dbl(v))
+        set_atomic = lambda **kv: _call(node, SetParametersAtomically, "/dob/set_parameters_atomically", SetParametersAtomically.Request(
+            parameters=[Parameter(name=k, value=pv(v)) for k, v in kv.items()])).result
         assert set_f_q(100.0).successful  # dob is up (its parameter services answer)
+        paper60 = dict(variant="paper", q_dc=1.0, f_q_hz=60.0)
+        r = set_atomic(**paper60)
+        assert not r.successful and "predicted unstable" in r.reason, r.reason  # with the file's FSF
         fsf = rclpy.create_node("fsf_controller")  # declares use_sim_time
         fsf.declare_parameter("stale_timeout_s", 0.05)
-        fsf.declare_parameter("K_k", 60.0)  # an FSF parameter: followed
-        t_end = time.monotonic() + 3.0
-        while time.monotonic() < t_end:  # let dob receive the three new-parameter events
-            rclpy.spin_once(node, timeout_sec=0.05)
+        fsf.declare_parameter("K_k", 1.0)  # FSF parameters: followed
+        fsf.declare_parameter("B_k", 6.3)
+        t_end = time.monotonic() + 15.0
+        while True:  # until dob has the new-parameter events (or PeerSnapshot's answer)
             rclpy.spin_once(fsf, timeout_sec=0.05)
+            r = set_atomic(**paper60)
+            if r.successful or time.monotonic() > t_end:
+                break
+        assert r.successful, f"the dob did not learn K_k = 1, B_k = 6.3: {r.reason}"
         r = set_f_q(80.0)
         assert r.successful, r.reason
-        r = _call(node, SetParametersAtomically, "/dob/set_parameters_atomically", SetParametersAtomically.Request(parameters=[
-            Parameter(name="variant", value=ParameterValue(type=ParameterType.PARAMETER_STRING, string_value="paper")),
-            Parameter(name="q_dc", value=dbl(1.0)), Parameter(name="f_q_hz", value=dbl(60.0))])).result
-        assert not r.successful and "predicted unstable" in r.reason, r.reason  # the check still runs
+        r = set_atomic(f_q_hz=10.0, zeta=0.7, latency_samples=4)
+        assert not r.successful and "predicted unstable" in r.reason, r.reason  # the check still runs, on the new FSF
     finally:
         _stop_dob(dob, node, fsf)
 
@@ -225,16 +253,19 @@ def test_set_routes_node_only_parameters(tmp_path: Path):
 
 def test_launch_files_name_their_scenario_and_its_nodes_start(tmp_path: Path, ros_domain: int):
     """``launch/*.launch.py`` (not runnable here: no ``launch`` wheel) each build their
-    LaunchDescription from one scenario through ``launch_nodes``: that scenario exists,
-    ``launch_nodes`` gives the nodes and resolved params ``sea_run`` would, and the
-    frequency-response graph started the way ``launch_ros`` starts it (executable
+    LaunchDescription from one scenario through ``launch_nodes``: that scenario exists, and
+    ``launch_nodes`` gives the scenario file's ``sea_run.nodes`` and a params file with what a
+    graph started from it needs (read from the file, not compared with the same resolution again):
+    a section per node, the scenario's mode everywhere, the model where a node takes one, every
+    node but the recorder expecting exactly the others in lockstep, the recorder writing
+    ``<out>/bag``. The frequency-response graph started the way ``launch_ros`` starts it (executable
     ``<name> --ros-args -r __node:=<name> --params-file P``) runs to its end and records."""
     import ast
     import signal
 
     import yaml
 
-    from sea_control.bringup import launch_nodes, resolve_run, write_params
+    from sea_control.bringup import launch_nodes
 
     files = sorted((REPO / "launch").glob("*.launch.py"))
     assert len(files) == 3
@@ -244,11 +275,20 @@ def test_launch_files_name_their_scenario_and_its_nodes_start(tmp_path: Path, ro
         assert len(calls) == 1 and isinstance(calls[0].args[0], ast.Constant), f
         scen = calls[0].args[0].value
         assert (REPO / "config" / f"{scen}.yaml").is_file() and f.name == scen[len("run_"):] + ".launch.py"
+        sc = yaml.safe_load((REPO / "config" / f"{scen}.yaml").read_text())["sea_run"]["ros__parameters"]
         params, names = launch_nodes(scen, out=str(tmp_path / scen))
-        run, nodes = resolve_run(scen, [], tmp_path / scen)
-        assert names == list(run["nodes"]) and "plant_sim" in names and "recorder" in names
-        ref = write_params(nodes, tmp_path / "ref" / f"{scen}.yaml")
-        assert yaml.safe_load(params.read_text()) == yaml.safe_load(ref.read_text())
+        assert names == sc["nodes"] and "plant_sim" in names and "recorder" in names, (names, sc["nodes"])
+        assert params == tmp_path / scen / "params.yaml"
+        doc = yaml.safe_load(params.read_text())
+        assert sorted(doc) == sorted(names), (scen, sorted(doc))
+        P = {n: doc[n]["ros__parameters"] for n in names}
+        assert P["recorder"]["output"] == str(tmp_path / scen / "bag"), P["recorder"]
+        for n in names:
+            assert P[n]["mode"] == sc["mode"], (scen, n)
+            assert P[n].get("model", sc["model"]) == sc["model"], (scen, n)
+            assert "model" in P[n] or n not in ("plant_sim", "dob", "recorder"), (scen, n)
+            if n != "recorder":
+                assert P[n]["lockstep.expect_nodes"] == [m for m in names if m != n], (scen, n)
     params, names = launch_nodes("run_osl_frequency_response", ["sea_run.duration_s=0.5"], out=str(tmp_path / "run"))
     bindir = Path(PY).parent
     procs = {n: subprocess.Popen([str(bindir / n), "--ros-args", "-r", f"__node:={n}", "--params-file", str(params)],

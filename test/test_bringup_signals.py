@@ -98,12 +98,20 @@ def test_sigterm_stops_the_run_cleanly_and_reports_it(tmp_path: Path, ros_domain
 def test_terminal_hangup_to_the_whole_group_still_stops_in_order(tmp_path: Path, ros_domain: int) -> None:
     """SIGHUP to sea_run's whole process group (a closed terminal): the nodes run in sessions of
     their own, so only sea_run gets it and stops them in order (review, session 5: every node
-    used to die at once and the bag had no footer)."""
+    used to die at once and the bag had no footer). The node processes are found (sea_run's children,
+    each leading a session of its own) before the signal, and none is left running after it."""
     out = tmp_path / "run"
     p = subprocess.Popen([PY, "-m", "sea_control.bringup", SCENARIO, "--out", str(out)], cwd=REPO,
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     _wait_recording(out, p)
     kids = _children(p.pid)
+    try:
+        assert kids, "the node processes were not found"   # else "no nodes left running" below holds for nothing
+        assert [k for k in kids if os.getsid(k) != k] == [], "a node runs in sea_run's session: the SIGHUP reaches it"
+    except AssertionError:
+        p.terminate()   # sea_run stops its nodes in order
+        p.communicate(timeout=120)
+        raise
     os.killpg(p.pid, signal.SIGHUP)
     _, err = p.communicate(timeout=120)
     assert p.returncode == 128 + signal.SIGHUP, err[-2000:]

@@ -87,7 +87,7 @@ def test_count_equality_and_clean_stop(tmp_path: Path, sig: int, executor: str) 
     counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
     assert [counts[t] for t in ("/osl/measurement", "/osl/motor_command", "/osl/reference")] == [n, n, n]
     assert r.topics["/osl/measurement"].qos[0]["reliability"] == "reliable"
-    assert r.topics["/osl/measurement"].qos[0]["depth"] >= 100  # never depth 1
+    assert r.topics["/osl/measurement"].qos[0]["depth"] == 1000  # the recorder's queue_depth, never the contract's 1
     assert r.parameters["recorder"]["queue_depth"] == 1000
 
 
@@ -170,33 +170,66 @@ def test_timers_run_on_the_wall_clock_under_sim_time(tmp_path: Path, monkeypatch
 
 
 def test_parameters_in_effect_and_runtime_changes_recorded(tmp_path: Path) -> None:
+    """The snapshot of a node's parameters holds the values in effect when it was taken, and a later
+    runtime change is in /parameter_events, not in the snapshot. The holder changes f_q_hz 10 -> 30
+    only after the recorder logged ``recorded N parameters of /param_holder`` (the order is forced, no
+    fixed delay): the snapshot must say 10.0 exactly (and hold use_sim_time, a parameter of every
+    node), the events must carry the 30.0."""
+    import threading
+
     env = ros_env()
     bag = tmp_path / "bag"
+    go = tmp_path / "change_now"
     code = (
-        "import rclpy, time\n"
+        "import os, rclpy, sys, time\n"
         "from rclpy.node import Node\n"
         "from rclpy.parameter import Parameter\n"
         "rclpy.init(); n = Node('param_holder')\n"
         "n.declare_parameter('f_q_hz', 10.0)\n"
-        "t0 = time.time()\n"
-        "while time.time() - t0 < 6.0:\n"
+        "t_end = time.time() + 90.0\n"
+        "while time.time() < t_end:\n"
         "    rclpy.spin_once(n, timeout_sec=0.05)\n"
-        "    if 4.0 < time.time() - t0 and n.get_parameter('f_q_hz').value == 10.0:\n"
+        "    if os.path.exists(sys.argv[1]) and n.get_parameter('f_q_hz').value == 10.0:\n"
         "        n.set_parameters([Parameter('f_q_hz', value=30.0)])\n"
+        "        t_end = time.time() + 1.5\n"
     )
-    holder = subprocess.Popen([PY, "-c", code], env=env)
-    time.sleep(0.3)
+    holder = subprocess.Popen([PY, "-c", code, str(go)], env=env)
     rec = _recorder(bag, env)
-    holder.wait(timeout=30)
-    out = _stop(rec, signal.SIGINT)
+    lines: list = []
+    snapped = threading.Event()
+
+    def read() -> None:
+        for line in rec.stdout:
+            lines.append(line)
+            if "parameters of /param_holder" in line:
+                snapped.set()
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    try:
+        assert snapped.wait(timeout=60.0), "".join(lines)
+        go.touch()
+        assert holder.wait(timeout=30) == 0
+    finally:
+        if holder.poll() is None:
+            holder.kill()
+        rec.send_signal(signal.SIGINT)
+        try:
+            rec.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            rec.kill()
+            rec.wait()
+        reader.join(timeout=10)
+    out = "".join(lines)
+    assert rec.returncode == 0, out
     r = BagReader(bag)
     assert "param_holder" in r.parameters, out
-    assert r.parameters["param_holder"]["f_q_hz"] in (10.0, 30.0)
+    snap = r.parameters["param_holder"]
+    assert snap["f_q_hz"] == 10.0 and "use_sim_time" in snap, snap
     from rclpy.serialization import deserialize_message
     from rcl_interfaces.msg import ParameterEvent
     changes = [(p.name, p.value.double_value) for m in r.messages(["/parameter_events"])
                for p in deserialize_message(m.data, ParameterEvent).changed_parameters]
-    assert ("f_q_hz", 30.0) in changes
+    assert ("f_q_hz", 30.0) in changes, changes
 
 
 def test_drain_waits_for_the_last_sample_of_every_per_sample_topic(capsys) -> None:
