@@ -63,3 +63,27 @@ def make_node(ros_domain: int, monkeypatch: pytest.MonkeyPatch) -> Iterator[Call
         finally:
             for ctx in contexts:
                 rclpy.shutdown(context=ctx)
+
+
+def spin_until(nodes: List[Any], cond: Callable[[], bool], timeout_s: float = 20.0) -> bool:
+    """Spin ``nodes`` (each on an executor of its own context, in turns) until ``cond()`` or ``timeout_s``
+    [s] of wall time; returns ``cond()``. The nodes are taken off their executors afterwards."""
+    import time
+
+    from rclpy.executors import SingleThreadedExecutor
+
+    exes = []
+    for n in nodes:
+        e = SingleThreadedExecutor(context=n.context)
+        e.add_node(n)
+        exes.append(e)
+    try:
+        t_end = time.monotonic() + timeout_s
+        while not cond() and time.monotonic() < t_end:
+            for e in exes:
+                e.spin_once(timeout_sec=0.02)
+        return cond()
+    finally:
+        for e, n in zip(exes, nodes):
+            e.remove_node(n)
+            e.shutdown()

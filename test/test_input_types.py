@@ -4,30 +4,10 @@ process, each on its own context; the wrong publisher is a plain rclpy node in a
 the same domain."""
 from __future__ import annotations
 
-import time
-from typing import Any, Callable, List
+from typing import Any, Callable
 
+from conftest import spin_until
 from test_node_params import OSL_PARAMS   # the fixture make_node is conftest.py's
-
-
-def _spin_until(nodes: List[Any], cond: Callable[[], bool], timeout_s: float = 15.0) -> bool:
-    from rclpy.executors import SingleThreadedExecutor
-
-    exes = []
-    for n in nodes:
-        e = SingleThreadedExecutor(context=n.context)
-        e.add_node(n)
-        exes.append(e)
-    try:
-        t_end = time.monotonic() + timeout_s
-        while not cond() and time.monotonic() < t_end:
-            for e in exes:
-                e.spin_once(timeout_sec=0.02)
-        return cond()
-    finally:
-        for e, n in zip(exes, nodes):
-            e.remove_node(n)
-            e.shutdown()
 
 
 def _publisher(ros_domain: int, topic: str, msg_type: Any) -> Any:
@@ -51,13 +31,13 @@ def test_a_wrong_type_on_an_input_topic_is_a_bad_input_fault(make_node: Callable
     assert fsf.faults.counts["bad_input"] == 0
     pub = _publisher(ros_domain, "/osl/reference", Float64)
     try:
-        got = _spin_until([fsf], lambda: fsf.faults.counts["bad_input"] > 0)
+        got = spin_until([fsf], lambda: fsf.faults.counts["bad_input"] > 0)
         assert got, "the Float64 publisher on /osl/reference was not noticed"
         why = fsf.faults.last["bad_input"]
         assert why.startswith("/osl/reference has a publisher of type std_msgs/msg/Float64 in the graph"), why
         assert "say sensor_msgs/msg/JointState" in why, why
         assert fsf.faults.level() == 2
-        _spin_until([fsf], lambda: False, timeout_s=4.5)      # two more looks at the graph: reported once
+        spin_until([fsf], lambda: False, timeout_s=4.5)      # two more looks at the graph: reported once
         assert fsf.faults.counts["bad_input"] == 1
     finally:
         ctx = pub.context
@@ -78,9 +58,9 @@ def test_the_right_type_is_not_a_fault(make_node: Callable[..., Any], ros_domain
     plant = make_node(PlantSim, *OSL_PARAMS)
     pub = _publisher(ros_domain, "/osl/reference", JointState)
     try:
-        seen = _spin_until([fsf, plant], lambda: "/osl/reference" in dict(fsf.get_topic_names_and_types()), 10.0)
+        seen = spin_until([fsf, plant], lambda: "/osl/reference" in dict(fsf.get_topic_names_and_types()), 10.0)
         assert seen
-        _spin_until([fsf, plant], lambda: False, timeout_s=4.5)
+        spin_until([fsf, plant], lambda: False, timeout_s=4.5)
         assert fsf.faults.counts["bad_input"] == 0 and plant.faults.counts["bad_input"] == 0, (fsf.faults.last,
                                                                                              plant.faults.last)
     finally:

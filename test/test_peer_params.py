@@ -5,32 +5,12 @@ Both nodes are the real rclpy nodes, in this process, each on its own context in
 domain, spun here; the answer comes over DDS from the peer's real ``get_parameters`` service."""
 from __future__ import annotations
 
-import time
-from typing import Any, Callable, List
+from typing import Any, Callable
 
+from conftest import spin_until
 from test_node_params import OSL_PARAMS, PAPER_DOB   # the fixture make_node is conftest.py's
 
 SOFT_FSF = {"K_k": 1.0, "B_k": 6.3}   # stable alone; unstable with the paper's 10 Hz / 0.7 DOB at 4 samples
-
-
-def _spin_until(nodes: List[Any], cond: Callable[[], bool], timeout_s: float = 20.0) -> bool:
-    from rclpy.executors import SingleThreadedExecutor
-
-    exes = []
-    for n in nodes:
-        e = SingleThreadedExecutor(context=n.context)
-        e.add_node(n)
-        exes.append(e)
-    try:
-        t_end = time.monotonic() + timeout_s
-        while not cond() and time.monotonic() < t_end:
-            for e in exes:
-                e.spin_once(timeout_sec=0.02)
-        return cond()
-    finally:
-        for e, n in zip(exes, nodes):
-            e.remove_node(n)
-            e.shutdown()
 
 
 def test_fsf_controller_asks_a_dob_started_before_it(make_node: Callable[..., Any]):
@@ -49,7 +29,7 @@ def test_fsf_controller_asks_a_dob_started_before_it(make_node: Callable[..., An
     from_files = dob_table().resolve(base={k: v for k, v in fsf._dob_from_files().items() if k != "model"})
     require_stable_nominal(fsf._core_values({**fsf.values, **SOFT_FSF}), from_files, "dob.latency_samples")
     assert fsf._dob_known.get("f_q_hz") != 10.0 or fsf._dob_known.get("variant") != "paper"
-    got = _spin_until([dob, fsf], lambda: fsf._dob_snapshot.done and "dob" in fsf.get_node_names())
+    got = spin_until([dob, fsf], lambda: fsf._dob_snapshot.done and "dob" in fsf.get_node_names())
     assert got, "the dob never answered fsf_controller's get_parameters"
     assert fsf._dob_known["f_q_hz"] == 10.0 and fsf._dob_known["variant"] == "paper"
     assert fsf._dob_known["latency_samples"] == 4 and fsf._dob_known["model"] == "osl_testbed"
@@ -70,7 +50,7 @@ def test_dob_asks_an_fsf_controller_started_before_it(make_node: Callable[..., A
     assert fsf.core.params["K_k"] == 1.0
     dob = make_node(DOBNode, *OSL_PARAMS, *PAPER_DOB)
     assert dob.values["enabled"] and dob.faults.counts["unstable_loop"] == 0
-    got = _spin_until([fsf, dob], lambda: dob.faults.counts["unstable_loop"] > 0)
+    got = spin_until([fsf, dob], lambda: dob.faults.counts["unstable_loop"] > 0)
     assert got, "the dob never learned fsf_controller's K_k = 1, B_k = 6.3"
     why = dob.faults.last["unstable_loop"]
     assert why.startswith("fsf_controller ") and "K_k = 1.0" in why and "B_k = 6.3" in why, why
@@ -85,5 +65,5 @@ def test_a_peer_that_is_not_there_is_not_asked(make_node: Callable[..., Any]):
 
     fsf = make_node(FSFNode, *OSL_PARAMS)
     known = dict(fsf._dob_known)
-    assert not _spin_until([fsf], lambda: fsf._dob_snapshot.done, timeout_s=1.5)
+    assert not spin_until([fsf], lambda: fsf._dob_snapshot.done, timeout_s=1.5)
     assert fsf._dob_snapshot._client is None and fsf._dob_known == known
