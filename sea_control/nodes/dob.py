@@ -61,9 +61,9 @@ class DOBNode(SampleNode):
 
         t = fsf_table()
         base = node_section(getattr(self, "_argv", sys.argv), "fsf_controller", set(t.names()))
-        # fsf_controller's events also carry use_sim_time and its common node parameters (all of
-        # them as new parameters when it starts after this node): not the FSF's, so left out here too
-        base.update({k: v for k, v in getattr(self, "_fsf_changes", {}).items() if k in t})
+        # what fsf_controller's events and answer brought: the FSF's parameters only (its events also
+        # carry use_sim_time and its common node parameters, which the PeerSnapshot leaves out)
+        base.update(getattr(self, "_fsf_changes", {}))
         return t.resolve(base=base)
 
     def _check(self, values: Dict[str, Any]) -> None:
@@ -108,23 +108,15 @@ class DOBNode(SampleNode):
         parameter: logged, counted as ``unstable_loop``, an ERROR in /diagnostics, in the bag's
         parameter events), which leaves the FSF loop fsf_controller checked; setting ``enabled`` true
         again is checked against the FSF as it is then."""
-        if ev.node.lstrip("/") != "fsf_controller" or self.model != "osl_testbed":
-            return
-        from rclpy.parameter import parameter_value_to_python
-
-        values = {p.name: parameter_value_to_python(p.value) for p in list(ev.new_parameters) + list(ev.changed_parameters)}
-        self._fsf_snapshot.saw(values)
-        self._fsf_update(values)
+        if self.model == "osl_testbed":
+            self._fsf_snapshot.on_event(ev)
 
     def _fsf_update(self, values: Dict[str, Any]) -> None:
         """fsf_controller's values, from its events or from the snapshot of an fsf_controller started
         before this node (:class:`~sea_control.nodes.peer_params.PeerSnapshot`): the loop is checked
         again when one of its FSF parameters differs from what this node knew."""
-        from sea_control.core.fsf import fsf_table
-
-        names = set(fsf_table().names())
         before = self._fsf_values()
-        changed = [f"{k} = {v!r}" for k, v in values.items() if k in names and before.get(k) != v]
+        changed = [f"{k} = {v!r}" for k, v in values.items() if before.get(k) != v]
         self._fsf_changes.update(values)
         if changed and self.values["enabled"]:
             self._recheck(", ".join(changed))

@@ -65,17 +65,11 @@ class FSFNode(SampleNode):
 
     def _on_param_event(self, ev: Any) -> None:
         """Follow the dob's parameters (its model, its table's entries)."""
-        if ev.node.lstrip("/") != "dob":
-            return
-        from rclpy.parameter import parameter_value_to_python
-
-        values = {p.name: parameter_value_to_python(p.value) for p in list(ev.new_parameters) + list(ev.changed_parameters)}
-        self._dob_snapshot.saw(values)
-        self._dob_values(values)
+        self._dob_snapshot.on_event(ev)
 
     def _dob_values(self, values: Dict[str, Any]) -> None:
         """The dob's values from its events or from the snapshot of a dob started before this node."""
-        self._dob_known.update({k: x for k, x in values.items() if k in self._dob_names})
+        self._dob_known.update(values)
 
     def _check_with_dob(self, values: Dict[str, Any], changes: Dict[str, Any]) -> None:
         """ParamError when a dob (OSL, enabled) runs and the loop with it and the candidate FSF ``values``
@@ -99,9 +93,8 @@ class FSFNode(SampleNode):
     def configure(self, v: Dict[str, Any]) -> None:
         from rcl_interfaces.msg import ParameterEvent
 
-        from sea_control.core.fsf import FSFController
-
         from sea_control.core.dob import dob_table
+        from sea_control.core.fsf import FSFController
 
         self._dob_names = set(dob_table().names()) | {"model"}
         self._dob_known: Dict[str, Any] = self._dob_from_files()

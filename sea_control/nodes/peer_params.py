@@ -6,14 +6,15 @@ changes against the running dob (:mod:`sea_control.nodes.dob`,
 both were started with and follows the other's ``/parameter_events``. A node started *after*
 its peer never sees the peer's start-up events, so a peer started with other values
 (``dob --ros-args -p f_q_hz:=14``, a ``ros2 param set`` before this node came up) stayed unknown.
-:class:`PeerSnapshot` closes that gap: once the peer is in the graph it asks the peer's
-``get_parameters`` service once (``ros2 param get`` does the same), and hands the answer to the
-node as if it were an event. Values an event already brought while the request was in flight
-are newer and are kept. When the peer leaves the graph it is asked again once it is back.
+:class:`PeerSnapshot` follows the peer both ways: it takes the peer's ``/parameter_events``
+(:meth:`PeerSnapshot.on_event`) and, once the peer is in the graph, asks the peer's
+``get_parameters`` service once (``ros2 param get`` does the same), handing either to the node
+in the same form. Values an event already brought while the request was in flight are newer and
+are kept. When the peer leaves the graph it is asked again once it is back.
 """
 from __future__ import annotations
 
-from typing import Any, Callable, Collection, Dict, Iterable, List, Optional, Set
+from typing import Any, Callable, Collection, Dict, List, Optional, Set
 
 
 class PeerSnapshot:
@@ -26,17 +27,18 @@ class PeerSnapshot:
     peer : str
         The other node's name, e.g. ``"dob"``.
     names : collection of str
-        The parameters wanted; those the peer has not declared are left out of the answer.
+        The parameters wanted (others in the peer's events are left out); those the peer has not
+        declared are left out of the answer.
     on_values : callable
-        ``on_values({name: value})``, called from the executor with the peer's values (only
-        those no event of the peer has brought since the request).
+        ``on_values({name: value})``, called from the executor with the peer's values: those of
+        each of its events, and those of the answer no event has brought since the request.
     period_s : float
         How often the graph is looked at [s].
 
     Example
     -------
     ``PeerSnapshot(self, "dob", {"f_q_hz", "zeta"}, self._dob_values)`` in a node's ``configure``,
-    and ``snapshot.saw(names)`` in its ``/parameter_events`` callback.
+    and ``snapshot.on_event`` as (or called by) its ``/parameter_events`` callback.
     """
 
     def __init__(self, node: Any, peer: str, names: Collection[str], on_values: Callable[[Dict[str, Any]], None],
@@ -44,6 +46,7 @@ class PeerSnapshot:
         self._node = node
         self.peer = peer
         self.names: List[str] = sorted(names)
+        self._wanted = set(self.names)
         self._on_values = on_values
         self._client: Optional[Any] = None
         self._pending: Optional[Any] = None
@@ -52,9 +55,18 @@ class PeerSnapshot:
         self.done = False
         self._timer = node.steady_timer(period_s, self.poll)
 
-    def saw(self, names: Iterable[str]) -> None:
-        """Names a ``/parameter_events`` message of the peer just brought (newer than a pending answer)."""
-        self._seen_since.update(names)
+    def on_event(self, ev: Any) -> None:
+        """A ``/parameter_events`` message: the peer's new and changed values among ``names`` go to
+        ``on_values`` (and are newer than a pending answer); other nodes' events are ignored."""
+        if ev.node.lstrip("/") != self.peer:
+            return
+        from rclpy.parameter import parameter_value_to_python
+
+        values = {p.name: parameter_value_to_python(p.value) for p in list(ev.new_parameters) + list(ev.changed_parameters)
+                  if p.name in self._wanted}
+        self._seen_since.update(values)
+        if values:
+            self._on_values(values)
 
     def poll(self) -> None:
         """Send the request once the peer and its ``get_parameters`` service are up (timer callback)."""
