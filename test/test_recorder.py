@@ -240,9 +240,9 @@ def test_drain_waits_for_the_last_sample_of_every_per_sample_topic(capsys) -> No
 
     from conftest_bags import joint_state_bytes
 
-    from sea_control.nodes import recorder
+    from sea_control.nodes import recorder_drain
 
-    assert recorder._stamp_ns(joint_state_bytes(7_000_000_123, ["a"], [1.0])) == 7_000_000_123
+    assert recorder_drain._stamp_ns(joint_state_bytes(7_000_000_123, ["a"], [1.0])) == 7_000_000_123
     final = 9_000_000
     backlog = [("/osl/measurement", final), ("/osl/motor_command", final - 1_000_000), ("/osl/motor_command", final)]
     node = SimpleNamespace(_sea_last={"/osl/measurement": final - 1_000_000, "/osl/motor_command": final - 2_000_000},
@@ -254,21 +254,21 @@ def test_drain_waits_for_the_last_sample_of_every_per_sample_topic(capsys) -> No
             t, s = backlog.pop(0)
             node._sea_last[t] = max(node._sea_last[t], s)
 
-    assert recorder.drain(node, spin_once) == [] and not backlog
+    assert recorder_drain.drain(node, spin_once) == [] and not backlog
     node._sea_last["/osl/reference"] = final - 1_000_000   # never completed
     node._sea_drain["drain.timeout_s"] = 0.2
     t0 = time.monotonic()
-    assert recorder.drain(node, spin_once) == ["/osl/reference"] and time.monotonic() - t0 >= 0.2
+    assert recorder_drain.drain(node, spin_once) == ["/osl/reference"] and time.monotonic() - t0 >= 0.2
     assert "/osl/reference" in capsys.readouterr().err
     # a topic with a matched publisher but nothing recorded yet (the recorder was behind from the start) lags too
     node._sea_last.pop("/osl/reference")
     node._sea_ps_subs = {"/osl/reference": SimpleNamespace(get_publisher_count=lambda: 1),
                          "/osl/environment_command": SimpleNamespace(get_publisher_count=lambda: 0)}
-    assert recorder.lagging(node) == ["/osl/reference"]
-    assert recorder.drain(node, spin_once) == ["/osl/reference"]
+    assert recorder_drain.lagging(node) == ["/osl/reference"]
+    assert recorder_drain.drain(node, spin_once) == ["/osl/reference"]
     assert "/osl/reference (last -1 ns)" in capsys.readouterr().err
     node._sea_drain["drain.final_stamp_ns"] = -1             # no final stamp: until quiet_s without a message
     node._sea_drain.update({"drain.quiet_s": 0.1, "drain.timeout_s": 5.0})
     node._sea_t_last = time.monotonic()
     t0 = time.monotonic()
-    assert recorder.drain(node, lambda t: time.sleep(t)) == [] and 0.1 <= time.monotonic() - t0 < 1.0
+    assert recorder_drain.drain(node, lambda t: time.sleep(t)) == [] and 0.1 <= time.monotonic() - t0 < 1.0

@@ -13,7 +13,7 @@ from __future__ import annotations
 import os
 import signal
 import sys
-from typing import List, Optional
+from typing import Any, List, Mapping, Optional
 
 #: the executables of the package's nodes (setup.py's NODES)
 EXECUTABLES = ("plant_sim", "state_estimator", "dob", "fsf_controller", "impedance_controller", "gait_trajectory",
@@ -29,6 +29,18 @@ def _as_executable() -> bool:
 def early_signal() -> Optional[int]:
     """The first SIGINT/SIGTERM/SIGHUP caught before the node installed its own handlers, or None."""
     return _EARLY[0] if _EARLY else None
+
+
+def stop_if_signalled_early(name: str, old_handlers: Mapping[int, Any], what: str) -> Optional[int]:
+    """The signal of :func:`early_signal`, after putting ``old_handlers`` back and saying on stderr
+    that ``name`` stops (``what``: what it did not do, e.g. ``"nothing started"``); None if there was none."""
+    early = early_signal()
+    if early is None:
+        return None
+    for sig, h in old_handlers.items():
+        signal.signal(sig, h)
+    print(f"{name}: stopping ({signal.Signals(early).name} during start-up): {what}", file=sys.stderr)
+    return early
 
 
 if _as_executable():

@@ -38,7 +38,7 @@ from typing import Any, Callable, Dict, List, Optional, Set
 
 from sea_control.bagio import BagError, BagWriter
 from sea_control.contract import Topic, load_contract
-from sea_control.nodes.recorder_drain import _stamp_ns, _take_queued, drain, lagging  # noqa: F401  (lagging: re-exported)
+from sea_control.nodes.recorder_drain import _stamp_ns, _take_queued, drain
 from sea_control.params import ParamSpec, ParamTable
 
 TABLE = ParamTable("recorder", [
@@ -283,13 +283,9 @@ def main(argv: Optional[List[str]] = None) -> int:
 
     # SIGINT/SIGTERM/SIGHUP set a flag (rclpy's own handler would shut the context down: no drain possible)
     old_handlers = {sg: signal.signal(sg, on_term) for sg in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
-    from sea_control.nodes import early_signal
+    from sea_control.nodes import stop_if_signalled_early
 
-    early = early_signal()   # caught during the imports (sea_control/nodes/__init__.py)
-    if early is not None:
-        for sg, h in old_handlers.items():
-            signal.signal(sg, h)
-        print(f"recorder: stopping ({signal.Signals(early).name} during start-up): no bag written", file=sys.stderr)
+    if stop_if_signalled_early("recorder", old_handlers, "no bag written") is not None:   # during the imports
         return 0
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = writer = None

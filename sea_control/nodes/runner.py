@@ -182,13 +182,11 @@ def run_nodes(node_classes: Sequence[Type[SeaNode]], argv: Optional[Sequence[str
         return 2
     # installed first, so a signal during start-up also ends in a clean stop
     old = {s: signal.signal(s, _handler) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
-    from sea_control.nodes import early_signal
+    from sea_control.nodes import stop_if_signalled_early
 
-    early = early_signal()   # caught while Python imported numpy, scipy, rclpy (sea_control/nodes/__init__.py)
+    # caught while Python imported numpy, scipy, rclpy (sea_control/nodes/__init__.py)
+    early = stop_if_signalled_early(name, old, "nothing started")
     if early is not None:
-        for sig, h in old.items():
-            signal.signal(sig, h)
-        print(f"{name}: stopping ({signal.Signals(early).name} during start-up): nothing started", file=sys.stderr)
         return 128 + early if signal_status else 0
     try:
         rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
