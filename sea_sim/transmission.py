@@ -207,14 +207,15 @@ class TransmissionStage:
         Active set: solve on the linear piece of T at e; done once the piece at the solution is the
         same (then the solution is exact), or the step is a few ulps (a solution on a kink)."""
         e = self.e
+        _, slope, off, _, pat = self._trial(e)
         for _ in range(4 * int(self.elements) + 4):
-            _, slope, off, _, pat = self._trial(e)
             if A + slope <= 0.0:      # a flat piece (every element slipping, no elastic part, no spring)
                 break
             e_new = -(B + off) / (A + slope)
-            if self._trial(e_new)[4] == pat or abs(e_new - e) <= 4.0 * math.ulp(max(abs(e), abs(e_new))):
+            _, slope_new, off_new, _, pat_new = self._trial(e_new)   # the piece at e_new: the next step's
+            if pat_new == pat or abs(e_new - e) <= 4.0 * math.ulp(max(abs(e), abs(e_new))):
                 return e_new
-            e = e_new
+            e, slope, off, pat = e_new, slope_new, off_new, pat_new
         return self._bisect(A, B)
 
     def _bisect(self, A: float, B: float) -> float:
