@@ -144,8 +144,8 @@ def osl_walking_perturbation(sig: Mapping[str, Any], P: Mapping[str, Mapping[str
     ``desired_trajectory`` and ``walking_metrics``, the functions ``walking_run`` uses.
     """
     from sea_control.core.gait import gait_table
-    from sea_control.experiments.osl_walking_perturbation import (compared_strides, desired_trajectory, metric_problems,
-                                                                  walking_gait, walking_metrics)
+    from sea_control.experiments.osl_walking_perturbation import (compared_strides, desired_trajectory, has_perturbation,
+                                                                  metric_problems, walking_gait, walking_metrics)
 
     g = _section(P, "gait_trajectory", "the gait trajectory")
     fsf = _section(P, "fsf_controller", "K_k and B_k")
@@ -178,7 +178,7 @@ def osl_walking_perturbation(sig: Mapping[str, Any], P: Mapping[str, Mapping[str
     # perturbation at all the impedance figures are not reported
     problems = metric_problems(n_str, float(g["fade_in_s"]), gp, section="gait_trajectory")
     caveats += [f"not an impedance measurement: {r}" for r in problems]
-    if any("pulse.enable" in r for r in problems):
+    if not has_perturbation(gp):
         for key in [k for k in metrics if k.startswith("impedance_rmse") or k.startswith("peak_d_tau")]:
             metrics[key] = None
     if caveats:

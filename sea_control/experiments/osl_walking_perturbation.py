@@ -113,6 +113,12 @@ def compared_strides(strides: int) -> Tuple[int, int]:
     return (strides - 2, strides - 1) if (strides - 1) % 2 == 1 else (strides - 3, strides - 2)
 
 
+def has_perturbation(gait_params: Mapping[str, Any]) -> bool:
+    """Whether the gait has the perturbation (34)-(37) measure the impedance by (``pulse.enable``
+    and a non-zero ``pulse.amplitude_deg``)."""
+    return bool(gait_params.get("pulse.enable", True)) and float(gait_params.get("pulse.amplitude_deg", 1.0)) != 0.0
+
+
 def metric_problems(strides: int, fade_in_s: float, gait_params: Mapping[str, Any],
                     section: str = "experiment") -> List[str]:
     """Why (34)-(37) on these settings would not measure the impedance (one reason each), or ``[]``.
@@ -132,7 +138,7 @@ def metric_problems(strides: int, fade_in_s: float, gait_params: Mapping[str, An
     'experiment.fade_in_s = 0.6 s reaches into stride 0, the unperturbed st'
     """
     out: List[str] = []
-    if not bool(gait_params.get("pulse.enable", True)) or float(gait_params.get("pulse.amplitude_deg", 1.0)) == 0.0:
+    if not has_perturbation(gait_params):
         out.append("gait_trajectory.pulse.enable = false or pulse.amplitude_deg = 0: the walking test measures the "
                    "impedance by a perturbation (34)-(37); expected pulse.enable true and a non-zero amplitude")
     Tst = float(gait_params["stride_period_s"])
