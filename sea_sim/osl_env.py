@@ -1,7 +1,10 @@
 """Environment motor of the OSL testbed: imposes theta_j on the spring's joint side.
 
-Paper 001, Sec. III and Fig. 1(a): a second OSL motor behind a 50:1 gearbox,
-position-controlled, applies wavelets and pulses in theta_j to the knee SEA.
+Paper 001, Sec. III and Fig. 1(a): a second OSL motor behind a 50:1 gearbox
+"simulate[s] the environment" and applies wavelets and pulses in theta_j to the
+knee SEA. Position control is our reading (Sec. III-A: "perturbations in joint
+angle ... via the environment actuator"); the paper also feeds that motor a
+feedforward voltage V_j^des (Fig. 2), which this model does not need.
 
 Two modes:
 

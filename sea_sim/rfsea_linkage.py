@@ -108,7 +108,7 @@ def plant_table() -> ParamTable:
         S("stop_ratio", 1.1, "spring hard stop at stop_ratio x F_max / K_s deflection", "", 1.0, 10.0),
         S("latency_samples", 1, "command latency d (u_k applies over [t_{k+d}, t_{k+d+1}))", "samples", 1, 100, read_only=True),
         S("substeps", 10, "internal integration steps per T_s", "", 1, 1000, read_only=True),
-        S("arm_locked", False, "clamp the arm (load locked, as for Fig. 4)", read_only=True),
+        S("arm_locked", False, "clamp the arm (load locked: our set-up for Fig. 4's force step)", read_only=True),
         S("theta_0", 0.0, "initial arm angle (positive down)", "rad", -math.pi, math.pi),
         S("init_hold", True, "the drive held the arm before t = 0 (latency FIFO starts at the holding torque)"),
     ]

@@ -9,8 +9,10 @@ input-equivalent disturbance V_delta_a (friction, parameter error):
     V^_d = E/G phi_a - E (V_a^des + Psi phi_j),  E = 1 / (Q^-1 - 1)      (19)-(20)
     V^_d = E(z)/G(z) phi_a - E(z) (V_a^des + Psi phi_j)                  (21)
 
-(* (18) as corrected in docs/readme/paper_errata.md: the middle term is 2 zeta w s.) The
-command sent to the driver is ``V_cmd = V_a^des - V^_d``.
+(* (18) as corrected in docs/readme/paper_errata.md: the middle term is 2 zeta w s.) **Misprint**
+(found in session 18): (19) prints Theta_a and Theta_p, (21) phi_p; none of them is defined. Solving
+(17) for V^_d gives phi_a and phi_j, as written above. The command sent to the driver is
+``V_cmd = V_a^des - V^_d``.
 
 Variants (``variant``), all one MISO filter (phi_a, phi_j, V_a^des) -> V^_d
 realised once at construction, updated once per sample:

@@ -14,8 +14,11 @@ u_k. :meth:`ModelInversionFF.trajectory` chains the pairs (k = 0, 2, 4, ...),
 so a reference is met exactly at every second sample ("half the desired
 resolution", Sec. II-B.1) and approximately in between.
 
-The testbed's environment motor is position controlled (Fig. 1), so only
-V_a is used on it; V_j is what a voltage-driven environment motor would need.
+Only V_a is used. The paper feeds both voltages (Sec. II-B.1: "the two motors,
+u_k in R^2"; Fig. 2: V_a^des and V_j^des); our simulated environment motor is
+position controlled instead (our choice, sea_sim/osl_env.py: Sec. III-A applies
+"perturbations in joint angle ... via the environment actuator"), so V_j is
+computed but not sent; it is what a voltage-driven environment motor would need.
 
 Examples
 --------

@@ -29,7 +29,15 @@ uncompensated load pushes it; ``k_s`` is the torque-chain calibration
 (``tau_scale``). The target impedance is set up for the reference load
 ``m_ref`` ("no angle under a no-load condition", Section IV).
 
-Deviation from the paper: (32) compensates only the gravity torque
+Deviations from the paper. (32) is printed tau = tau_meas - g(Delta m, theta_a).
+Here the input is also relieved of tau_model(m_ref), the torque the arm model
+(18) explains for the reference load: the arm's own inertia J_a theta'' and
+m_ref g r cos(theta). Without it the impedance model would yield to the arm's
+own motion and weight, which is not an external torque; the paper's target
+impedance is "set up to avoid generating any angle under a no-load condition"
+(Section IV), which this term does for any m_ref. And tau_meas is read as the
+actuator's torque, so s_c = -1 makes the contact torque on the arm (above).
+Further, (32) compensates only the gravity torque
 g(Delta m, theta) of (17). At the lowest point of the sinusoid the load's
 inertia torque Delta m r^2 theta'' remains (m r^2 theta''/K_d: about
 0.023 deg per kg at K_d = 150 N m/rad on the mass experiment's 40 deg, 3 s dip), so ``r_I`` (default r: a point load) adds it. A

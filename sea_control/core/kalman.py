@@ -2,7 +2,9 @@
 
 Two independent filters, one per encoder, each on the discretised dynamics of
 one row of (1) with the paper's "known inputs" (21) (errata: the damping term
-of Omega_2 is (B_s / M_s) x_s', not its inverse):
+of Omega_2 is (B_s / M_s) x_s', not its inverse; **misprint** found in session 18:
+Omega_1's damping term is printed B_m / J_m without theta_m', which is not an
+acceleration; from row 1 of (1) it is (B_m / J_m) theta_m'):
 
     Omega_1 = -(B_m / J_m) theta_m' + (tau_m + N_m^-1 F_trans) / J_m        (21)
     Omega_2 = -(B_s / M_s) x_s' - (K_s / M_s) x_s + F_trans / M_s           (21), corrected

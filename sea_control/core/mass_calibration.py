@@ -34,8 +34,10 @@ def calibrate_tau_scale(m_ref_kg: float, m_hat_raw_kg: float) -> float:
 
     A relative error in the torque chain (spring rate K_s, lever f(phi), radius
     r) scales every estimate by the same factor, whatever the estimator. With
-    a known reference mass on the arm (the m_ref of (33)), the factor is
-    measured once and multiplies tau_L afterwards.
+    a known reference mass on the arm, the factor is measured once and
+    multiplies tau_L afterwards (a calibration of our own: the paper has none;
+    the m_ref of (33) is the load the impedance is set up for, not a
+    calibration mass).
 
     Raises
     ------

@@ -1,7 +1,8 @@
 """Latency-compensating state predictor for the FSF (a discrete Smith-predictor form).
 
 Paper 001's FSF (22) is designed in continuous time and, in the paper, fed
-back with "delayed feedback" of one sample (Sec. II-C.2). With a loop latency
+back as "delayed feedback" (Sec. II-C.2; it states no latency, we read it as
+one sample). With a loop latency
 of ``d`` samples (docs/ARCHITECTURE.md: V_k is applied over
 [t_{k+d}, t_{k+d+1})) the measured state is d samples old when its command
 lands, and the held command adds half a sample more. The sampled closed loop

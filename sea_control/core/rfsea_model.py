@@ -35,8 +35,8 @@ printed C of (6) selects x_s'; for y = [x_s, x_l] of (5) it must select x_s
 and x_l.
 
 The force the spring reports is the force on the load, ``F_s = -K_s x_s``
-(static (1a): K_s x_s = F_trans). With the load locked (x_l' = 0, the set-up
-of Fig. 4), (1a)+(1c) collapse to
+(static (1a): K_s x_s = F_trans). With the load locked (x_l' = 0: our bench
+set-up for Fig. 4's force step; the paper does not describe it), (1a)+(1c) collapse to
 
     (M_r + M_s) x_s'' + (B_r + B_s) x_s' + K_s x_s = -N_m tau_m
 
@@ -77,7 +77,8 @@ class RFSEAParams:
     K_s : float
         Spring stiffness, two pre-compressed springs [N/m]. Table 1: 166712.
     N_m : float
-        Ball-screw reduction theta_m / x, eq. (3) [rad/m]. Table 1: 9425.
+        Ball-screw reduction theta_m / x of (2) [rad/m]. Table 1: 9425 ((3) gives it as
+        F_l / tau_m = 2 pi N_pulley eta / l_lead, with the efficiency eta; taken as 1 here).
     B_l : float
         Load-part damping at the nut [N s/m]. Table 1: 170.
     T_s : float
@@ -203,7 +204,7 @@ def rfsea_nominal_specs() -> List:
         ParamSpec("nominal.M_s", d.M_s, "M_s: spring-part mass (Table 1)", "kg", 0.0, 100.0, read_only=True),
         ParamSpec("nominal.B_s", d.B_s, "B_s: spring-part damping (Table 1)", "N s/m", 0.0, 1e5, read_only=True),
         ParamSpec("nominal.K_s", d.K_s, "K_s: spring stiffness, 2 x 83.4 N/mm (Table 1)", "N/m", 1e3, 1e8, read_only=True),
-        ParamSpec("nominal.N_m", d.N_m, "N_m: ball-screw reduction, eq. (3) (Table 1)", "rad/m", 1.0, 1e6, read_only=True),
+        ParamSpec("nominal.N_m", d.N_m, "N_m: ball-screw reduction theta_m / x, (2) (Table 1)", "rad/m", 1.0, 1e6, read_only=True),
         ParamSpec("nominal.B_l", d.B_l, "B_l: load-part damping (Table 1)", "N s/m", 0.0, 1e5, read_only=True),
         ParamSpec("nominal.T_s", d.T_s, "T_s: controller sample time (not printed; 1 kHz chosen)", "s", 1e-5, 0.05, read_only=True, min_exclusive=True),
     ]

@@ -14,7 +14,7 @@ The paper reports RMS(eps_tau) = 4.17 Nm.
 Misprint (36): the text prints ``K_k Delta theta_s + B_k Delta theta_s'``.
 The ideal knee impedance (29) maps the joint-angle perturbation to torque;
 with Delta theta_s the error (37) would be (K_k - K_s) Delta theta_s
-whatever the controller does. We use Delta theta_j, the perturbation the
++ B_k Delta theta_s' whatever the controller does. We use Delta theta_j, the perturbation the
 environment imposes, consistent with (26): theta_j / tau_s -> 1/(K_k + B_k s).
 
 Array in, dict out; the bag analysis tool uses the same functions.
