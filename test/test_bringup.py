@@ -56,7 +56,10 @@ def test_runtime_parameter_change_and_rejection(tmp_path: Path, ros_domain: int)
     proc = subprocess.Popen([PY, "-m", "sea_control.bringup", "config/run_osl_frequency_response.yaml", "--out", str(out),
                              "--set", "sea_run.duration_s=8.0",  # the first wavelet (0.5 Hz) ends within the 8 s: sea_analyze
                              "--set", "experiment.cycles=3.0", "--set", "experiment.min_wavelet_s=0.0",  # reads the bag
-                             "--set", "experiment.pause_s=0.3"], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             "--set", "experiment.pause_s=0.3",
+                             # /diagnostics every 0.1 s of wall time: a dob publishes its counts after the rejections
+                             # below even where the lockstep run ends within its default 1 s period (a fast host)
+                             "--set", "dob.diagnostics_period_s=0.1"], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     rclpy.init(domain_id=int(os.environ["ROS_DOMAIN_ID"]))
     node = rclpy.create_node("param_client")
     try:
@@ -131,8 +134,13 @@ def test_runtime_parameter_change_and_rejection(tmp_path: Path, ros_domain: int)
     assert len(v) == int(round(8.0 * 450))
     nz = np.nonzero(v != 0.0)[0]
     k0 = nz[-1] + 1
-    assert 50 <= k0 < len(v) - 1, k0
     assert np.count_nonzero(v[:k0]) > 0.9 * k0 and not v[k0:].any()
+    # ... the sample the dob's clock (use_sim_time: /clock, t_k = k T_s) read when it took the change, or the
+    # next few: the event's stamp is that clock, so a change applied late (or early) is seen here
+    ev = next(e for e in events if e.node == "/dob" and any(p.name == "enabled" for p in e.changed_parameters))
+    k_event = (ev.stamp.sec * 1_000_000_000 + ev.stamp.nanosec) * 450 / 1e9
+    print(f"dob.enabled:=false stamped at sample {k_event:.2f}; V^_d zero from sample {k0}")
+    assert 50 <= k_event and k_event - 1 <= k0 <= k_event + 3, (k_event, k0)
 
 
 def test_dob_follows_only_the_fsf_parameters_of_fsf_controller(ros_domain: int):

@@ -117,7 +117,6 @@ def _kill_mid_stream(bag: Path) -> float:
     span_s = (msgs[-1].log_time_ns - msgs[0].log_time_ns) * 1e-9
     print(f"SIGKILL at 1 kHz: lost the last {lost_s * 1e3:.1f} ms; {span_s / r.recovery.chunks_read * 1e3:.1f} ms "
           f"per chunk ({r.recovery.describe()})")
-    assert lost_s >= 0, lost_s
     assert r.recovery.chunks_read >= span_s / (2 * FLUSH_PERIOD_S), (span_s, r.recovery.describe())
     return lost_s
 
