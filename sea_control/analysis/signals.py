@@ -69,10 +69,8 @@ def _layout(data: bytes) -> Optional[Tuple[int, bytes, int, struct.Struct, Tuple
 
 def _names_or_none(data: bytes) -> Optional[List[str]]:
     """``JointState.name`` of ``data``, or None where the bytes hold no readable names."""
-    try:
-        return read_names(data)[1]
-    except (struct.error, UnicodeDecodeError, IndexError):
-        return None
+    got = read_names(data)
+    return None if got is None else got[1]
 
 
 class FastJointState:

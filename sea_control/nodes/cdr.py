@@ -20,7 +20,7 @@ Examples
 from __future__ import annotations
 
 import struct
-from typing import Dict, List, Mapping, NamedTuple, Sequence, Tuple
+from typing import Dict, List, Mapping, NamedTuple, Optional, Sequence, Tuple
 
 _FIELDS = ("position", "velocity", "effort")
 _U32 = struct.Struct("<I")
@@ -128,10 +128,10 @@ class JointStateCodec:
 
     def _names_error(self, data: bytes) -> str:
         """Why the frame_id / name bytes differ from the contract's: what arrived, what was expected."""
-        try:
-            frame_id, names = read_names(data)
-        except (struct.error, UnicodeDecodeError, IndexError):
+        got = read_names(data)
+        if got is None:
             return self._layout_error()
+        frame_id, names = got
         if frame_id:
             return f"JointState header.frame_id is {frame_id!r}, expected '' (joints {self.joints})"
         return f"JointState.name is {names}: expected {self.joints}, in this order (the contract's)"
@@ -180,14 +180,20 @@ def _read_names_at(data: bytes) -> Tuple[str, List[str], int]:
     return frame_id, names, off
 
 
-def read_names(data: bytes) -> Tuple[str, List[str]]:
-    """``(header.frame_id, name)`` of a serialized JointState (for error messages: not on the per-sample path).
+def read_names(data: bytes) -> Optional[Tuple[str, List[str]]]:
+    """``(header.frame_id, name)`` of a serialized JointState, or None where the bytes hold no
+    readable names (for error messages and layout checks: not on the per-sample path).
 
     >>> c = JointStateCodec(["a", "bc"], {"position": ["x", "y"]})
     >>> read_names(c.encode({"x": 0.0, "y": 1.0}, 0))
     ('', ['a', 'bc'])
+    >>> read_names(b"\\x00\\x01\\x00\\x00") is None
+    True
     """
-    frame_id, names, _ = _read_names_at(data)
+    try:
+        frame_id, names, _ = _read_names_at(data)
+    except (struct.error, UnicodeDecodeError, IndexError):
+        return None
     return frame_id, names
 
 
