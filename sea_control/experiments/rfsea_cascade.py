@@ -141,7 +141,7 @@ def open_loop_base_mode(m: float, theta0: float = 0.0) -> Tuple[float, float]:
     return float(abs(e) / (2 * math.pi)), float(-e.real / abs(e))
 
 
-def format_poles(masses=(0.0, 2.5, 5.0, 7.5), thetas=(-0.4, 0.0, 0.6)) -> str:
+def format_poles(masses: Tuple[float, ...] = (0.0, 2.5, 5.0, 7.5), thetas: Tuple[float, ...] = (-0.4, 0.0, 0.6)) -> str:
     """Table: least-damped mode above 3 Hz (the base mode) and max |z| per operating point."""
     lines = [f"{'m [kg]':>7s} {'theta0 [rad]':>12s} {'open-loop base mode [Hz], zeta':>31s} {'stable':>7s} {'max|z|':>9s} "
              f"{'least-damped mode >3 Hz':>24s} {'zeta':>7s}"]

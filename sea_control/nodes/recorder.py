@@ -34,7 +34,7 @@ import sys
 import time
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any, Callable, Dict, List, Optional, Set
+from typing import Any, Callable, Dict, List, Optional, Set, Tuple
 
 from sea_control.bagio import BagError, BagWriter
 from sea_control.contract import Topic, load_contract
@@ -110,7 +110,7 @@ def _diagnostics(node: Any, writer: BagWriter, contract: Any) -> None:
     node.create_timer(1.0, publish, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
 
-def make_node(overrides: Optional[Dict[str, Any]] = None, cli_args: Optional[List[str]] = None):
+def make_node(overrides: Optional[Dict[str, Any]] = None, cli_args: Optional[List[str]] = None) -> Tuple[Any, BagWriter]:
     """Build the recorder node (rclpy must be initialised); returns ``(node, writer)``."""
     from rcl_interfaces.srv import GetParameters, ListParameters
     from rclpy.node import Node

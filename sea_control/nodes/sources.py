@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from typing import Any, Callable, Dict, Mapping, Optional, Tuple
 
-from sea_control.params import ParamSpec
+from sea_control.params import ParamSpec, ParamTable
 
 Reference = Callable[[float], Tuple[float, float, float, float, float]]
 
@@ -58,9 +58,8 @@ def _osl_lead(fsf_section: Mapping[str, Any]) -> int:
     return int(v["latency_samples"]) if v["predictor.enable"] else 0
 
 
-def _osl_zero_table():
+def _osl_zero_table() -> ParamTable:
     from sea_control.core.osl_model import nominal_specs
-    from sea_control.params import ParamTable
 
     return ParamTable("gait_trajectory", list(nominal_specs()))
 
@@ -72,10 +71,9 @@ def _osl_zero(values: Mapping[str, Any], section: Callable[[str], Dict[str, Any]
     return OSLSource(p.T_s, p.N, _osl_lead(section("fsf_controller")), zero_theta)
 
 
-def _osl_fr_table():
+def _osl_fr_table() -> ParamTable:
     from sea_control.core.osl_model import nominal_specs
     from sea_control.experiments.osl_frequency_response import experiment_table
-    from sea_control.params import ParamTable
 
     e = experiment_table()
     return ParamTable("gait_trajectory", list(nominal_specs()) + list(e.specs), e.checks)
@@ -94,11 +92,10 @@ def _osl_fr(values: Mapping[str, Any], section: Callable[[str], Dict[str, Any]])
                      None, sched[-1].t1 + 0.1)
 
 
-def _osl_walk_table():
+def _osl_walk_table() -> ParamTable:
     from sea_control.core.gait import gait_table
     from sea_control.core.osl_model import nominal_specs
     from sea_control.experiments.osl_walking_perturbation import experiment_table
-    from sea_control.params import ParamTable
 
     e, g = experiment_table(), gait_table()
     lat = ParamSpec("plant_latency_samples", 1, "the plant's loop latency d (plant_sim.latency_samples): V_ff[k + d] is issued at k",
@@ -188,11 +185,10 @@ class RFSEASource:
         return int(round(self.t_end / self.T_s))
 
 
-def _rfsea_table():
+def _rfsea_table() -> ParamTable:
     from sea_control.core.gating import gating_specs
     from sea_control.core.rfsea_model import rfsea_nominal_specs
     from sea_control.experiments.rfsea_mass_estimation import experiment_table
-    from sea_control.params import ParamTable
 
     e = experiment_table()
     run = ParamSpec("run", "increasing", "which run of rfsea_mass_estimation: loads increasing, decreasing, "
