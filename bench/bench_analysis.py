@@ -18,6 +18,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from typing import List, Optional
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -78,7 +79,7 @@ print(json.dumps({"wall_s": dt, "messages": s["recovery"]["messages_recovered"],
 """
 
 
-def main(argv=None) -> int:
+def main(argv: Optional[List[str]] = None) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--minutes", type=float, default=10.0)
     ap.add_argument("--keep", default=None, help="write the bag here and keep it")

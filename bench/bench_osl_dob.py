@@ -8,6 +8,7 @@ real time, and the cost of one closed-loop stability evaluation [ms].
 """
 import json
 import time
+from typing import Callable
 
 import numpy as np
 
@@ -20,7 +21,7 @@ from sea_control.params import load_params_file
 from sea_control.share import config_path
 
 
-def per_call_us(fn, n, repeats=5):
+def per_call_us(fn: Callable[[], object], n: int, repeats: int = 5) -> float:
     """Best of ``repeats`` timings [us/call] (the machine may be shared)."""
     best = float("inf")
     for _ in range(repeats):
@@ -31,7 +32,7 @@ def per_call_us(fn, n, repeats=5):
     return best
 
 
-def main():
+def main() -> None:
     params = resolve_params(fr.tables(), load_params_file(config_path("osl_frequency_response")))
     cfg = fr.configurations(params)["dob_on"]
     loop = OSLLoop.build(cfg)

@@ -19,7 +19,7 @@ from sea_control.core.gait import GaitTrajectory, gait_table
 from sea_sim.osl_testbed import OSLMeasurement, OSLTestbed, plant_table
 
 
-def _per_call_us(fn, n: int, reps: int = 5) -> float:
+def _per_call_us(fn: Callable[[], object], n: int, reps: int = 5) -> float:
     times = []
     for _ in range(reps):
         t0 = time.perf_counter()

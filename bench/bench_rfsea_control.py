@@ -43,22 +43,22 @@ def main() -> None:
     kal, lp = KalmanEstimator({}), LowPassEstimator({})
     fc, pid = ForceController({}), ArmPID({})
 
-    def run_kalman():
+    def run_kalman() -> None:
         u = kal.update
         for y in meas:
             u(y, y.tau_m, 166712.0 * y.x_s)
 
-    def run_lowpass():
+    def run_lowpass() -> None:
         u = lp.update
         for y in meas:
             u(y, y.tau_m, 0.0)
 
-    def run_dob():
+    def run_dob() -> None:
         u = fc.update
         for y in meas:
             u(-120.0, y.F_s)
 
-    def run_pid():
+    def run_pid() -> None:
         u = pid.update
         for y in meas:
             u(0.1, y.theta_m * 1e-4, 0.0, 0.0, 2.5)
@@ -66,7 +66,7 @@ def main() -> None:
     p2 = RFSEAPlant({"load.masses": [2.5]}, seed=0)
     tau0 = p2.measure().tau_m
 
-    def run_plant():
+    def run_plant() -> None:
         s = p2.step
         for _ in range(n):
             s(tau0)

@@ -12,6 +12,7 @@ import argparse
 import json
 import math
 import platform
+from typing import Any, Callable, List, Tuple
 
 import numpy as np
 
@@ -20,7 +21,7 @@ from sea_control.core.mass_estimation import EstimatorConfig, LMSMassEstimator, 
 from _timing import best_us  # bench/_timing.py (sibling module)
 
 
-def _signals(n: int, seed: int = 0):
+def _signals(n: int, seed: int = 0) -> Tuple[List[float], List[float], List[float]]:
     rng = np.random.default_rng(seed)
     t = np.arange(n) * 1e-3
     th = 0.35 * np.cos(2 * math.pi * 0.7 * t)
@@ -36,8 +37,8 @@ def main() -> None:
     th, thdd, tau = _signals(n)
     cfg = EstimatorConfig(r=0.25, r_I=0.25, J_a0=0.02)
 
-    def run_est(est):
-        def f():
+    def run_est(est: Any) -> Callable[[], None]:
+        def f() -> None:
             u = est.update
             for a, b, c in zip(th, thdd, tau):
                 u(a, b, c, True)
@@ -45,7 +46,7 @@ def main() -> None:
 
     imp = ImpedanceModel(r=0.25, J_a=0.02)
 
-    def run_imp():
+    def run_imp() -> None:
         comp, upd = imp.compensate, imp.update
         for a, b, c in zip(th, thdd, tau):
             upd(comp(c, 5.0, a, b, b))
