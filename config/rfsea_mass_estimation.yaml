@@ -7,7 +7,6 @@
 # --set section.param=value` overrides what is here.
 impedance_controller:
   ros__parameters:
-    mass_estimator.method: rls
     mass_estimator.lam: 1.0              # forgetting factor; 1 inside a window (see reset policy)
     mass_estimator.reset_on_window: true # reset the mass covariance at each window start (no window trap)
     mass_estimator.P0_J: 1.0e-6          # kg^2 m^4: prior std 1e-3 = 5 % of nominal J_a; J_a is not identifiable in a window

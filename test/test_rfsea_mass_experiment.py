@@ -104,7 +104,8 @@ def test_cli_writes_summary_and_rejects_bad_set(tmp_path, capsys):
                      ("impedance_controller.mass_estimator.m0=-1", "out of range"),
                      ("experiment.loads_increasing=[2.5,-1]", "out of range"),
                      ("plant_sim.load.masses=[5.0]", "set experiment.loads_increasing"),
-                     ("impedance_controller.mass_estimator.method=nlms", "is the ROS graph's setting and would be ignored"),
+                     # the estimator is state_estimator.estimator (graph) or fixed (RLS here): no method parameter
+                     ("impedance_controller.mass_estimator.method=nlms", "mass_estimator.method is not a parameter"),
                      ("impedance_controller.mass_estimator.lms_mu=0.01", "experiment.lms_paper_tau_s / lms_mu_grid")):
         assert cli.main(["rfsea_mass_estimation", "--set", bad, "--out", str(tmp_path / "bad")]) == 2
         assert why in capsys.readouterr().err
@@ -211,3 +212,25 @@ def test_first_dip_after_load_change_bumpless(summary):
     for run in ("increasing", "decreasing"):
         first = m[run]["lowest_point_dev_deg_with_first_dip"][1:]       # dips right after a change
         assert max(abs(d) for d in first) < 2.0, (run, first)
+
+
+def test_graph_refuses_a_mass_estimator_method(tmp_path):
+    """The graph's estimator is ``state_estimator.estimator``. Until session 18 the tables also held
+    ``mass_estimator.method``, which sea_run accepted and the state_estimator ignored: a run with
+    ``method=lms`` ran RLS. It is refused now, and ``estimator`` is what the reason offers."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    repo = Path(__file__).resolve().parents[1]
+    base = [sys.executable, "-m", "sea_control.bringup", "config/run_rfsea_mass_estimation.yaml", "--write-params"]
+    for sect in ("state_estimator", "impedance_controller"):
+        r = subprocess.run(base + ["--out", str(tmp_path / sect), "--set", f"{sect}.mass_estimator.method=lms"],
+                           cwd=repo, capture_output=True, text=True, timeout=120)
+        assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr[-2000:]
+        assert f"{sect}.mass_estimator.method is not a parameter" in r.stderr, r.stderr[-2000:]
+        assert sect != "state_estimator" or ", estimator," in r.stderr, r.stderr[-2000:]   # offered instead
+    r = subprocess.run(base + ["--out", str(tmp_path / "ok"), "--set", "state_estimator.estimator=lms"],
+                       cwd=repo, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "estimator: lms" in (tmp_path / "ok" / "params.yaml").read_text()

@@ -118,13 +118,15 @@ class EstimatorConfig:
 def estimator_specs(prefix: str = "mass_estimator.") -> List[ParamSpec]:
     """ParamSpec list for the estimators (one table entry per parameter).
 
-    >>> [s.name for s in estimator_specs()][:3]
-    ['mass_estimator.method', 'mass_estimator.lam', 'mass_estimator.P0_J']
+    The estimator itself is chosen by the caller: ``state_estimator.estimator`` in the graph
+    (until session 18 a ``mass_estimator.method`` stood here too, which the graph ignored).
+
+    >>> [s.name for s in estimator_specs()][:2]
+    ['mass_estimator.lam', 'mass_estimator.P0_J']
     """
     d = EstimatorConfig()
     p = prefix
     return [
-        ParamSpec(p + "method", "rls", "estimator used by the impedance controller", choices=("rls", "lms", "nlms")),
         ParamSpec(p + "lam", d.lam, "RLS forgetting factor lambda (24)", "", 0.0, 1.0, min_exclusive=True),
         ParamSpec(p + "P0_J", d.P0_J, "RLS initial covariance of J_a", "kg^2 m^4", 0.0, 1e6, min_exclusive=True),
         ParamSpec(p + "P0_m", d.P0_m, "RLS initial/reset covariance of m", "kg^2", 0.0, 1e8, min_exclusive=True),
@@ -148,7 +150,7 @@ def config_from(values: Mapping[str, Any], r: float, J_a0: float, prefix: str = 
     """
     d = EstimatorConfig()
     v: Dict[str, Any] = {k[len(prefix):]: x for k, x in values.items() if k.startswith(prefix)}
-    method = method or v.get("method", "rls")
+    method = method or "rls"
     mu = v.get("nlms_mu", 0.05) if method == "nlms" else v.get("lms_mu", d.mu)
     return EstimatorConfig(
         r=r, J_a0=J_a0, m0=float(v.get("m0", d.m0)), r_I=r if v.get("load_inertia", True) else 0.0,

@@ -137,8 +137,7 @@ def _setup(params: Mapping[str, Mapping[str, Any]]) -> Tuple[EstimatorConfig, Im
             raise ParamError(f"plant_sim.{k} = {params['plant_sim'][k]!r} is set by this experiment's scenario "
                              f"and would be ignored: set {instead} instead")
     idef = controller_table().defaults()
-    for k, instead in (("mass_estimator.method", "the loop runs RLS; LMS and NLMS are replayed on its logs"),
-                       ("mass_estimator.lms_mu", "experiment.lms_paper_tau_s / lms_mu_grid"),
+    for k, instead in (("mass_estimator.lms_mu", "experiment.lms_paper_tau_s / lms_mu_grid"),
                        ("mass_estimator.nlms_mu", "experiment.nlms_mu_grid")):
         if ic[k] != idef[k]:
             raise ParamError(f"impedance_controller.{k} = {ic[k]!r} is the ROS graph's setting and would be ignored "
