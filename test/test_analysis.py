@@ -168,6 +168,38 @@ def test_frequency_response_with_lost_samples_is_analysed_not_refused(fr_bag: Pa
     assert max(abs(d) for d in diffs.values()) < 1.0, diffs
 
 
+def test_a_run_too_short_for_its_metrics_gets_its_run_statistics(fr_bag: Path, tmp_path: Path) -> None:
+    """A frequency-response run cut before its first wavelet ends (Ctrl-C, or ``sea_run.duration_s``
+    shorter than 12.5 s) identifies no frequency. Until session 18 sea_analyze then exited 2 and wrote
+    nothing, not even the counts, timing and faults it promises for any run: now status 3, those, and
+    the reason. Also: a summary.json that cannot be written is a one-line error (it was a traceback
+    after the analysis), and a closed pipe (``| head``) ends quietly."""
+    cut = _rewrite(fr_bag, tmp_path / "cut", keep=lambda t, i: not t.startswith("/osl/") or i < 900)   # 2 s
+    out = tmp_path / "an"
+    r = _analyze(str(cut), "--out", str(out))
+    assert r.returncode == 3 and "Traceback" not in r.stderr, (r.returncode, r.stderr[-2000:])
+    assert "NO osl_frequency_response METRICS: the bag ends at t = 2.00 s, before the first wavelet ends" in r.stdout, r.stdout[:1500]
+    assert "no experiment metrics for" in r.stderr and "(status 3)" in r.stderr, r.stderr
+    s = json.loads((out / "summary.json").read_text())
+    assert s["metrics"] == {} and s["paper"] == {} and "before the first wavelet ends" in s["metrics_unavailable"]
+    assert s["topics"]["/osl/measurement"]["count"] == 900 and s["loop_timing"]["latency"]["n"] > 800, s["loop_timing"]
+    assert (out / "report.html").exists() and "diagnostics" in s
+    # the full bag is not affected: no metrics_unavailable, status 0 (test above); a write failure:
+    bad = tmp_path / "bad_out"
+    (bad / "summary.json").mkdir(parents=True)
+    r = _analyze(str(cut), "--out", str(bad), "--no-plots")
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr[-2000:]
+    assert r.stderr.startswith(f"sea_analyze: error: cannot write the analysis to {bad}"), r.stderr
+    # a reader that went away (``| head`` after its lines; here before the first): no BrokenPipeError
+    # traceback, no "cannot write the analysis", the summary written all the same
+    p = subprocess.Popen([PY, "-m", "sea_control.analysis.cli", str(fr_bag), "--out", str(tmp_path / "pipe"), "--no-plots"],
+                         cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p.stdout.close()
+    err = p.stderr.read()
+    assert p.wait(timeout=300) == 1 and err == "", err[-2000:]
+    assert (tmp_path / "pipe" / "summary.json").exists()
+
+
 def test_incomplete_run_says_whether_it_stopped_early_or_lost_samples() -> None:
     """Coverage below the run's length: a bag whose samples span the whole run lost the rest in transport
     (a real-time run, best effort); one that ends early stopped early. (Both said "stopped early".)"""
@@ -252,8 +284,12 @@ def test_walking_bag_reproduces_offline_impedance_rmse(tmp_path: Path) -> None:
     # a gap (lost or damaged samples) is named; it said "holds 3 complete strides ...: expected at least 2"
     spn = int(round(1.2 / (1 / 450)))
     gap = _rewrite(bag, tmp_path / "gap", keep=lambda t, i: not (t == "/osl/measurement" and 1380 <= i <= 1383))
-    _clean_error(_analyze(str(gap), "--out", str(tmp_path / "gap_an")),
-                 "misses 4 samples of /osl/measurement (the first gap k = ")   # k = i + the samples before
+    r = _analyze(str(gap), "--out", str(tmp_path / "gap_an"), "--no-plots")   # run statistics only, status 3
+    assert r.returncode == 3 and "Traceback" not in r.stderr, (r.returncode, r.stderr[-2000:])
+    why = "misses 4 samples of /osl/measurement (the first gap k = "   # k = i + the samples before
+    assert why in r.stderr and f"NO osl_walking_perturbation METRICS: the walking bag {why}" in r.stdout, r.stdout[:1500]
+    g = json.loads((tmp_path / "gap_an" / "summary.json").read_text())
+    assert why in g["metrics_unavailable"] and g["metrics"] == {} and g["topics"]["/osl/measurement"]["k_missing"] == 4
     # a bag cut after 3 strides compares strides 0 and 1 (the start-up): said in the header
     cut = _rewrite(bag, tmp_path / "cut", keep=lambda t, i: not t.startswith("/osl/") or i < 3 * spn + 10)
     r = _analyze(str(cut), "--out", str(tmp_path / "cut_an"), "--no-plots")

@@ -10,8 +10,12 @@ plots and a self-contained ``DIR/report.html``; prints a table beside the
 paper's numbers. A truncated bag is analysed up to its last complete chunk (a
 damaged chunk inside an intact frame is skipped), a bag holding only part of
 its run is reported as incomplete, and the report says what was recovered and
-lost. Bad input (missing bag, foreign bag, missing topics, wrong types, an
-unusable --out) exits 2 with a one-line reason.
+lost. A bag that holds too little of its run for the experiment's metrics (a
+frequency-response run that ends before its first wavelet, a walking run of
+fewer than two strides or with a gap) still gets its run statistics, with the
+reason in the header and under ``metrics_unavailable``: exit status 3. Bad
+input (missing bag, foreign bag, missing topics, wrong types, an unusable
+--out) exits 2 with a one-line reason, as does a failing write of the output.
 
 ``summary.json`` keys (schema ``sea_analyze/1``): ``schema``, ``bag``,
 ``experiment``, ``model``, ``configuration``, ``recovery`` (complete,
@@ -23,7 +27,8 @@ k_duplicates, k_gaps_first, receive_interval_p50_s/p99_s/max_s),
 ``loop_timing`` (loop, latency and period {n, p50_s, p99_s, max_s, mean_s},
 samples_with_command, samples_measured), ``diagnostics`` (nodes, faults,
 total_faults, nodes_with_errors), ``metrics`` and ``paper`` (experiment
-specific, same key paths), ``parameters`` (recorded, per node), ``plots``.
+specific, same key paths; empty, with ``metrics_unavailable`` the reason, where the bag holds
+too little), ``parameters`` (recorded, per node), ``plots``.
 """
 from __future__ import annotations
 
@@ -80,12 +85,15 @@ def analyse(path: str, progress: bool = True) -> Tuple[Dict[str, Any], Dict[str,
     summary["diagnostics"] = diagnostics_faults(other.get("/diagnostics", []))
     summary["parameter_changes"] = _param_changes(other.get("/parameter_events", []))
     series: Dict[str, Any] = {"loop": lt_series}
+    summary["metrics"], summary["paper"] = {}, {}
     if exp in X.ANALYSERS:
-        metrics, s = X.ANALYSERS[exp](sig, P)
-        summary["metrics"], summary["paper"] = metrics, X.paper_values(exp, config)
-        series.update(s)
-    else:
-        summary["metrics"], summary["paper"] = {}, {}
+        try:
+            metrics, s = X.ANALYSERS[exp](sig, P)
+        except BagError as e:  # too little of the run for its metrics (cut short, a gap): the run statistics stand
+            summary["metrics_unavailable"] = str(e)
+        else:
+            summary["metrics"], summary["paper"] = metrics, X.paper_values(exp, config)
+            series.update(s)
     summary["parameters"] = P
     return strict(summary), series
 
@@ -224,6 +232,8 @@ def render(summaries: List[Dict[str, Any]], fmt: str = "table") -> str:
             state += f" ({s['recovery']['metadata_yaml_problem']})"
         if s["experiment"] == "generic":
             state += "; no known experiment in the recorded parameters: run statistics only, no experiment metrics"
+        if s.get("metrics_unavailable"):
+            state += f"; NO {s['experiment']} METRICS: {s['metrics_unavailable']}; run statistics only"
         cov = s.get("coverage") or {}
         if cov.get("complete"):
             state += f"; all {cov['samples_expected']} samples of the run"
@@ -281,6 +291,18 @@ def main(argv: Optional[List[str]] = None) -> int:
         print(f"sea_analyze: error: {e}", file=sys.stderr)
         return 2
     summaries = [r[0] for r in results]
+    try:
+        return _write_and_print(args, out, results, summaries)
+    except BrokenPipeError:  # the reader of stdout went away: console_main
+        raise
+    except OSError as e:  # e.g. DIR/summary.json is a directory, the disk is full
+        print(f"sea_analyze: error: cannot write the analysis to {out}: {e.strerror or e}", file=sys.stderr)
+        return 2
+
+
+def _write_and_print(args: argparse.Namespace, out: Path, results: List[Tuple[Dict[str, Any], Dict[str, Any]]],
+                     summaries: List[Dict[str, Any]]) -> int:
+    """Write summary.json (and the plots and report) to ``out``, print the table; the exit status."""
     out.mkdir(parents=True, exist_ok=True)
     doc: Any = (summaries[0] if len(summaries) == 1 else
                 {"schema": SCHEMA + "/compare", "runs": summaries, "caveats": compare_caveats(summaries)})
@@ -298,8 +320,22 @@ def main(argv: Optional[List[str]] = None) -> int:
     else:
         print(render(summaries, args.format))
         print(f"\nsummary: {out / 'summary.json'}" + ("" if args.no_plots else f"\nreport: {out / 'report.html'}"))
-    return 0
+    partial = [f"{s['bag']}: {s['metrics_unavailable']}" for s in summaries if s.get("metrics_unavailable")]
+    for p in partial:
+        print(f"sea_analyze: no experiment metrics for {p}: run statistics only (status 3)", file=sys.stderr)
+    return 3 if partial else 0
+
+
+def console_main() -> int:
+    """The ``sea_analyze`` console script: :func:`main`, quiet when its reader goes away (``| head``)."""
+    try:
+        return main()
+    except BrokenPipeError:
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at interpreter exit
+        return 1
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(console_main())
