@@ -173,6 +173,23 @@ def test_help_lists_the_parameters_and_starts_nothing(name: str):
         assert re.search(pattern, r.stdout, re.M), (row, r.stdout)
 
 
+def test_help_says_which_model_its_table_is_for_and_how_to_see_the_other():
+    """plant_sim's (and dob's, gait_trajectory's) table depends on a read-only switch: ``--help`` printed
+    the default model's alone, with nothing saying so (README walk-through, session 18). It says so now,
+    and ``--help`` after ``--ros-args`` is help too (it was "bad ROS arguments")."""
+    def run(*args: str) -> subprocess.CompletedProcess:
+        return subprocess.run([PY, "-m", "sea_control.nodes.plant_sim", *args], cwd=REPO, capture_output=True, text=True, timeout=60)
+
+    r = run("--help")
+    assert r.returncode == 0 and "  arm_locked " not in r.stdout, r.stdout[-500:]
+    assert ("(The parameters of model 'osl_testbed'. For 'rfsea_linkage': plant_sim --help --ros-args -p model:=rfsea_linkage)"
+            in r.stdout), r.stdout[-500:]
+    for args in (("--help", "--ros-args", "-p", "model:=rfsea_linkage"), ("--ros-args", "-p", "model:=rfsea_linkage", "--help")):
+        r = run(*args)
+        assert r.returncode == 0 and "  arm_locked " in r.stdout and "  driver.deadband_v " not in r.stdout, (args, r.stderr)
+        assert "The parameters of model 'rfsea_linkage'" in r.stdout and "ready:" not in r.stdout + r.stderr
+
+
 @pytest.mark.parametrize("name", ["plant_sim", "recorder"])
 def test_help_into_a_closed_pipe_is_not_an_error(name: str):
     """``<node> --help | head -3``: the reader may close the pipe before the text is written; that is

@@ -17,7 +17,7 @@ import gc
 import signal
 import sys
 import time
-from typing import Any, List, Mapping, Optional, Sequence, Type
+from typing import Any, List, Mapping, Optional, Sequence, Tuple, Type
 
 import rclpy
 
@@ -68,11 +68,13 @@ def print_text(text: str) -> None:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
 
 
-def offline_table(cls: Type[SeaNode], early: Optional[Mapping[str, Any]] = None) -> ParamTable:
+def offline_table(cls: Type[SeaNode], early: Optional[Mapping[str, Any]] = None,
+                  switches: Optional[List[Tuple[ParamSpec, Any]]] = None) -> ParamTable:
     """The parameter table node class ``cls`` declares (common parameters first), built without ROS.
 
     ``early``: values of the read-only switches the class reads before building its
     table (``model`` of dob/plant_sim, ``trajectory`` of gait_trajectory); default: their defaults.
+    ``switches``, if given, receives each switch read and the value the table was built for.
     """
     early = dict(early or {})
     obj = cls.__new__(cls)
@@ -81,6 +83,8 @@ def offline_table(cls: Type[SeaNode], early: Optional[Mapping[str, Any]] = None)
         r = spec.check_range(v, prefix=f"{cls.NODE_NAME}.")
         if r:
             raise ParamError(r)
+        if switches is not None:
+            switches.append((spec, v))
         return v
 
     obj.declare_early = declare_early  # type: ignore[method-assign]
@@ -105,7 +109,14 @@ def _range(spec: ParamSpec) -> str:
 def usage(cls: Type[SeaNode], argv: Sequence[str]) -> str:
     """``--help`` text: how to start the node and every parameter (default, units, range, description)."""
     early = ros_args_overrides(argv, cls.NODE_NAME)["-p"]  # -p model:=rfsea_linkage selects the table it prints
-    return usage_text(cls.NODE_NAME, offline_table(cls, early))
+    switches: List[Tuple[ParamSpec, Any]] = []
+    text = usage_text(cls.NODE_NAME, offline_table(cls, early, switches))
+    for spec, v in switches:  # the table depends on a switch: say for which value, and how to see the others
+        others = [c for c in spec.choices or () if c != v]
+        if others:
+            text += (f"\n(The parameters of {spec.name} {v!r}. For {' or '.join(repr(c) for c in others)}: "
+                     f"{cls.NODE_NAME} --help --ros-args -p {spec.name}:={others[0]})")
+    return text
 
 
 def usage_text(name: str, table: ParamTable) -> str:
@@ -127,9 +138,10 @@ def _own_args(argv: Sequence[str]) -> List[str]:
 
 
 def wants_help(argv: Sequence[str]) -> bool:
-    """``-h``/``--help`` among the program's own arguments (before ``--ros-args``)."""
-    own = _own_args(argv)
-    return "-h" in own or "--help" in own
+    """``-h``/``--help`` among the program's arguments: before ``--ros-args``, or after it (neither is a
+    ROS argument, so ``NODE --ros-args -p model:=rfsea_linkage --help`` asks for help too, not an error)."""
+    args = list(argv)[1:]
+    return "-h" in args or "--help" in args
 
 
 def _make_executor(kind: str) -> Any:
