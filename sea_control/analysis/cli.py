@@ -217,9 +217,12 @@ def render(summaries: List[Dict[str, Any]], fmt: str = "table") -> str:
     for s in summaries:
         for n, t in s["topics"].items():
             dds = t["dds_sequence_missing"]
+            dup = t.get("k_duplicates")
             trows.append([run_name(s), n, str(t["count"]) + (f" ({t['undecodable']} undecodable)" if t.get("undecodable") else ""),
-                          str(t["k_missing"]), "-" if dds is None else str(dds), _fmt(t["receive_interval_p99_s"])])
-    th = ["bag", "topic", "count", "missing (k)", "missing (DDS seq)", "recv interval p99 [s]"]
+                          str(t["k_missing"]), "-" if dup is None else str(dup), "-" if dds is None else str(dds),
+                          _fmt(t["receive_interval_p99_s"])])
+    # dup (k): messages of a sample already received (a lockstep plant resends y_k when a node is slow), in count
+    th = ["bag", "topic", "count", "missing (k)", "dup (k)", "missing (DDS seq)", "recv interval p99 [s]"]
     lines: List[str] = [f"NOTE: {c}" for c in compare_caveats(summaries)]
     for s in summaries:
         state = caveats.truncated(s["recovery"]) or "bag file intact"
