@@ -159,6 +159,9 @@ def test_frequency_response_with_lost_samples_is_analysed_not_refused(fr_bag: Pa
     miss = s["metrics"]["samples_missing"]
     assert 0.15 * n < miss < 0.25 * n and s["topics"]["/osl/measurement"]["k_missing"] == miss
     assert f"least-squares fits over the samples received ({miss} missing)" in r.stdout
+    # the other topics hold every sample, so the run is "complete"; the header names the loss (it said
+    # "all N samples of the run" alone, README walk-through of a real-time bag)
+    assert f"all {n} samples of the run on its best-covered topic; lost in transport (samples): /osl/measurement {miss};" in r.stdout, r.stdout[:800]
     # the lossless run's Table III: fits on 80 % of the samples stay within a point (% or deg) of it. Not
     # closer: with random gaps the friction harmonics are no longer orthogonal to the fundamental over the
     # window, so they leak into the fit (measured here: 0.76 point at most, in the [0.5, 5] magnitude)

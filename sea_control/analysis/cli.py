@@ -239,7 +239,9 @@ def render(summaries: List[Dict[str, Any]], fmt: str = "table") -> str:
             state += f"; NO {s['experiment']} METRICS: {s['metrics_unavailable']}; run statistics only"
         cov = s.get("coverage") or {}
         if cov.get("complete"):
-            state += f"; all {cov['samples_expected']} samples of the run"
+            lost = [f"{n} {t['k_missing']}" for n, t in s["topics"].items() if t.get("k_missing")]
+            state += f"; all {cov['samples_expected']} samples of the run" + (
+                f" on its best-covered topic; lost in transport (samples): {', '.join(lost)}" if lost else "")
         elif inc := caveats.incomplete(cov, s["recovery"]):
             state += f"; {inc}"
         if (s.get("metrics") or {}).get("samples_missing"):
