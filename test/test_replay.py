@@ -180,7 +180,12 @@ def test_bad_values_rejected_with_reason(bag: Path, tmp_path: Path) -> None:
     r = _replay(str(bag), "--set", "state_estimator.mass_estimator.lam=1.5", "--out", str(tmp_path / "x"))
     assert r.returncode == 2 and "mass_estimator.lam" in r.stderr and "Traceback" not in r.stderr
     r = _replay(str(bag), "--set", "state_estimator.no_such=1", "--out", str(tmp_path / "y"))
-    assert r.returncode == 2 and "no_such" in r.stderr
+    assert r.returncode == 2 and "no_such" in r.stderr and "mass_estimator.lam," in r.stderr, r.stderr  # the names offered
+    # the live node's own settings change nothing in a replay: refused (it was recorded as a "change", session 18)
+    r = _replay(str(bag), "--set", "state_estimator.mode=realtime", "--out", str(tmp_path / "m"))
+    assert r.returncode == 2 and "state_estimator.mode has no effect in a replay" in r.stderr, r.stderr
+    r = _replay(str(bag), "--set", "state_estimator.stale_timeout_s=3.0", "--out", str(tmp_path / "m2"))
+    assert r.returncode == 2 and "stale_timeout_s has no effect in a replay" in r.stderr, r.stderr
     r = _replay(str(bag), "--nodes", "plant_sim", "--out", str(tmp_path / "z"))
     assert r.returncode == 2 and "cannot replay plant_sim" in r.stderr
     # changes that would be silently ignored (bad-input review, session 5)

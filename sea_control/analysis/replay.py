@@ -66,7 +66,18 @@ class Headless:
         base = {k: v for k, v in recorded.items() if k in table}
         unknown = [k for k in overrides if k not in table]
         if unknown:
-            raise ParamError(f"{name}: unknown parameter(s) {', '.join(unknown)}: expected names of {name}'s table")
+            import difflib
+
+            near = difflib.get_close_matches(unknown[0], list(own.names()), n=1)
+            raise ParamError(f"{name}: unknown parameter(s) {', '.join(unknown)}" + (f" (did you mean {near[0]!r}?)" if near else "")
+                             + f": expected one of {name}'s table: {', '.join(own.names())}")
+        # the live node's own settings (mode, executor, timing, watchdog): the replay has no clock or DDS, so a new
+        # value would change nothing and yet be recorded as a change (the value the bag holds is harmless)
+        inert = [k for k in overrides if k in {s.name for s in COMMON_SPECS} and overrides[k] != recorded.get(k)]
+        if inert:
+            raise ParamError(f"{name}.{inert[0]} has no effect in a replay: it sets the live node's {', '.join(inert)}, "
+                             f"and the replay recomputes {name}'s outputs sample by sample without ROS; expected one of "
+                             f"{name}'s own parameters")
         self.values = table.resolve(dict(overrides), base=base)
         obj.values = dict(self.values)
         obj.configure(dict(self.values))
