@@ -276,6 +276,16 @@ def test_a_refused_change_answers_the_caller_with_what_and_why(make_node: Callab
     r = node.set_parameters_atomically([Parameter("K_k", Parameter.Type.NOT_SET)])
     assert not r.successful and r.reason == "fsf_controller.K_k cannot be unset: expected a value (a double)", r.reason
     assert node.faults.counts["rejected_parameter"] == 5
+    # a name the node does not have: named (rclpy answered "Invalid access to undeclared parameter(s): []"),
+    # and an array for a double shown as a list (it was "array('d', [1.0, 2.0])"); session 18 bad-input review
+    import array
+
+    r = node.set_parameters_atomically([Parameter("K_kk", Parameter.Type.DOUBLE, 5.0)])
+    assert not r.successful and r.reason == ("fsf_controller.K_kk is not a parameter of fsf_controller (did you mean "
+                                             "'K_k'?): see fsf_controller --help"), r.reason
+    r = node.set_parameters_atomically([Parameter("K_k", Parameter.Type.DOUBLE_ARRAY, array.array("d", [1.0, 2.0]))])
+    assert not r.successful and r.reason.startswith("fsf_controller.K_k = [1.0, 2.0] has the wrong type"), r.reason
+    assert node.faults.counts["rejected_parameter"] == 7
     assert node.values["K_k"] == K_k and node.get_parameter("K_k").value == K_k
     r = _set(node, "K_k", 0.9 * K_k)
     assert r.successful, r.reason
@@ -284,7 +294,7 @@ def test_a_refused_change_answers_the_caller_with_what_and_why(make_node: Callab
     r = _set(node, "K_k", 60)
     assert r.successful, r.reason
     assert node.get_parameter("K_k").value == 60.0 and isinstance(node.get_parameter("K_k").value, float)
-    assert node.core.params["K_k"] == 60.0 and node.faults.counts["rejected_parameter"] == 5
+    assert node.core.params["K_k"] == 60.0 and node.faults.counts["rejected_parameter"] == 7
 
 
 def test_an_integer_override_of_a_double_is_taken_at_start(make_node: Callable[..., Any]):

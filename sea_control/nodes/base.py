@@ -243,7 +243,9 @@ class SeaNode(Node):
         generic "Trying to set a read-only parameter". The refusal is logged and counted
         (``rejected_parameter``); nothing changes."""
         parameter_list = [self._int_as_double(p) for p in parameter_list]
-        reasons = [r for p in parameter_list if p.name in self.table and (r := self._static_reason(p))]
+        reasons = [self._undeclared_reason(p.name) for p in parameter_list
+                   if p.name not in self.table and not self.has_parameter(p.name)]  # rclpy: "...undeclared parameter(s): []"
+        reasons += [r for p in parameter_list if p.name in self.table and (r := self._static_reason(p))]
         if reasons:
             reason = "; ".join(reasons)
             self.faults.raise_("rejected_parameter", reason)
@@ -269,13 +271,20 @@ class SeaNode(Node):
             return Parameter(p.name, Parameter.Type.DOUBLE_ARRAY, [float(x) for x in p.value])
         return p
 
+    def _undeclared_reason(self, name: str) -> str:
+        import difflib
+
+        near = difflib.get_close_matches(name, list(self.table.names()), n=1)
+        return (f"{self.NODE_NAME}.{name} is not a parameter of {self.NODE_NAME}"
+                + (f" (did you mean {near[0]!r}?)" if near else "") + f": see {self.NODE_NAME} --help")
+
     def _static_reason(self, p: Parameter) -> Optional[str]:
         """Why the table's parameter ``p`` cannot take its new value whatever the others are, or None."""
         spec = self.table[p.name]
         if spec.read_only:
             return self.read_only_reason(p.name)
         ptype = _ATYPE[spec.element_type or float] if spec.type is list else _PTYPE[spec.type]
-        value = list(p.value) if isinstance(p.value, (list, tuple)) else p.value
+        value = p.value.tolist() if hasattr(p.value, "tolist") else list(p.value) if isinstance(p.value, (list, tuple)) else p.value
         if p.type_ == Parameter.Type.NOT_SET:
             return f"{self.NODE_NAME}.{p.name} cannot be unset: expected a value ({_TYPE_WORD[ptype]})"
         if p.type_.value != ptype:
