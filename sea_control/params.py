@@ -19,10 +19,7 @@ Examples
 from __future__ import annotations
 
 import math
-import os
-
 from dataclasses import asdict, dataclass, field, replace
-from pathlib import Path
 from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Union
 
 import yaml
@@ -36,6 +33,20 @@ CrossCheck = Callable[[Mapping[str, Any]], Optional[str]]
 
 class ParamError(ValueError):
     """A parameter value was rejected; ``str(err)`` says what, where and why."""
+
+
+#: Longest ``repr`` of a value echoed in a message (a 100 kB ``-p model:=...`` made a 100 kB error line).
+REPR_MAX = 200
+
+
+def short_repr(value: Any, limit: int = REPR_MAX) -> str:
+    """``repr(value)``, cut to ``limit`` characters with ``...`` for a message.
+
+    >>> len(short_repr("x" * 1000)), short_repr("x" * 1000)[-5:], short_repr(50.0)
+    (200, 'xx...', '50.0')
+    """
+    r = repr(value)
+    return r if len(r) <= limit else r[:limit - 3] + "..."
 
 
 @dataclass(frozen=True)
@@ -99,37 +110,40 @@ class ParamSpec:
                 return value
             if isinstance(value, str) and value.lower() in ("true", "false"):
                 return value.lower() == "true"
-            raise ParamError(f"{self.name} = {value!r} has the wrong type: expected true or false")
+            raise ParamError(f"{self.name} = {short_repr(value)} has the wrong type: expected true or false")
         if t is int:
             if isinstance(value, bool) or not isinstance(value, (int, str)):
                 if isinstance(value, float) and value.is_integer():
                     return int(value)
-                raise ParamError(f"{self.name} = {value!r} has the wrong type: expected an integer")
+                raise ParamError(f"{self.name} = {short_repr(value)} has the wrong type: expected an integer")
             try:
                 return int(value)
             except ValueError:
-                raise ParamError(f"{self.name} = {value!r} has the wrong type: expected an integer") from None
+                raise ParamError(f"{self.name} = {short_repr(value)} has the wrong type: expected an integer") from None
         if t is float:
             if isinstance(value, bool):
-                raise ParamError(f"{self.name} = {value!r} has the wrong type: expected a number")
+                raise ParamError(f"{self.name} = {short_repr(value)} has the wrong type: expected a number")
             try:
                 return float(value)
             except (TypeError, ValueError):
-                raise ParamError(f"{self.name} = {value!r} has the wrong type: expected a number") from None
+                raise ParamError(f"{self.name} = {short_repr(value)} has the wrong type: expected a number") from None
+            except OverflowError:  # an integer beyond 1.8e308 (it was a traceback)
+                expected = self.range_text() if self.min is not None or self.max is not None else "a finite number"
+                raise ParamError(f"{self.name} = {short_repr(value)} is out of range: expected {expected}") from None
         if t is str:
             if not isinstance(value, str):
-                raise ParamError(f"{self.name} = {value!r} has the wrong type: expected a string")
+                raise ParamError(f"{self.name} = {short_repr(value)} has the wrong type: expected a string")
             return value
         if t is list:
             if isinstance(value, str):
                 try:
                     value = yaml.safe_load(value)
-                except yaml.YAMLError:
+                except (yaml.YAMLError, ValueError):  # ValueError: an integer of more than 4300 digits
                     pass
             if not isinstance(value, (list, tuple)):
-                raise ParamError(f"{self.name} = {value!r} has the wrong type: expected a list")
+                raise ParamError(f"{self.name} = {short_repr(value)} has the wrong type: expected a list")
             et = self.element_type or float
-            sub = ParamSpec(self.name, et() if et is not str else "", self.description)
+            sub = replace(self, default=et() if et is not str else "", choices=None, step=None)  # bounds: for messages
             return [sub.coerce(v) for v in value]
         raise ParamError(f"{self.name}: unsupported parameter type {t.__name__}")
 
@@ -137,19 +151,19 @@ class ParamSpec:
         """Reason string if ``value`` (already coerced) violates bounds or choices."""
         full = f"{prefix}{self.name}"
         if self.choices is not None and value not in self.choices:
-            return f"{full} = {value!r} is not allowed: expected one of {', '.join(map(str, self.choices))}"
+            return f"{full} = {short_repr(value)} is not allowed: expected one of {', '.join(map(str, self.choices))}"
         values = value if isinstance(value, list) else [value]
         for v in values:
             if isinstance(v, bool) or not isinstance(v, (int, float)):
                 continue
             if v != v or v in (float("inf"), float("-inf")):
-                return f"{full} = {v!r} is not finite: expected a finite number{self._unit_suffix()}"
+                return f"{full} = {short_repr(v)} is not finite: expected a finite number{self._unit_suffix()}"
             lo_bad = self.min is not None and (v <= self.min if self.min_exclusive else v < self.min)
             hi_bad = self.max is not None and (v >= self.max if self.max_exclusive else v > self.max)
             if lo_bad or hi_bad:
-                return f"{full} = {v!r} is out of range: expected {self.range_text()}"
+                return f"{full} = {short_repr(v)} is out of range: expected {self.range_text()}"
             if self.step is not None and not self._on_step(v):
-                return f"{full} = {v!r} is not allowed: expected {self.range_text()}"
+                return f"{full} = {short_repr(v)} is not allowed: expected {self.range_text()}"
         return None
 
     def _on_step(self, v: float) -> bool:
@@ -289,99 +303,9 @@ def dataclass_from(cls: Any, values: Mapping[str, Any], prefix: str = "nominal."
     return cls(**d)
 
 
-def flatten(d: Mapping[str, Any], prefix: str = "") -> Dict[str, Any]:
-    """Flatten nested dicts with dots, as ROS 2 params files do."""
-    out: Dict[str, Any] = {}
-    for k, v in d.items():
-        key = f"{prefix}{k}"
-        if isinstance(v, Mapping):
-            out.update(flatten(v, key + "."))
-        else:
-            out[key] = v
-    return out
+# params files, --set arguments and output paths (sea_control.params_files): re-exported, callers import them from here
+from sea_control.params_files import (flatten, load_params_file, parse_set_args, writable_dir,  # noqa: E402
+                                      writable_file, yaml_problem)
 
-
-def load_params_file(path: Union[str, Path]) -> Dict[str, Dict[str, Any]]:
-    """Read a ROS 2 params file into ``{node_name: {param: value}}`` (flattened).
-
-    Accepts the standard layout ``node: {ros__parameters: {...}}`` (``/**`` for
-    every node). Raises ParamError naming the file when it is not of that form.
-    """
-    if str(path) == "":
-        raise ParamError("params file: no path given: expected --params-file FILE.yaml")
-    path = Path(path)
-    try:
-        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ParamError(f"params file {path} does not exist") from None
-    except IsADirectoryError:
-        raise ParamError(f"params file {path} is a directory: expected a YAML file") from None
-    except PermissionError:
-        raise ParamError(f"params file {path} is not readable (permission denied)") from None
-    except UnicodeDecodeError as e:
-        raise ParamError(f"params file {path} is not UTF-8 text (byte {e.start}): expected a YAML file") from None
-    except yaml.YAMLError as e:   # one line: where, and PyYAML's problem (its text spans several lines)
-        mark = getattr(e, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
-        what = getattr(e, "problem", None) or " ".join(str(e).split())
-        ctx = getattr(e, "context", None)
-        raise ParamError(f"params file {path} is not valid YAML{where}: {what}" + (f" ({ctx})" if ctx else "")
-                         + ": expected a ROS 2 params file (node: {ros__parameters: {...}})") from None
-    if not isinstance(doc, Mapping):
-        raise ParamError(f"params file {path}: expected a mapping of node names to {{ros__parameters: ...}}")
-    out: Dict[str, Dict[str, Any]] = {}
-    for node, body in doc.items():
-        if not isinstance(body, Mapping) or "ros__parameters" not in body:
-            raise ParamError(f"params file {path}: node '{node}' has no 'ros__parameters' mapping")
-        params = body["ros__parameters"]
-        if not isinstance(params, Mapping):
-            raise ParamError(f"params file {path}: '{node}.ros__parameters' must be a mapping")
-        out[str(node).lstrip("/")] = flatten(params)
-    return out
-
-
-def parse_set_args(items: Iterable[str]) -> Dict[str, Dict[str, Any]]:
-    """Parse ``section.param=value`` strings (values in YAML syntax) by section.
-
-    Raises ParamError for an item without ``=`` or without a section.
-    """
-    out: Dict[str, Dict[str, Any]] = {}
-    for item in items:
-        if "=" not in item:
-            raise ParamError(f"--set {item!r}: expected section.param=value")
-        key, raw = item.split("=", 1)
-        if "." not in key:
-            raise ParamError(f"--set {item!r}: expected section.param=value (no section in {key!r})")
-        section, name = key.split(".", 1)
-        try:
-            value = yaml.safe_load(raw) if raw != "" else ""
-        except yaml.YAMLError:
-            value = raw
-        out.setdefault(section, {})[name] = value
-    return out
-
-
-def writable_dir(path: Union[str, Path]) -> Optional[str]:
-    """Why output directory ``path`` could not be created or written, or None if it can.
-
-    Nothing is created: an existing ``path`` must be a writable directory, and otherwise its
-    nearest existing ancestor must be one (the caller creates the directory when it writes).
-
-    >>> writable_dir("/proc/no/such/dir") is not None
-    True
-    """
-    p = Path(path).absolute()
-    if p.exists():
-        if not p.is_dir():
-            return "exists and is not a directory: expected a directory to write into"
-        return None if os.access(p, os.W_OK | os.X_OK) else "is not writable (permission denied)"
-    anc = p.parent
-    while not anc.exists():
-        anc = anc.parent
-    if not anc.is_dir():
-        return f"cannot be created: {anc} is not a directory"
-    if not os.access(anc, os.W_OK | os.X_OK):
-        return f"cannot be created: {anc} is not writable (permission denied)"
-    if anc.resolve().is_relative_to(Path("/proc")) or anc.resolve().is_relative_to(Path("/sys")):
-        return f"cannot be created under {anc}: a kernel file system"
-    return None
+__all__ = ["ParamError", "ParamSpec", "ParamTable", "CrossCheck", "REPR_MAX", "short_repr", "read_only", "dataclass_from",
+           "flatten", "load_params_file", "parse_set_args", "writable_dir", "writable_file", "yaml_problem"]

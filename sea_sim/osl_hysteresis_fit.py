@@ -199,8 +199,12 @@ def main(argv: Optional[List[str]] = None) -> int:
     ap.add_argument("--maxiter", type=int, default=20)
     ap.add_argument("--out", default=None)
     a = ap.parse_args(argv)
-    from sea_control.params import ParamError
+    from sea_control.params import ParamError, writable_file
 
+    err = None if a.out is None else writable_file(a.out)   # checked before the scan or fit, so no result is lost
+    if err:
+        print(f"osl_hysteresis_fit: error: --out {a.out}: {err}", file=sys.stderr)
+        return 2
     try:
         return _run(a)
     except (ParamError, ValueError) as e:   # a stage or plant value the tables refuse: their reason, one line
@@ -227,8 +231,13 @@ def _run(a: argparse.Namespace) -> int:
         print(json.dumps({k: res[k] for k in ("plant", "cost", "limits", "n_evaluations")}, indent=2, default=float))
         print(" ".join(f"{x:5.1f}" for x in cells(res)))
     if a.out:
-        Path(a.out).parent.mkdir(parents=True, exist_ok=True)
-        Path(a.out).write_text(json.dumps(res, indent=2, default=float))
+        try:
+            Path(a.out).parent.mkdir(parents=True, exist_ok=True)
+            Path(a.out).write_text(json.dumps(res, indent=2, default=float))
+        except OSError as e:   # the path changed meanwhile, or the disk is full
+            print(f"osl_hysteresis_fit: error: cannot write --out {a.out}: {e.strerror or e} "
+                  "(the result is printed above)", file=sys.stderr)
+            return 2
     return 0
 
 

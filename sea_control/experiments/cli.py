@@ -13,19 +13,23 @@ Defaults come from the tables, then from the scenario file
 sections, i.e. node names), then from ``--set``. The summary is written to
 ``DIR/summary.json`` as ``{"experiment", "parameters", "metrics", "paper",
 "seed"}``. An invalid ``--set`` exits 2 with a one-line reason and writes no
-summary.
+summary; a summary that cannot be written (``DIR/summary.json`` a directory, a
+full disk) exits 2 with a one-line reason, as an unusable ``--out`` does. The summary is written before the
+table is printed, so a reader that stops early (``sea_experiment NAME | head``)
+loses nothing: the rest of the output is dropped and the exit status stays 0.
 """
 from __future__ import annotations
 
 import argparse
 import importlib
 import json
+import os
 import sys
 from pathlib import Path
 from types import ModuleType
 from typing import Any, Dict, List, Mapping, Optional
 
-from sea_control.params import ParamError, ParamTable, load_params_file, parse_set_args, writable_dir
+from sea_control.params import ParamError, ParamTable, load_params_file, parse_set_args, writable_dir, writable_file
 from sea_control.share import config_path
 
 EXPERIMENTS = (
@@ -131,6 +135,9 @@ def main(argv: Optional[List[str]] = None) -> int:
         err = writable_dir(out)  # checked before the run, so that no result is computed and then lost
         if err:
             raise ParamError(f"--out {out}: {err}")
+        err = writable_file(out / "summary.json")
+        if err:
+            raise ParamError(f"--out {out}: {out / 'summary.json'} {err}")
         summary = run_experiment(args.name, parse_set_args(args.sets), args.seed, args.scenario)
     except (ParamError, FileNotFoundError) as e:
         print(f"sea_experiment: error: {e}", file=sys.stderr)
@@ -138,10 +145,19 @@ def main(argv: Optional[List[str]] = None) -> int:
     except KeyboardInterrupt:
         print(f"sea_experiment: interrupted: no summary written to {out}", file=sys.stderr)
         return 130
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, sort_keys=False, default=float))
-    print(mod.format_table(summary))
-    print(f"\nsummary: {out / 'summary.json'}")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "summary.json").write_text(json.dumps(summary, indent=2, sort_keys=False, default=float))
+    except OSError as e:  # checked before the run, but the directory can change (or the disk fill) meanwhile
+        print(f"sea_experiment: error: cannot write the summary {out / 'summary.json'}: {e.strerror or e}: "
+              "expected a writable file (the results are lost)", file=sys.stderr)
+        return 2
+    try:
+        print(mod.format_table(summary))
+        print(f"\nsummary: {out / 'summary.json'}")
+        sys.stdout.flush()
+    except BrokenPipeError:  # the reader stopped early (| head): the rest goes nowhere, the summary is written
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # the interpreter's final flush must not raise
     return 0
 
 

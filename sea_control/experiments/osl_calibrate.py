@@ -169,16 +169,20 @@ def main(argv: Optional[List[str]] = None) -> int:
                     help="read the Table III cells on theta_j/tau_s (the paper's) or on tau_s/theta_j")
     ap.add_argument("--out", default="runs/calibration.json")
     args = ap.parse_args(argv)
-    from sea_control.params import ParamError
+    from sea_control.params import ParamError, writable_file
 
+    err = writable_file(args.out)   # checked before the fit (minutes of it), so that no result is lost
+    if err:
+        print(f"osl_calibrate: error: --out {args.out}: {err}", file=sys.stderr)
+        return 2
     if not all(math.isfinite(x) and x > 0 for x in args.x0):
         print(f"osl_calibrate: error: --x0 {' '.join(map(repr, args.x0))}: expected three positive numbers "
               "(F_c, F_s - F_c [N m], b_g [N m s/rad]; the fit runs on their logarithms)", file=sys.stderr)
         return 2
     results = []
     try:
-        for d in args.d:   # a latency the FSF loop cannot run at is refused before any fit
-            fr.configurations(base_params(d, {}))
+        for d in args.d:   # a latency the FSF loop cannot run at is refused before any fit (the limits at x0's
+            paper_limits(d, {"friction.viscous_nms": float(args.x0[2])})   # b_g are the fit's first step: ~1 s)
         for d in args.d:
             best = fit_latency(d, x0=args.x0, maxiter=args.maxiter, w_limits=args.w_limits, form=args.form)
             results.append(best)
@@ -188,8 +192,13 @@ def main(argv: Optional[List[str]] = None) -> int:
         return 2
     winner = min(results, key=lambda r: r["cost"])
     print("\nbest:\n" + "\n".join(fit_report(winner)))
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps({"best": winner, "per_latency": results}, indent=2, default=float))
+    try:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.out).write_text(json.dumps({"best": winner, "per_latency": results}, indent=2, default=float))
+    except OSError as e:   # the path changed during the fit, or the disk is full
+        print(f"osl_calibrate: error: cannot write --out {args.out}: {e.strerror or e} "
+              "(the result is the 'best' printed above)", file=sys.stderr)
+        return 2
     return 0
 
 

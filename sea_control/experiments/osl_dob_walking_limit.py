@@ -80,6 +80,14 @@ ABLATIONS: Dict[str, Dict[str, Any]] = {
 TESTS = ("walking", "frequency")
 
 
+def _grid_ok(v: Mapping[str, Any]) -> Optional[str]:
+    """Why the sweep grid is empty, or None (an empty one ran nothing, wrote its summary, then the table crashed)."""
+    for k, what in (("zetas", "damping ratio zeta"), ("f_q_grid_hz", "DOB cutoff f_q")):
+        if len(v[k]) < 1:
+            return f"{k} is empty: expected at least one {what} to sweep"
+    return None
+
+
 def experiment_table() -> ParamTable:
     """Section ``experiment``: the sweep, the criterion and the two tests."""
     S = ParamSpec
@@ -105,7 +113,7 @@ def experiment_table() -> ParamTable:
         S("fr_osc_max_nm", 0.5, "frequency test: unstable above this band RMS of tau_s in the pauses (10 % of the 5 N m wavelet torque)", "N m", 0.0, 100.0),
         S("supply_scan_v", [41.0, 42.0, 44.0], "walking sweep repeated at these driver supplies (empty: none)", "V", 1.0, 1000.0),
         S("cutoff_scan_max_hz", 60.0, "upper end of the linear max-stable-cutoff scan", "Hz", 1.0, 225.0),
-    ])
+    ], checks=(_grid_ok,))
 
 
 def tables() -> Dict[str, ParamTable]:

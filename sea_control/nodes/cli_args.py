@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from typing import Any, Collection, Dict, Iterator, List, Optional, Sequence, Tuple
 
-from sea_control.params import ParamError, ParamSpec, ParamTable, load_params_file
+from sea_control.params import ParamError, ParamSpec, ParamTable, load_params_file, short_repr, yaml_problem
 
 
 def _ros_options(argv: Sequence[str]) -> Iterator[Tuple[str, str]]:
@@ -47,8 +47,8 @@ def ros_args_overrides(argv: Sequence[str], node_name: str) -> Dict[str, Dict[st
 
     ``node``: the section of ``node_name`` in the params files (later files win), ``**``: the
     sections for every node, ``-p``: the command-line values (YAML syntax, as rcl reads them).
-    Raises ParamError naming the file for an unreadable or malformed params file, and for a ``-p``
-    without ``:=``.
+    Raises ParamError naming the file for an unreadable or malformed params file, and naming the
+    argument for a ``-p`` without ``:=`` or with a value that is not valid YAML.
 
     >>> ros_args_overrides(["--ros-args", "-p", "K_k:=60"], "fsf_controller")["-p"]
     {'K_k': 60}
@@ -65,9 +65,16 @@ def ros_args_overrides(argv: Sequence[str], node_name: str) -> Dict[str, Dict[st
                     out["**"].update(vals)
         else:
             if ":=" not in value:
-                raise ParamError(f"-p {value!r}: expected name:=value")
+                raise ParamError(f"-p {short_repr(value)}: expected name:=value")
             k, v = value.split(":=", 1)
-            out["-p"][k] = yaml.safe_load(v) if v else ""
+            try:
+                out["-p"][k] = yaml.safe_load(v) if v else ""
+            except yaml.YAMLError as e:  # one line, not PyYAML's trace (it was one, even with --help)
+                raise ParamError(f"-p {short_repr(value)}: the value is not valid YAML: {yaml_problem(e)}: "
+                                 "expected name:=<YAML value>") from None
+            except ValueError as e:  # PyYAML's int() of more than 4300 digits
+                raise ParamError(f"-p {short_repr(value)}: {str(e).split(':')[0]}: "
+                                 "expected an integer of at most 4300 digits") from None
     return out
 
 
