@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -181,7 +182,8 @@ def test_a_run_too_short_for_its_metrics_gets_its_run_statistics(fr_bag: Path, t
     out = tmp_path / "an"
     r = _analyze(str(cut), "--out", str(out))
     assert r.returncode == 3 and "Traceback" not in r.stderr, (r.returncode, r.stderr[-2000:])
-    assert "NO osl_frequency_response METRICS: the bag ends at t = 2.00 s, before the first wavelet ends" in r.stdout, r.stdout[:1500]
+    # (about 2 s: the first 900 messages, a lockstep resend or two among them)
+    assert re.search(r"NO osl_frequency_response METRICS: the bag ends at t = (1\.9\d|2\.00) s, before the first wavelet ends", r.stdout), r.stdout[:1500]
     assert "no experiment metrics for" in r.stderr and "(status 3)" in r.stderr, r.stderr
     s = json.loads((out / "summary.json").read_text())
     assert s["metrics"] == {} and s["paper"] == {} and "before the first wavelet ends" in s["metrics_unavailable"]
@@ -199,7 +201,7 @@ def test_a_run_too_short_for_its_metrics_gets_its_run_statistics(fr_bag: Path, t
                          cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     p.stdout.close()
     err = p.stderr.read()
-    assert p.wait(timeout=300) == 1 and err == "", err[-2000:]
+    assert p.wait(timeout=300) == 0 and err == "", err[-2000:]
     assert (tmp_path / "pipe" / "summary.json").exists()
 
 

@@ -332,14 +332,15 @@ def _write_and_print(args: argparse.Namespace, out: Path, results: List[Tuple[Di
 
 
 def console_main() -> int:
-    """The ``sea_analyze`` console script: :func:`main`, quiet when its reader goes away (``| head``)."""
+    """The ``sea_analyze`` console script: :func:`main`, quiet when its reader goes away (``| head``): exit 0,
+    as ``sea_experiment`` and a node's ``--help`` do, since summary.json is written before the table is printed."""
     try:
         return main()
     except BrokenPipeError:
         import os
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at interpreter exit
-        return 1
+        return 0
 
 
 if __name__ == "__main__":
