@@ -29,6 +29,7 @@ runs exactly the configuration the offline experiment would. That resolution is
 from __future__ import annotations
 
 import argparse
+import re
 import signal
 import subprocess
 import sys
@@ -54,6 +55,16 @@ def _wait_or_kill(proc: subprocess.Popen, name: str) -> None:
         print(f"sea_run: {name} did not stop on SIGINT: killed", file=sys.stderr)
 
 
+def _last_error(log: Path) -> str:
+    """``": <the last error line of log>"`` (a node's one-line reason, or its ERROR log line), or ``""``."""
+    try:
+        lines = log.read_text(errors="replace").splitlines()
+    except OSError:
+        return ""
+    err = [re.sub(r"^\[ERROR\] \[[^]]*\] ", "", ln.strip()) for ln in lines if ln.startswith("[ERROR]") or ": error:" in ln]
+    return f": {err[-1][:500]}" if err else ""
+
+
 def run_processes(run: Mapping[str, Any], names: List[str], params: Path, out: Path) -> int:
     """Each node in its own process; returns the plant's exit status."""
     logs = out / "logs"
@@ -75,12 +86,16 @@ def run_processes(run: Mapping[str, Any], names: List[str], params: Path, out: P
         deadline = time.monotonic() + run["timeout_s"] if run["timeout_s"] else None
         while status is None and not caught:
             status = plant.poll()
+            if status:  # the reason is in its log: say it here, not only "run failed"
+                print(f"sea_run: plant_sim exited with status {status}{_last_error(logs / 'plant_sim.log')} "
+                      f"(log: {logs / 'plant_sim.log'})", file=sys.stderr)
             for n, pr in procs.items():
                 rc = pr.poll()
                 if n == "plant_sim" or rc is None:
                     continue
                 if rc != 0:
-                    print(f"sea_run: {n} exited with status {rc} (log: {logs / (n + '.log')})", file=sys.stderr)
+                    print(f"sea_run: {n} exited with status {rc}{_last_error(logs / (n + '.log'))} (log: {logs / (n + '.log')})",
+                          file=sys.stderr)
                     status = 4
                 elif status is None:  # stopped from outside (a signal) while the plant still runs
                     what = "the bag is incomplete" if n == "recorder" else "the run is incomplete"
@@ -139,7 +154,8 @@ def run_single(run: Mapping[str, Any], names: List[str], params: Path, nodes: Ma
         from sea_control.nodes import recorder
 
         def make() -> Any:
-            node, writer = _recorder_on_events(recorder, {k: v for k, v in nodes["recorder"].items() if k in recorder.TABLE})
+            node, writer = _recorder_on_events(recorder, {k: v for k, v in nodes["recorder"].items() if k in recorder.TABLE},
+                                               ["--ros-args", "--params-file", str(params)])  # recorded in the bag at once
 
             def close() -> None:
                 writer.close()                             # never raises; a write failure fails the run here
@@ -155,7 +171,7 @@ def run_single(run: Mapping[str, Any], names: List[str], params: Path, nodes: Ma
                      signal_status=True)
 
 
-def _recorder_on_events(recorder: Any, overrides: Dict[str, Any]) -> Any:
+def _recorder_on_events(recorder: Any, overrides: Dict[str, Any], cli_args: Optional[List[str]] = None) -> Any:
     """The recorder node, with its subscription callbacks made EventsExecutor-safe.
 
     rclpy 7.1's EventsExecutor fails (``SystemError: null argument to internal
@@ -165,7 +181,9 @@ def _recorder_on_events(recorder: Any, overrides: Dict[str, Any]) -> Any:
     the recorder then stamps each record with its receive time and no DDS
     sequence number (drops are counted from the header stamps anyway, see
     msg_configs/topics.yaml). Separate processes run the recorder unchanged on the
-    SingleThreadedExecutor.
+    SingleThreadedExecutor. ``cli_args`` (the run's ``--params-file``) go to :func:`recorder.make_node`, which
+    records every node's section of that file in the bag at once, as in separate processes (it read
+    sea_run's own argv until session 18: a run shorter than service discovery lost them).
     """
     import inspect
 
@@ -183,7 +201,7 @@ def _recorder_on_events(recorder: Any, overrides: Dict[str, Any]) -> Any:
 
     Node.create_subscription = create_subscription  # type: ignore[method-assign]
     try:
-        return recorder.make_node(overrides)
+        return recorder.make_node(overrides, cli_args=cli_args)
     finally:
         Node.create_subscription = orig  # type: ignore[method-assign]
 
@@ -209,7 +227,7 @@ def main(argv: Optional[List[str]] = None) -> int:
         if earlier:  # its params.yaml and logs would be overwritten before the recorder refused the bag
             raise ParamError(f"--out {out} holds an earlier run ({', '.join(earlier)}): expected a new directory")
         run, nodes = resolve_run(args.scenario, args.sets, out)
-    except (ParamError, FileNotFoundError) as e:
+    except (ParamError, FileNotFoundError, ValueError) as e:  # ValueError: a value no table check caught
         print(f"sea_run: error: {e}", file=sys.stderr)
         return 2
     names = list(run["nodes"])

@@ -30,6 +30,47 @@ def _nodes_ok(v: Mapping[str, Any]) -> Optional[str]:
         return f"sea_run.nodes = {nodes}: a node is named twice: expected each node once"
     if "plant_sim" not in nodes:
         return f"sea_run.nodes = {nodes}: plant_sim is missing: expected the plant, which publishes /clock and ends the run"
+    model = _model_of(str(v["experiment"]))
+    loop = _loop_nodes(model)
+    lacking = [n for n in loop if n not in nodes]
+    if lacking:
+        return (f"sea_run.nodes = {nodes}: {', '.join(lacking)} missing: the {model} loop needs "
+                f"{', '.join(loop)} (the publishers of the plant's commands and of their inputs)")
+    return None
+
+
+def _loop_nodes(model: str) -> List[str]:
+    """The nodes that close the loop of ``model``: the publishers of the plant's per-sample inputs,
+    of theirs, and so on (the contract's topics)."""
+    from sea_control.contract import load_contract
+
+    c = load_contract()
+    need: List[str] = []
+    todo = ["plant_sim"]
+    while todo:
+        for t in c.subscribed_by(todo.pop(), model):
+            if t.per_sample and t.publisher not in need + ["plant_sim"]:
+                need.append(t.publisher)
+                todo.append(t.publisher)
+    return need
+
+
+def _model_of(name: str) -> str:
+    """The plant model of an experiment or trajectory, by its name (``osl_*`` or ``rfsea_*``)."""
+    return "rfsea_linkage" if name.startswith("rfsea_") else "osl_testbed"
+
+
+def _model_ok(v: Mapping[str, Any]) -> Optional[str]:
+    """``sea_run.model`` and ``sea_run.trajectory``: those of ``sea_run.experiment``."""
+    exp = str(v["experiment"])
+    if v["model"] != _model_of(exp):
+        return (f"sea_run.model = {v['model']!r} does not match sea_run.experiment = {exp!r}: "
+                f"expected {_model_of(exp)!r} (the experiment's tables are for that plant)")
+    from sea_control.nodes.sources import TRAJECTORIES
+
+    if v["trajectory"] in TRAJECTORIES and _model_of(str(v["trajectory"])) != _model_of(exp):
+        return (f"sea_run.trajectory = {v['trajectory']!r} is a {_model_of(str(v['trajectory']))} schedule: expected "
+                f"one for sea_run.experiment = {exp!r} ({_model_of(exp)})")
     return None
 
 
@@ -53,7 +94,7 @@ RUN_TABLE = ParamTable("sea_run", [
     ParamSpec("executor", "events", "rclpy executor of every node", choices=("events", "single_threaded")),
     ParamSpec("duration_s", 0.0, "run length (0: the trajectory's length)", "s", 0.0, 1e6),
     ParamSpec("timeout_s", 0.0, "wall-clock limit of the whole run (0: none)", "s", 0.0, 1e6),
-], checks=(_nodes_ok, _trajectory_ok))
+], checks=(_trajectory_ok, _model_ok, _nodes_ok))
 
 #: experiment section -> node section (the others map to themselves)
 SECTION_NODE = {"experiment": "gait_trajectory"}
@@ -159,6 +200,38 @@ def _node_own_names(section: str, run: Mapping[str, Any]) -> set:
     return names - {"mode", "executor"}
 
 
+def _check_node_section(name: str, vals: Mapping[str, Any]) -> None:
+    """Raise ParamError naming ``name.param`` for a value node ``name`` would refuse at start: the
+    checks of its own table (built offline with the section's ``model``/``trajectory``; the
+    recorder's :data:`~sea_control.nodes.recorder.TABLE`), as ``check_overrides`` and the node's
+    resolve make them. ``use_sim_time`` and ``qos_overrides.*`` are rcl's; a node's
+    ``FOREIGN_SPECS`` (another node's values in its section) are checked for type and range."""
+    if name == "recorder":
+        from sea_control.nodes.recorder import TABLE as table
+        foreign: Dict[str, ParamSpec] = {}
+    else:
+        from sea_control.nodes.runner import offline_table
+
+        cls = _node_class(name)
+        table = offline_table(cls, vals)
+        foreign = {sp.name: sp for sp in cls.FOREIGN_SPECS if sp.name not in table}
+    own: Dict[str, Any] = {}
+    for k, v in vals.items():
+        if k == "use_sim_time" or k.startswith("qos_overrides."):
+            continue
+        if k in foreign:
+            try:
+                r = foreign[k].check_range(foreign[k].coerce(v), prefix=f"{name}.")
+            except ParamError as e:
+                r = f"{name}.{e}"
+        else:
+            r = table.validate_one(k, v)
+            own[k] = v
+        if r:
+            raise ParamError(r)
+    table.resolve(own)  # the table's cross-parameter checks
+
+
 def resolve_run(scenario_file: str, sets: List[str], out: Path) -> Tuple[Dict[str, Any], Dict[str, Dict[str, Any]]]:
     """``(run, node_sections)``: the resolved scenario and every node's parameters."""
     doc = load_params_file(config_path(scenario_file))
@@ -213,6 +286,14 @@ def resolve_run(scenario_file: str, sets: List[str], out: Path) -> Tuple[Dict[st
             nodes[n]["use_sim_time"] = True
     for n, vals in node_sets.items():  # --set node.param=value wins
         nodes.setdefault(n, {}).update(vals)
+    for n in [m for m in nodes if m in run["nodes"] or m == "plant_sim"]:  # what each node would refuse, refused now
+        try:
+            _check_node_section(n, nodes[n])
+        except ParamError as e:
+            if n == "gait_trajectory" and run["trajectory"] != run["experiment"] and "is not a parameter" in str(e):
+                raise ParamError(f"{e} (sea_run.trajectory = {run['trajectory']!r} does not take the parameters of "
+                                 f"sea_run.experiment = {run['experiment']!r}: expected its own trajectory)") from None
+            raise
     if not p.get("n_steps"):
         p["n_steps"] = _n_steps(run, nodes)
     if "recorder" in run["nodes"] and run["mode"] == "lockstep":

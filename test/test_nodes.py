@@ -72,8 +72,10 @@ def test_live_graph_matches_contract(tmp_path: Path, ros_domain: int, model: str
     from sea_control.contract import load_contract
 
     params = _resolved_params(scenario, tmp_path)
-    # the plant waits for its graph before sample 0: keep it waiting (an unknown node is expected)
-    procs = {n: _start(n, ["--params-file", str(params)] + (["-p", "lockstep.expect_nodes:=[nobody]"] if n == "plant_sim" else []))
+    # the plant waits for its graph before sample 0: keep it waiting (an unknown node is expected; since
+    # session 18 that wait ends after lockstep.timeout_s without change, so a long one)
+    keep = ["-p", "lockstep.expect_nodes:=[nobody]", "-p", "lockstep.timeout_s:=3600.0"]
+    procs = {n: _start(n, ["--params-file", str(params)] + (keep if n == "plant_sim" else []))
              for n in names}
     c = load_contract()
     expect = {n: ({(t.name, t.type) for t in c.for_model(model) if t.publisher in (n, "*")},

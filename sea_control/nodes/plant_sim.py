@@ -10,7 +10,8 @@ exactly those floats; k += 1. Before sample 0 it waits until the nodes of
 ``lockstep.expect_nodes`` exist, every per-sample topic of the model has its
 expected subscribers (the recorder's too) and publisher and its measurement
 publisher has matched its own (the other nodes hold their first outputs until
-theirs have), then ``lockstep.settle_s``. While command k is missing, y_k is
+theirs have; unchanged for ``lockstep.timeout_s``: exit 3, naming what is missing), then
+``lockstep.settle_s``. While command k is missing, y_k is
 re-sent every ``lockstep.resend_s`` (consumers republish their cached outputs for
 a repeated stamp: :mod:`sea_control.nodes.sampling`); after ``lockstep.timeout_s``
 the run stops (exit 3) with an error diagnostic naming the silent node: the
@@ -45,9 +46,9 @@ from sea_control.nodes.base import SeaNode, request_stop, wall
 from sea_control.nodes.runner import run_node
 from sea_control.nodes.cdr import stamp_of
 from sea_control.nodes.match_gate import SubscriberGate, missing_subscribers
-from sea_control.nodes.plants import ADAPTERS, finite, node_specs
+from sea_control.nodes.plants import ADAPTERS, finite, node_specs, _run_length_ok
 from sea_control.nodes.sampling import codec
-from sea_control.nodes.silent_node import silent_node
+from sea_control.nodes.silent_node import StartWatch, silent_node, start_waits
 from sea_control.params import ParamError, ParamSpec, ParamTable
 
 _CLOCK_HDR = b"\x00\x01\x00\x00"
@@ -63,7 +64,7 @@ class PlantSim(SeaNode):
         self.model = str(self.declare_early(MODEL_SPEC))
         self.adapter_cls = ADAPTERS[self.model]
         t = self.adapter_cls.table()
-        return ParamTable("plant_sim", [MODEL_SPEC] + list(t.specs) + node_specs(), t.checks)
+        return ParamTable("plant_sim", [MODEL_SPEC] + list(t.specs) + node_specs(), tuple(t.checks) + (_run_length_ok,))
 
     def configure(self, v: Dict[str, Any]) -> None:
         from rosgraph_msgs.msg import Clock
@@ -98,6 +99,7 @@ class PlantSim(SeaNode):
         self._missed: Dict[int, tuple] = {}
         self._t_start: Optional[float] = None
         self._t_ready: Optional[float] = None  # lockstep: when the graph was first seen complete
+        self._start_watch = StartWatch(wall())  # before sample 0: when what it waits for last changed
         self._t_prime: Optional[float] = None
         self._t_primed: Optional[float] = None
         self._t_end: Optional[float] = None
@@ -161,25 +163,23 @@ class PlantSim(SeaNode):
 
     # ---- lockstep ------------------------------------------------------------------
     def _ready(self) -> bool:
-        expect = self.expected_nodes()
-        names = set(self.get_node_names())
-        if any(n not in names for n in expect):
-            return False
         # every per-sample topic of the model: its expected subscribers (the contract lists the recorder
         # on each) and its publisher seen, not only the plant's own topics (a recorder that had not yet
-        # matched the estimator's topics once lost the first 0.55 s of a 2.2 s lockstep run)
-        for t in self.contract.for_model(self.model):
-            if not t.per_sample:
-                continue
-            if missing_subscribers(self.get_subscriptions_info_by_topic(t.name), self.expected_subscribers(t)):
-                return False
-            if t.publisher in expect and self.count_publishers(t.name) < 1:
-                return False
-        for t in self.cmd_topics:
-            if expect and self.count_publishers(t.name) < 1:
-                return False
-        # DDS matches of its own writer (a volatile one sends a reader only what it writes after the match)
-        return self._meas_gate.open(wall())
+        # matched the estimator's topics once lost the first 0.55 s of a 2.2 s lockstep run); then the DDS
+        # matches of its own writer. Unchanged for lockstep.timeout_s: the run stops (exit 3), naming them
+        waits = self._start_waits()
+        if not waits and self._meas_gate.open(wall()):
+            return True
+        self._resend_or_stop(wall(), self._start_watch.since(waits, wall()), lambda: f"{self.mode} timeout: {self.values['lockstep.timeout_s']} "
+                             f"s unchanged before sample 0: waiting for {'; '.join(waits) or 'DDS matches of ' + self.meas_topic.name}",
+                             resend=False)
+        return False
+
+    def _start_waits(self) -> List[str]:
+        """What sample 0 still waits for (:func:`sea_control.nodes.silent_node.start_waits`)."""
+        return start_waits(self.contract, self.model, self.expected_nodes(), set(self.get_node_names()),
+                           lambda t: missing_subscribers(self.get_subscriptions_info_by_topic(t.name), self.expected_subscribers(t)),
+                           self.count_publishers, self.cmd_topics)
 
     def _lockstep_tick(self) -> None:
         if self.done:
@@ -238,7 +238,7 @@ class PlantSim(SeaNode):
         return silent_node(self.contract, self.model, self.NODE_NAME, self.k, sample_stamp_ns(self.k, self.T_s),
                            self.seen, self.cmd_topics, self.cmd, self.count_publishers)
 
-    def _resend_or_stop(self, now: float, waiting_since: float, reason: Callable[[], str]) -> None:
+    def _resend_or_stop(self, now: float, waiting_since: float, reason: Callable[[], str], resend: bool = True) -> None:
         """While a command of sample k is missing: re-send y_k (same stamp) every
         ``lockstep.resend_s``; once it has been missing ``lockstep.timeout_s`` since
         ``waiting_since``, stop the run (exit 3) with the error diagnostic ``reason()``."""
@@ -247,7 +247,7 @@ class PlantSim(SeaNode):
             self.faults.raise_("stale_input", msg)
             self.get_logger().error(msg)
             self._finish(3)
-        elif now - self.t_pub > float(self.values["lockstep.resend_s"]):
+        elif resend and now - self.t_pub > float(self.values["lockstep.resend_s"]):
             self.meas_pub.publish(self.meas_codec.encode(self.y, sample_stamp_ns(self.k, self.T_s)))
             self.t_pub = now
 

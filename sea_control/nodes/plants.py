@@ -8,9 +8,12 @@ offline loop passes. No rclpy import.
 from __future__ import annotations
 
 import math
-from typing import Any, Dict, List, Mapping
+from typing import Any, Dict, List, Mapping, Optional
 
 from sea_control.params import ParamSpec, ParamTable
+
+#: Longest run [s] (plant_sim.n_steps x nominal.T_s), as sea_run.duration_s: its stamps [ns] fit in int64
+MAX_RUN_S = 1e6
 
 
 class OSLAdapter:
@@ -114,8 +117,9 @@ def node_specs() -> List[ParamSpec]:
     """plant_sim's own parameters (besides the model's plant table)."""
     S = ParamSpec
     return [
-        S("n_steps", 0, "run length in samples (0: until stopped)", "samples", 0, 2**62, read_only=True),
-        S("lockstep.timeout_s", 5.0, "lockstep: stop the run if command k is missing this long (wall clock); real time: the same for the commands of sample 0", "s", 0.01, 3600.0),
+        S("n_steps", 0, f"run length in samples (0: until stopped; at most {MAX_RUN_S:g} s of samples)", "samples", 0,
+          int(MAX_RUN_S / 1e-5), read_only=True),   # 1e-5 s: the least nominal.T_s of either plant table
+        S("lockstep.timeout_s", 5.0, "lockstep: stop the run if command k is missing this long (wall clock), or if what sample 0 waits for (nodes, endpoints) is unchanged this long; real time: the same for the commands of sample 0", "s", 0.01, 3600.0),
         S("lockstep.resend_s", 0.25, "lockstep (and real-time priming of sample 0): re-send y_k (same stamp) after this long without command k", "s", 0.01, 60.0),
         S("lockstep.settle_s", 0.25, "lockstep: once every expected node and every per-sample endpoint is seen, hold this long "
           "before sample 0 (the other nodes' outputs wait for their own subscribers to match: SampleNode)", "s", 0.0, 60.0,
@@ -136,6 +140,19 @@ def node_specs() -> List[ParamSpec]:
         S("publish_truth", False, "also report the true state in /diagnostics (debug): truth.<key> = the plant's truth() "
           "values at the last published sample", ""),
     ]
+
+
+def _run_length_ok(v: Mapping[str, Any]) -> Optional[str]:
+    """``n_steps`` samples of ``nominal.T_s`` last at most :data:`MAX_RUN_S` (their ns stamps fit in int64).
+
+    >>> _run_length_ok({"n_steps": 10**9, "nominal.T_s": 1 / 450})
+    'n_steps = 1000000000 samples is 2.22222e+06 s at nominal.T_s = 0.00222222 s: expected at most 450000000 (1e+06 s, as sea_run.duration_s)'
+    """
+    n, T_s = int(v["n_steps"]), float(v["nominal.T_s"])
+    if n * T_s <= MAX_RUN_S * (1 + 1e-12):
+        return None
+    return (f"n_steps = {n} samples is {n * T_s:g} s at nominal.T_s = {T_s:g} s: expected at most "
+            f"{int(MAX_RUN_S / T_s)} ({MAX_RUN_S:g} s, as sea_run.duration_s)")
 
 
 def finite(d: Mapping[str, float]) -> List[str]:

@@ -264,9 +264,13 @@ def main(argv: Optional[List[str]] = None) -> int:
     args = list(sys.argv if argv is None else argv)
     from rclpy.signals import SignalHandlerOptions
 
-    from sea_control.nodes.runner import check_overrides, print_text, usage_text, wants_help
+    from sea_control.nodes.runner import check_overrides, print_text, stray_argument, usage_text, wants_help
     from sea_control.params import ParamError
 
+    stray = stray_argument(args)
+    if stray:  # as runner.run_nodes refuses them for the other nodes
+        print(f"recorder: error: {stray}", file=sys.stderr)
+        return 2
     if wants_help(args):
         print_text(usage_text("recorder", TABLE))
         return 0
@@ -287,7 +291,13 @@ def main(argv: Optional[List[str]] = None) -> int:
 
     if stop_if_signalled_early("recorder", old_handlers, "no bag written") is not None:   # during the imports
         return 0
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as e:  # rcl rejected the arguments (as runner.run_nodes reports it)
+        for sg, h in old_handlers.items():
+            signal.signal(sg, h)
+        print(f"recorder: error: bad ROS arguments {args[1:]}: {e}", file=sys.stderr)
+        return 2
     node = writer = None
     try:
         from rclpy.exceptions import ParameterException

@@ -33,7 +33,7 @@ from sea_control.params import ParamError, ParamSpec, ParamTable
 #: the mutex it holds). The data is safe by then (shutdown() and the recorder's close ran before).
 TEARDOWN_TIMEOUT_S = 10.0
 
-__all__ = ["run_nodes", "run_node", "offline_table", "usage", "usage_text", "wants_help", "check_overrides", "print_text"]
+__all__ = ["run_nodes", "run_node", "offline_table", "usage", "usage_text", "wants_help", "stray_argument", "check_overrides", "print_text"]
 
 
 def teardown_watchdog(on: bool = True) -> None:
@@ -137,6 +137,15 @@ def _own_args(argv: Sequence[str]) -> List[str]:
     return argv[1:argv.index("--ros-args")] if "--ros-args" in argv else argv[1:]
 
 
+def stray_argument(argv: Sequence[str]) -> Optional[str]:
+    """Why the program's own arguments (before ``--ros-args``) hold one that is neither ``-h`` nor ``--help``, or None."""
+    stray = [a for a in _own_args(argv) if a not in ("-h", "--help")]
+    if not stray:
+        return None
+    return (f"unexpected argument {stray[0]!r}: expected --help, or ROS arguments after --ros-args "
+            "(--params-file FILE, -p NAME:=VALUE)")
+
+
 def wants_help(argv: Sequence[str]) -> bool:
     """``-h``/``--help`` among the program's arguments: before ``--ros-args``, or after it (neither is a
     ROS argument, so ``NODE --ros-args -p model:=rfsea_linkage --help`` asks for help too, not an error)."""
@@ -166,10 +175,9 @@ def run_nodes(node_classes: Sequence[Type[SeaNode]], argv: Optional[Sequence[str
     success) a signal gives 128 + its number instead of 0.
     """
     argv = list(sys.argv if argv is None else argv)
-    stray = [a for a in _own_args(argv) if a not in ("-h", "--help")]
+    stray = stray_argument(argv)
     if node_classes and stray:
-        print(f"{node_classes[0].NODE_NAME}: error: unexpected argument {stray[0]!r}: expected --help, or ROS arguments "
-              f"after --ros-args (--params-file FILE, -p NAME:=VALUE)", file=sys.stderr)
+        print(f"{node_classes[0].NODE_NAME}: error: {stray}", file=sys.stderr)
         return 2
     if node_classes and wants_help(argv):
         try:

@@ -17,7 +17,7 @@ Examples
 """
 from __future__ import annotations
 
-from typing import Any, Callable, Collection, Dict, List, Sequence, Tuple
+from typing import Any, Callable, Collection, Dict, List, Optional, Sequence, Tuple
 
 
 def _culprit(contract: Any, model: str, plant: str, k: int, stamp: int, seen: Dict[str, int],
@@ -57,3 +57,50 @@ def silent_node(contract: Any, model: str, plant: str, k: int, stamp: int, seen:
     running = {t.publisher for t in topics if count_publishers(t.name) > 0}
     absent = sorted({t.publisher for t in topics} - running - set(stalled))
     return culprit + (f"; not running either (no publisher): {', '.join(absent)}" if absent else "")
+
+
+def start_waits(contract: Any, model: str, expect: Sequence[str], running: Collection[str],
+                missing_subs: Callable[[Any], List[str]], count_publishers: Callable[[str], int],
+                cmd_topics: Sequence[Any]) -> List[str]:
+    """What a lockstep plant still waits for before sample 0 (empty: the graph is complete).
+
+    ``expect``: the nodes of ``lockstep.expect_nodes``; ``running``: the node names in the graph;
+    ``missing_subs(topic)``: the expected subscribers of a contract topic not yet in the graph.
+
+    >>> from sea_control.contract import load_contract
+    >>> c = load_contract()
+    >>> cmd = [c.topic("/osl/motor_command"), c.topic("/osl/environment_command")]
+    >>> start_waits(c, "osl_testbed", ["dob"], ["plant_sim"], lambda t: [], lambda name: 0, cmd)
+    ['node dob not running', '/osl/environment_command: no publisher (gait_trajectory)', '/osl/motor_command: no publisher (dob)']
+    """
+    out = [f"node {n} not running" for n in expect if n not in running]
+    for t in contract.for_model(model):
+        if not t.per_sample:
+            continue
+        subs = missing_subs(t)
+        if subs:
+            out.append(f"{t.name}: no subscription of {', '.join(subs)}")
+        if (t.publisher in expect or (expect and t in cmd_topics)) and count_publishers(t.name) < 1:
+            out.append(f"{t.name}: no publisher ({t.publisher})")
+    return out
+
+
+class StartWatch:
+    """When the waits of :func:`start_waits` last changed: the plant's start-up timeout runs from there,
+    so a graph still coming up (a node appears, then its endpoints, one by one) is not cut short while
+    one that has stopped changing is.
+
+    >>> w = StartWatch(0.0)
+    >>> w.since(["node dob not running"], 1.0), w.since(["node dob not running"], 4.0), w.since([], 5.0)
+    (1.0, 1.0, 5.0)
+    """
+
+    def __init__(self, now: float) -> None:
+        self.waits: Optional[List[str]] = None
+        self.t = now
+
+    def since(self, waits: List[str], now: float) -> float:
+        """The time [s] since which ``waits`` have been what they are now."""
+        if waits != self.waits:
+            self.waits, self.t = list(waits), now
+        return self.t
