@@ -11,7 +11,7 @@
       M_s: 1.6            # kg, Table 1 (spring part)
       B_s: 200.0          # N s/m, Table 1
       K_s: 166712.0       # N/m, Table 1 (2 x 83.4 N/mm)
-      N_m: 9425.0         # rad/m, Table 1, eq. (3)
+      N_m: 9425.0         # rad/m, Table 1: theta_m / x of (2)
       B_l: 170.0          # N s/m, Table 1 (load part)
       T_s: 0.001          # s: 1 kHz controller rate (not printed in the paper)
     geometry:

@@ -6,6 +6,7 @@ No node is spun: nothing is exchanged over DDS. (``make_node`` is conftest.py's 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import Any, Callable, List, Tuple
 
 import pytest
@@ -407,3 +408,46 @@ def test_a_command_line_value_wins_over_the_params_file(make_node: Callable[...,
     assert node.get_parameter("K_k").value == 60.0 and node.core.params["K_k"] == 60.0
     node = make_node(FSFNode, *OSL_PARAMS)
     assert node.get_parameter("K_k").value == 50.0     # the file's value without -p
+
+
+def test_params_file_sections_a_node_reads_are_checked_and_a_missing_one_is_said(make_node: Callable[..., Any],
+                                                                                  tmp_path: Path):
+    """The table checks every params-file value rcl gives the node (bad-input review, session 18): a
+    node renamed with ``-r __node:=dob2`` reads section ``dob2`` (only ``dob`` was checked: a typo there
+    ran silently), ``/**`` values of the node's own names (rclpy's generic message, no file named),
+    and a file with no section for the node at all is said in a warning (it ran on the defaults)."""
+    from sea_control.nodes.base import StartupError
+    from sea_control.nodes.dob import DOBNode
+
+    renamed = tmp_path / "dob2.yaml"
+    renamed.write_text("dob2:\n  ros__parameters:\n    f_q_hzz: 50.0\n")
+    with pytest.raises(StartupError, match=r"^params file: dob\.f_q_hzz is not a parameter of dob"):
+        make_node(DOBNode, "--params-file", str(renamed), "-r", "__node:=dob2")
+    shared = tmp_path / "shared.yaml"
+    shared.write_text("/**:\n  ros__parameters:\n    f_q_hz: 5000.0\n")
+    with pytest.raises(StartupError, match=r"^params file /\*\*: dob\.f_q_hz = 5000\.0 is out of range"):
+        make_node(DOBNode, "--params-file", str(shared))
+    other = tmp_path / "plant_only.yaml"
+    other.write_text("plant_sim:\n  ros__parameters:\n    v_supply: 48.0\n")
+    logged: List[str] = []
+    orig = DOBNode.get_logger
+
+    def spy(self: Any) -> Any:
+        lg = orig(self)
+
+        class L:
+            def __getattr__(self, k: str) -> Any:
+                return getattr(lg, k)
+
+            def warning(self, msg: str, *a: Any, **kw: Any) -> Any:
+                logged.append(msg)
+                return lg.warning(msg, *a, **kw)
+        return L()
+
+    DOBNode.get_logger = spy  # type: ignore[method-assign]
+    try:
+        node = make_node(DOBNode, "--params-file", str(other))
+    finally:
+        DOBNode.get_logger = orig  # type: ignore[method-assign]
+    assert node.values["f_q_hz"] == 120.0
+    assert any(f"params file(s) {other} hold no section for node 'dob' (nor /**)" in m for m in logged), logged

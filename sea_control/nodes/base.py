@@ -36,7 +36,7 @@ import time
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 from sea_control.contract import Contract, load_contract
-from sea_control.nodes.cli_args import check_overrides, prefer_command_line
+from sea_control.nodes.cli_args import check_overrides, params_files, prefer_command_line, ros_args_overrides
 from sea_control.nodes.diag import Faults, LoopStats, to_status_values
 from sea_control.params import ParamError, ParamSpec, ParamTable
 
@@ -231,9 +231,15 @@ class SeaNode(Node):
         model = getattr(self, "model", None)  # the read-only switch that chose this table (dob, plant_sim)
         hint = None if model is None else f" (the table of model {model!r}: is the params file for another model?)"
         try:
-            check_overrides(self.NODE_NAME, self.table, argv, skip=_COMMON, foreign=self.FOREIGN_SPECS, hint=hint)
+            # the section rcl applies is the node's name after remapping (-r __node:=dob2 reads dob2:)
+            check_overrides(self.get_name(), self.table, argv, skip=_COMMON, foreign=self.FOREIGN_SPECS, hint=hint)
+            files = params_files(argv)
+            ov = ros_args_overrides(argv, self.get_name()) if files else None
         except ParamError as e:
             raise StartupError(str(e)) from None
+        if ov is not None and not ov["node"] and not ov["**"]:  # e.g. the wrong file: the table's defaults, said
+            self.get_logger().warning(f"params file(s) {', '.join(map(str, files))} hold no section for node "
+                                      f"{self.get_name()!r} (nor /**): it runs on its table's defaults and -p values")
 
     def set_parameters_atomically(self, parameter_list: List[Parameter]) -> SetParametersResult:
         """rclpy's, but an integer for a double parameter is taken (:meth:`_int_as_double`), and a change

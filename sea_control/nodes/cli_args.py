@@ -116,12 +116,14 @@ def check_overrides(name: str, table: ParamTable, argv: Sequence[str], skip: Col
     Names in ``skip`` and ``qos_overrides.*`` are not checked. ``foreign``: specs of
     parameters another node uses (:attr:`SeaNode.FOREIGN_SPECS`), checked for type and
     range when ``table`` lacks them. ``hint``: appended to the reason for a params-file
-    name ``table`` does not have.
+    name ``table`` does not have. The ``/**`` section's values are checked where ``table`` has
+    the name (a shared file may hold other nodes' parameters there).
     Raises ParamError with the table's reason (unknown name, type, range) and where it came from.
     """
     ov = ros_args_overrides(argv, name)
     others = {s.name: s for s in foreign if s.name not in table}
-    for src, vals in (("params file", ov["node"]), ("-p", ov["-p"])):
+    shared = {k: v for k, v in ov["**"].items() if k in table and k not in ov["node"]}
+    for src, vals in (("params file /**", shared), ("params file", ov["node"]), ("-p", ov["-p"])):
         for k, v in vals.items():
             if k in skip or k.startswith("qos_overrides."):
                 continue
