@@ -68,6 +68,8 @@ def load_params_file(path: Union[str, Path]) -> Dict[str, Dict[str, Any]]:
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
         raise ParamError(f"params file {path} is not valid YAML{where}: {yaml_problem(e)}"
                          ": expected a ROS 2 params file (node: {ros__parameters: {...}})") from None
+    if doc is None:
+        raise ParamError(f"params file {path} is empty: expected a mapping of node names to {{ros__parameters: ...}}")
     if not isinstance(doc, Mapping):
         raise ParamError(f"params file {path}: expected a mapping of node names to {{ros__parameters: ...}}")
     out: Dict[str, Dict[str, Any]] = {}

@@ -160,3 +160,18 @@ def test_calibrate_unstable_latency_is_refused_before_any_fit(tmp_path: Path):
     p = _run("sea_control.experiments.osl_calibrate", ["--d", "4", "6", "--out", str(tmp_path / "c.json")], timeout=300)
     _refused(p, "sampled FSF loop unstable with latency_samples = 6")
     assert p.stdout == "", "a fit ran before the latencies were checked"
+
+
+# B12, B13: an empty --out / --scenario meant the default, silently; an empty params file was "expected a mapping"
+@pytest.mark.parametrize("opt", ["--out", "--scenario"])
+def test_an_empty_path_is_refused(opt: str):
+    p = _run("sea_control.experiments.cli", ["rfsea_force_step", opt, ""])
+    assert p.returncode == 2 and "Traceback" not in p.stderr, p.stderr[-2000:]
+    assert f"error: {opt} is empty: expected a path (or leave {opt} out for the default)" in p.stderr, p.stderr
+
+
+def test_an_empty_params_file_is_said_to_be_empty(tmp_path: Path):
+    f = tmp_path / "empty.yaml"
+    f.write_text("# nothing here\n")
+    p = _run("sea_control.experiments.cli", ["rfsea_force_step", "--scenario", str(f), "--out", str(tmp_path / "o")])
+    _refused(p, f"params file {f} is empty: expected a mapping of node names")

@@ -127,6 +127,9 @@ def main(argv: Optional[List[str]] = None) -> int:
     ap.add_argument("--out", default=None, help="output directory (default runs/<name>)")
     ap.add_argument("--scenario", default=None, help="params file (default config/<name>.yaml)")
     args = ap.parse_args(argv)
+    for opt, v in (("--out", args.out), ("--scenario", args.scenario)):
+        if v == "":  # it meant the default, silently
+            ap.error(f"{opt} is empty: expected a path (or leave {opt} out for the default)")
     out = Path(args.out or Path("runs") / args.name)
     try:
         if not 0 <= args.seed <= SEED_MAX:
