@@ -18,6 +18,7 @@ Examples
 """
 from __future__ import annotations
 
+import datetime as _dt
 import math
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Union
@@ -131,8 +132,10 @@ class ParamSpec:
                 expected = self.range_text() if self.min is not None or self.max is not None else "a finite number"
                 raise ParamError(f"{self.name} = {short_repr(value)} is out of range: expected {expected}") from None
         if t is str:
-            if not isinstance(value, str):
-                raise ParamError(f"{self.name} = {short_repr(value)} has the wrong type: expected a string")
+            if not isinstance(value, str):  # YAML 1.1 (--set, -p, params files) reads unquoted no/on/2020-01-01 as a bool / date
+                hint = (" (YAML reads unquoted no, off, yes, on as a bool and 2020-01-01 as a date: quote it, 'no')"
+                        if isinstance(value, (bool, _dt.date)) else "")
+                raise ParamError(f"{self.name} = {short_repr(value)} has the wrong type: expected a string{hint}")
             return value
         if t is list:
             if isinstance(value, str):

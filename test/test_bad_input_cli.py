@@ -175,3 +175,11 @@ def test_an_empty_params_file_is_said_to_be_empty(tmp_path: Path):
     f.write_text("# nothing here\n")
     p = _run("sea_control.experiments.cli", ["rfsea_force_step", "--scenario", str(f), "--out", str(tmp_path / "o")])
     _refused(p, f"params file {f} is empty: expected a mapping of node names")
+
+
+# B10: YAML 1.1 read "--set dob.variant=no" as False; the reason said only "False has the wrong type"
+def test_a_yaml_bool_for_a_string_says_to_quote_it(tmp_path: Path):
+    p = _run("sea_control.experiments.cli", ["osl_frequency_response", "--set", "dob.variant=no", "--out", str(tmp_path)])
+    _refused(p, "dob.variant = False has the wrong type: expected a string", "quote it, 'no'")
+    p = _run("sea_control.experiments.cli", ["osl_frequency_response", "--set", "dob.variant='no'", "--out", str(tmp_path)])
+    _refused(p, "dob.variant = 'no' is not allowed: expected one of paper")
