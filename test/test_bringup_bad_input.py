@@ -26,7 +26,8 @@ def test_recorder_refuses_bad_ros_arguments_and_stray_arguments(tmp_path: Path, 
     """A5: as every other node (runner.run_nodes), not rclpy's UnknownROSArgsError, nor a recording that ignores them."""
     rec = ["sea_control.nodes.recorder"]
     r = _run(rec + ["--ros-args", "--bogus", "-p", f"output:={tmp_path / 'b1'}"], timeout=30)
-    assert r.returncode == 2 and "recorder: error: bad ROS arguments" in r.stderr and "--bogus" in r.stderr, r.stderr
+    assert r.returncode == 2 and "recorder: error: bad ROS arguments" in r.stderr, r.stderr
+    assert "unknown ROS argument(s) '--bogus': expected --params-file FILE, -p NAME:=VALUE" in r.stderr, r.stderr
     r = _run(rec + ["extra_arg", "--ros-args", "-p", f"output:={tmp_path / 'b2'}"], timeout=30)
     assert r.returncode == 2 and "unexpected argument 'extra_arg'" in r.stderr, r.stderr
     assert not (tmp_path / "b2").exists()

@@ -264,7 +264,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     args = list(sys.argv if argv is None else argv)
     from rclpy.signals import SignalHandlerOptions
 
-    from sea_control.nodes.runner import check_overrides, print_text, stray_argument, usage_text, wants_help
+    from sea_control.nodes.runner import bad_ros_arguments, check_overrides, print_text, stray_argument, usage_text, wants_help
     from sea_control.params import ParamError
 
     stray = stray_argument(args)
@@ -296,7 +296,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     except Exception as e:  # rcl rejected the arguments (as runner.run_nodes reports it)
         for sg, h in old_handlers.items():
             signal.signal(sg, h)
-        print(f"recorder: error: bad ROS arguments {args[1:]}: {e}", file=sys.stderr)
+        print(f"recorder: error: {bad_ros_arguments(args, e)}", file=sys.stderr)
         return 2
     node = writer = None
     try:

@@ -33,7 +33,7 @@ from sea_control.params import ParamError, ParamSpec, ParamTable
 #: the mutex it holds). The data is safe by then (shutdown() and the recorder's close ran before).
 TEARDOWN_TIMEOUT_S = 10.0
 
-__all__ = ["run_nodes", "run_node", "offline_table", "usage", "usage_text", "wants_help", "stray_argument", "check_overrides", "print_text"]
+__all__ = ["run_nodes", "run_node", "offline_table", "usage", "usage_text", "wants_help", "stray_argument", "bad_ros_arguments", "check_overrides", "print_text"]
 
 
 def teardown_watchdog(on: bool = True) -> None:
@@ -146,6 +146,13 @@ def stray_argument(argv: Sequence[str]) -> Optional[str]:
             "(--params-file FILE, -p NAME:=VALUE)")
 
 
+def bad_ros_arguments(argv: Sequence[str], e: Exception) -> str:
+    """The reason for arguments ``rclpy.init`` refused (``e``): rcl's unknown ones named, and what it takes."""
+    what = f"unknown ROS argument(s) {str(e).strip('[]')}" if type(e).__name__ == "UnknownROSArgsError" else str(e)
+    return (f"bad ROS arguments {list(argv[1:])}: {what}: expected --params-file FILE, -p NAME:=VALUE, "
+            "-r FROM:=TO after --ros-args")
+
+
 def wants_help(argv: Sequence[str]) -> bool:
     """``-h``/``--help`` among the program's arguments: before ``--ros-args``, or after it (neither is a
     ROS argument, so ``NODE --ros-args -p model:=rfsea_linkage --help`` asks for help too, not an error)."""
@@ -213,7 +220,7 @@ def run_nodes(node_classes: Sequence[Type[SeaNode]], argv: Optional[Sequence[str
     except Exception as e:  # rcl rejected the arguments
         for sig, h in old.items():
             signal.signal(sig, h)
-        print(f"{name}: error: bad ROS arguments {argv[1:]}: {e}", file=sys.stderr)
+        print(f"{name}: error: {bad_ros_arguments(argv, e)}", file=sys.stderr)
         return 2
     nodes: List[SeaNode] = []
     others: List[Any] = []
