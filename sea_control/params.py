@@ -25,29 +25,15 @@ from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Seque
 
 import yaml
 
+from sea_control.param_errors import REPR_MAX, ParamError, did_you_mean, short_repr
+# params files, --set arguments and output paths: re-exported, callers import them from here
+from sea_control.params_files import flatten, load_params_file, parse_set_args, writable_dir, writable_file, yaml_problem
+
 Scalar = Union[bool, int, float, str]
 Value = Union[Scalar, List[float], List[int], List[str]]
 #: A named cross-parameter check: takes the full candidate value dict and
 #: returns None if consistent, else a reason string.
 CrossCheck = Callable[[Mapping[str, Any]], Optional[str]]
-
-
-class ParamError(ValueError):
-    """A parameter value was rejected; ``str(err)`` says what, where and why."""
-
-
-#: Longest ``repr`` of a value echoed in a message (a 100 kB ``-p model:=...`` made a 100 kB error line).
-REPR_MAX = 200
-
-
-def short_repr(value: Any, limit: int = REPR_MAX) -> str:
-    """``repr(value)``, cut to ``limit`` characters with ``...`` for a message.
-
-    >>> len(short_repr("x" * 1000)), short_repr("x" * 1000)[-5:], short_repr(50.0)
-    (200, 'xx...', '50.0')
-    """
-    r = repr(value)
-    return r if len(r) <= limit else r[:limit - 3] + "..."
 
 
 @dataclass(frozen=True)
@@ -306,9 +292,5 @@ def dataclass_from(cls: Any, values: Mapping[str, Any], prefix: str = "nominal."
     return cls(**d)
 
 
-# params files, --set arguments and output paths (sea_control.params_files): re-exported, callers import them from here
-from sea_control.params_files import (flatten, load_params_file, parse_set_args, writable_dir,  # noqa: E402
-                                      writable_file, yaml_problem)
-
-__all__ = ["ParamError", "ParamSpec", "ParamTable", "CrossCheck", "REPR_MAX", "short_repr", "read_only", "dataclass_from",
+__all__ = ["ParamError", "ParamSpec", "ParamTable", "CrossCheck", "REPR_MAX", "short_repr", "did_you_mean", "read_only", "dataclass_from",
            "flatten", "load_params_file", "parse_set_args", "writable_dir", "writable_file", "yaml_problem"]

@@ -15,7 +15,7 @@ from typing import Any, Dict, Iterable, Mapping, Optional, Union
 
 import yaml
 
-from sea_control.params import ParamError, short_repr
+from sea_control.param_errors import ParamError, short_repr
 
 
 def yaml_problem(e: yaml.YAMLError) -> str:
