@@ -57,7 +57,7 @@ setup(
         + [
             "sea_experiment=sea_control.experiments.cli:main",
             "sea_run=sea_control.bringup:main",
-            "sea_analyze=sea_control.analysis.cli:console_main",
+            "sea_analyze=sea_control.analysis.cli:main",
             "sea_replay=sea_control.analysis.replay:main",
         ],
     },

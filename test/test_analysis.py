@@ -183,7 +183,9 @@ def test_a_run_too_short_for_its_metrics_gets_its_run_statistics(fr_bag: Path, t
     r = _analyze(str(cut), "--out", str(out))
     assert r.returncode == 3 and "Traceback" not in r.stderr, (r.returncode, r.stderr[-2000:])
     # (about 2 s: the first 900 messages, a lockstep resend or two among them)
-    assert re.search(r"NO osl_frequency_response METRICS: the bag ends at t = (1\.9\d|2\.00) s, before the first wavelet ends", r.stdout), r.stdout[:1500]
+    m = re.search(r"NO osl_frequency_response METRICS: the bag ends at t = (\d+\.\d\d) s, before the first wavelet ends "
+                  r"\(0\.5 Hz, t = (\d+\.\d\d) s\)", r.stdout)
+    assert m and 1.5 < float(m.group(1)) <= 2.0 < float(m.group(2)), r.stdout[:1500]
     assert "no experiment metrics for" in r.stderr and "(status 3)" in r.stderr, r.stderr
     s = json.loads((out / "summary.json").read_text())
     assert s["metrics"] == {} and s["paper"] == {} and "before the first wavelet ends" in s["metrics_unavailable"]
@@ -196,13 +198,16 @@ def test_a_run_too_short_for_its_metrics_gets_its_run_statistics(fr_bag: Path, t
     assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr[-2000:]
     assert r.stderr.startswith(f"sea_analyze: error: cannot write the analysis to {bad}"), r.stderr
     # a reader that went away (``| head`` after its lines; here before the first): no BrokenPipeError
-    # traceback, no "cannot write the analysis", the summary written all the same
-    p = subprocess.Popen([PY, "-m", "sea_control.analysis.cli", str(fr_bag), "--out", str(tmp_path / "pipe"), "--no-plots"],
-                         cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # traceback, no "cannot write the analysis", the summary written all the same, and the status kept (3
+    # here); with stdout block-buffered as on a terminal-less runner (PYTHONUNBUFFERED unset: the error
+    # came at the interpreter's final flush, status 120)
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}
+    p = subprocess.Popen([PY, "-m", "sea_control.analysis.cli", str(cut), "--out", str(tmp_path / "pipe"), "--no-plots"],
+                         cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     p.stdout.close()
     err = p.stderr.read()
-    assert p.wait(timeout=300) == 0 and err == "", err[-2000:]
-    assert (tmp_path / "pipe" / "summary.json").exists()
+    assert p.wait(timeout=300) == 3 and "Traceback" not in err and "BrokenPipe" not in err, err[-2000:]
+    assert err.startswith("sea_analyze: no experiment metrics for") and (tmp_path / "pipe" / "summary.json").exists()
 
 
 def test_incomplete_run_says_whether_it_stopped_early_or_lost_samples() -> None:

@@ -40,6 +40,7 @@ from typing import Any, Dict, List, Mapping, Optional, Tuple
 
 from sea_control.analysis import caveats
 from sea_control.bagio import BagError, BagReader, find_mcap
+from sea_control.console import print_text
 from sea_control.jsonsafe import strict
 from sea_control.params import writable_dir
 
@@ -89,7 +90,7 @@ def analyse(path: str, progress: bool = True) -> Tuple[Dict[str, Any], Dict[str,
     if exp in X.ANALYSERS:
         try:
             metrics, s = X.ANALYSERS[exp](sig, P)
-        except BagError as e:  # too little of the run for its metrics (cut short, a gap): the run statistics stand
+        except X.MetricsUnavailable as e:  # too little of the run for its metrics (cut short, a gap): the run statistics stand
             summary["metrics_unavailable"] = str(e)
         else:
             summary["metrics"], summary["paper"] = metrics, X.paper_values(exp, config)
@@ -298,8 +299,6 @@ def main(argv: Optional[List[str]] = None) -> int:
     summaries = [r[0] for r in results]
     try:
         return _write_and_print(args, out, results, summaries)
-    except BrokenPipeError:  # the reader of stdout went away: console_main
-        raise
     except OSError as e:  # e.g. DIR/summary.json is a directory, the disk is full
         print(f"sea_analyze: error: cannot write the analysis to {out}: {e.strerror or e}", file=sys.stderr)
         return 2
@@ -320,28 +319,14 @@ def _write_and_print(args: argparse.Namespace, out: Path, results: List[Tuple[Di
             s["plots"] = [str(f) for f in files]
         write_report(out / "report.html", summaries, files, render(summaries, "markdown"))
     (out / "summary.json").write_text(json.dumps(doc, indent=2, default=str))
-    if args.format == "json":
-        print(json.dumps(doc, indent=2, default=str))
-    else:
-        print(render(summaries, args.format))
-        print(f"\nsummary: {out / 'summary.json'}" + ("" if args.no_plots else f"\nreport: {out / 'report.html'}"))
+    # a reader that goes away (| head) is not an error: the summary is written, and the status stands
+    print_text(json.dumps(doc, indent=2, default=str) if args.format == "json" else render(summaries, args.format)
+               + f"\n\nsummary: {out / 'summary.json'}" + ("" if args.no_plots else f"\nreport: {out / 'report.html'}"))
     partial = [f"{s['bag']}: {s['metrics_unavailable']}" for s in summaries if s.get("metrics_unavailable")]
     for p in partial:
         print(f"sea_analyze: no experiment metrics for {p}: run statistics only (status 3)", file=sys.stderr)
     return 3 if partial else 0
 
 
-def console_main() -> int:
-    """The ``sea_analyze`` console script: :func:`main`, quiet when its reader goes away (``| head``): exit 0,
-    as ``sea_experiment`` and a node's ``--help`` do, since summary.json is written before the table is printed."""
-    try:
-        return main()
-    except BrokenPipeError:
-        import os
-
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at interpreter exit
-        return 0
-
-
 if __name__ == "__main__":
-    sys.exit(console_main())
+    sys.exit(main())

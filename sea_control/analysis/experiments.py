@@ -33,6 +33,12 @@ import numpy as np
 from sea_control.bagio import BagError, BagReader
 from sea_control.contract import Contract
 
+
+class MetricsUnavailable(BagError):
+    """The bag holds too little of its run for the experiment's metrics (cut short, a gap): its run
+    statistics are still computed (``sea_analyze`` exit status 3), unlike any other BagError (status 2)."""
+
+
 EXPERIMENT_TOPICS = {
     "osl_frequency_response": ("/osl/measurement",),
     "osl_walking_perturbation": ("/osl/measurement", "/osl/reference", "/osl/environment_command"),
@@ -105,7 +111,7 @@ def osl_frequency_response(sig: Mapping[str, Any], P: Mapping[str, Mapping[str, 
     t_end = float(s["t"][-1]) if s["t"].size else 0.0
     done = [w for w in sched if w.t1 <= t_end]
     if not done:
-        raise BagError(f"the bag ends at t = {t_end:.2f} s, before the first wavelet ends "
+        raise MetricsUnavailable(f"the bag ends at t = {t_end:.2f} s, before the first wavelet ends "
                        f"({sched[0].f_hz} Hz, t = {sched[0].t1:.2f} s): no frequency can be identified")
     # a real-time run (best-effort QoS) may miss samples: the phasors are least-squares fits on the
     # sample times (phasor_fit), so they need no uniform grid, only enough samples per window
@@ -114,7 +120,7 @@ def osl_frequency_response(sig: Mapping[str, Any], P: Mapping[str, Mapping[str, 
     try:
         idf = identify(s["t"], s["theta_j"], s["tau_s"], done)
     except ValueError as e:
-        raise BagError(f"{e}" + (f" (/osl/measurement misses {missing} samples)" if missing else "")) from None
+        raise MetricsUnavailable(f"{e}" + (f" (/osl/measurement misses {missing} samples)" if missing else "")) from None
     fs = np.array(sorted(idf))
     H = np.array([complex(idf[x]["H_re"], idf[x]["H_im"]) for x in fs])
     fsf = FSFController({k: v for k, v in _section(P, "fsf_controller", "the desired compliance").items() if k in fsf_table()})
@@ -161,10 +167,10 @@ def osl_walking_perturbation(sig: Mapping[str, Any], P: Mapping[str, Mapping[str
     if k.size and (k[0] != 0 or gaps.size):    # the stride split and (34)-(37) index the samples: no gap allowed
         a, b = (0, int(k[0]) - 1) if k[0] != 0 else (int(k[gaps[0]]) + 1, int(k[gaps[0] + 1]) - 1)
         lost = int(k[0]) + int(np.sum(np.diff(k)[gaps] - 1))
-        raise BagError(f"the walking bag misses {lost} samples of /osl/measurement (the first gap k = {a}..{b}): "
+        raise MetricsUnavailable(f"the walking bag misses {lost} samples of /osl/measurement (the first gap k = {a}..{b}): "
                        "the walking metrics need every sample of the strides")
     if n_str < 2:
-        raise BagError(f"the walking bag holds {n_done} complete strides: expected at least 2 "
+        raise MetricsUnavailable(f"the walking bag holds {n_done} complete strides: expected at least 2 "
                        f"(one unperturbed, one perturbed)")
     tk = s["t"]
     th, _, tau, _, pulse = desired_trajectory(gait, tk, g["fade_in_s"])

@@ -23,12 +23,12 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
-import os
 import sys
 from pathlib import Path
 from types import ModuleType
 from typing import Any, Dict, List, Mapping, Optional
 
+from sea_control.console import print_text
 from sea_control.params import ParamError, ParamTable, load_params_file, parse_set_args, writable_dir, writable_file
 from sea_control.share import config_path
 
@@ -155,12 +155,7 @@ def main(argv: Optional[List[str]] = None) -> int:
         print(f"sea_experiment: error: cannot write the summary {out / 'summary.json'}: {e.strerror or e}: "
               "expected a writable file (the results are lost)", file=sys.stderr)
         return 2
-    try:
-        print(mod.format_table(summary))
-        print(f"\nsummary: {out / 'summary.json'}")
-        sys.stdout.flush()
-    except BrokenPipeError:  # the reader stopped early (| head): the rest goes nowhere, the summary is written
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # the interpreter's final flush must not raise
+    print_text(mod.format_table(summary) + f"\n\nsummary: {out / 'summary.json'}")  # | head: quiet, status 0
     return 0
 
 

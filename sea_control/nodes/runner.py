@@ -21,6 +21,7 @@ from typing import Any, List, Mapping, Optional, Sequence, Tuple, Type
 
 import rclpy
 
+from sea_control.console import print_text  # re-exported (recorder.main)
 from sea_control.nodes import rt_sched
 from sea_control.nodes.base import COMMON_SPECS, SeaNode, StartupError
 from sea_control.nodes.cli_args import check_overrides, ros_args_overrides
@@ -55,17 +56,6 @@ def _destroy(node: Any) -> None:
         node.destroy_node()
     finally:
         teardown_watchdog(False)
-
-
-def print_text(text: str) -> None:
-    """Print ``text`` to stdout; a reader that closed the pipe early (``NODE --help | head``) is not an error."""
-    import os
-
-    try:
-        print(text)
-        sys.stdout.flush()
-    except BrokenPipeError:  # the rest goes nowhere, and the interpreter's final flush must not raise either
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
 
 
 def offline_table(cls: Type[SeaNode], early: Optional[Mapping[str, Any]] = None,
