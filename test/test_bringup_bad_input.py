@@ -47,12 +47,12 @@ def test_node_only_sets_are_validated_at_resolve_time(tmp_path: Path) -> None:
 
 def test_plant_waits_for_missing_nodes_no_longer_than_its_timeout(tmp_path: Path, ros_domain: int) -> None:
     """A7: before sample 0 the plant waits for an expected node until its waits have not changed for
-    ``lockstep.timeout_s``, then exits 3 naming them (it waited for ever); and sea_run refuses a node list
+    ``lockstep.start_timeout_s``, then exits 3 naming them (it waited for ever); and sea_run refuses a node list
     that cannot close the loop."""
     r = _run(["sea_control.nodes.plant_sim", "--ros-args", "-p", "lockstep.expect_nodes:=[dob]",
-              "-p", "lockstep.timeout_s:=1.0", "-p", "lockstep.ack_timeout_s:=0.0"], timeout=30)
+              "-p", "lockstep.start_timeout_s:=1.0", "-p", "lockstep.ack_timeout_s:=0.0"], timeout=30)
     assert r.returncode == 3, r.stderr
-    assert "lockstep timeout: 1.0 s unchanged before sample 0: waiting for node dob not running" in r.stderr, r.stderr
+    assert "lockstep start timeout: 1.0 s unchanged before sample 0: waiting for node dob not running" in r.stderr, r.stderr
     r = _write_params(tmp_path / "w", "sea_run.nodes=[plant_sim,recorder]")
     assert r.returncode == 2 and "gait_trajectory, fsf_controller, dob missing: the osl_testbed loop needs" in r.stderr, r.stderr
 
@@ -78,12 +78,12 @@ def test_model_mismatch_refused_and_plant_failure_reported(tmp_path: Path, ros_d
     assert r.returncode == 2 and "sea_run.model = 'rfsea_linkage' does not match sea_run.experiment" in r.stderr, r.stderr
     r = _write_params(tmp_path / "w2", "sea_run.trajectory=rfsea_mass_estimation")
     assert r.returncode == 2 and "is a rfsea_linkage schedule: expected one for sea_run.experiment" in r.stderr, r.stderr
-    # a plant that waits for a node no one starts: status 3 after its lockstep.timeout_s, the reason on the terminal
+    # a plant that waits for a node no one starts: status 3 after its lockstep.start_timeout_s, the reason on the terminal
     r = _run(["sea_control.bringup", SCENARIO, "--out", str(tmp_path / "run"), "--set", "sea_run.duration_s=0.2",
               "--set", "sea_run.timeout_s=30", "--set", "plant_sim.lockstep.expect_nodes=[ghost]",
-              "--set", "plant_sim.lockstep.timeout_s=1.0"], timeout=120)
+              "--set", "plant_sim.lockstep.start_timeout_s=1.0"], timeout=120)
     assert r.returncode == 3, r.stderr
-    assert "sea_run: plant_sim exited with status 3: [plant_sim]: lockstep timeout: 1.0 s unchanged before sample " \
+    assert "sea_run: plant_sim exited with status 3: [plant_sim]: lockstep start timeout: 1.0 s unchanged before sample " \
            "0: waiting for node ghost not running" in r.stderr, r.stderr
 
 

@@ -68,13 +68,13 @@ def _graph(names: List[str], expect: Dict[str, Tuple[Set, Set]], timeout: float 
 @pytest.mark.parametrize("model,scenario,names", [
     ("osl_testbed", "config/run_osl_frequency_response.yaml", OSL),
     ("rfsea_linkage", "config/run_rfsea_mass_estimation.yaml", RFSEA)], ids=["osl", "rfsea"])
-def test_live_graph_matches_contract(tmp_path: Path, ros_domain: int, model: str, scenario: str, names: List[str]):
+def test_live_graph_matches_contract(tmp_path: Path, ros_domain: int, model: str, scenario: str, names: List[str]) -> None:
     from sea_control.contract import load_contract
 
     params = _resolved_params(scenario, tmp_path)
     # the plant waits for its graph before sample 0: keep it waiting (an unknown node is expected; since
-    # session 18 that wait ends after lockstep.timeout_s without change, so a long one)
-    keep = ["-p", "lockstep.expect_nodes:=[nobody]", "-p", "lockstep.timeout_s:=3600.0"]
+    # session 18 that wait ends after lockstep.start_timeout_s without change, so a long one)
+    keep = ["-p", "lockstep.expect_nodes:=[nobody]", "-p", "lockstep.start_timeout_s:=3600.0"]
     procs = {n: _start(n, ["--params-file", str(params)] + (keep if n == "plant_sim" else []))
              for n in names}
     c = load_contract()
@@ -130,7 +130,7 @@ BAD = [
 
 
 @pytest.mark.parametrize("name,args,reason", BAD, ids=[f"{b[0]}-{i}" for i, b in enumerate(BAD)])
-def test_bad_value_fails_with_reason(ros_domain: int, name: str, args: List[str], reason: str):
+def test_bad_value_fails_with_reason(ros_domain: int, name: str, args: List[str], reason: str) -> None:
     p = _start(name, args)
     out = p.communicate(timeout=30)[0]
     assert p.returncode == 2, out
@@ -150,7 +150,7 @@ HELP_ROWS = {
 
 
 @pytest.mark.parametrize("name", ["plant_sim", "gait_trajectory", "fsf_controller", "dob", "state_estimator", "impedance_controller"])
-def test_help_lists_the_parameters_and_starts_nothing(name: str):
+def test_help_lists_the_parameters_and_starts_nothing(name: str) -> None:
     """``<node> --help`` prints the usage and every parameter with default, units, range; exit 0, no node.
 
     Every parameter: each spec of the node's table (runner.offline_table of the node class, the table the
@@ -175,7 +175,7 @@ def test_help_lists_the_parameters_and_starts_nothing(name: str):
         assert re.search(pattern, r.stdout, re.M), (row, r.stdout)
 
 
-def test_help_says_which_model_its_table_is_for_and_how_to_see_the_other():
+def test_help_says_which_model_its_table_is_for_and_how_to_see_the_other() -> None:
     """plant_sim's (and dob's, gait_trajectory's) table depends on a read-only switch: ``--help`` printed
     the default model's alone, with nothing saying so (README walk-through, session 18). It says so now,
     and ``--help`` after ``--ros-args`` is help too (it was "bad ROS arguments")."""
@@ -193,7 +193,7 @@ def test_help_says_which_model_its_table_is_for_and_how_to_see_the_other():
 
 
 @pytest.mark.parametrize("name", ["plant_sim", "recorder"])
-def test_help_into_a_closed_pipe_is_not_an_error(name: str):
+def test_help_into_a_closed_pipe_is_not_an_error(name: str) -> None:
     """``<node> --help | head -3``: the reader may close the pipe before the text is written; that is
     exit 0 without a traceback (it was a BrokenPipeError). Deterministic: the read end is closed first."""
     r_fd, w_fd = os.pipe()
@@ -205,7 +205,7 @@ def test_help_into_a_closed_pipe_is_not_an_error(name: str):
     assert p.returncode == 0 and "Traceback" not in err and "BrokenPipe" not in err, err
 
 
-def test_bad_params_files(tmp_path: Path, ros_domain: int):
+def test_bad_params_files(tmp_path: Path, ros_domain: int) -> None:
     bad_yaml = tmp_path / "bad.yaml"
     bad_yaml.write_text("fsf_controller:\n  ros__parameters:\n    K_k: [1, 2\n")
     unknown = tmp_path / "unknown.yaml"
@@ -222,7 +222,7 @@ def test_bad_params_files(tmp_path: Path, ros_domain: int):
         assert p.returncode == 2 and r in out, (n, out)
 
 
-def test_lockstep_timeout_names_the_silent_node(tmp_path: Path, ros_domain: int):
+def test_lockstep_timeout_names_the_silent_node(tmp_path: Path, ros_domain: int) -> None:
     """fsf_controller is not started: the plant stops (status 3) naming it. (The run is told it has
     plant_sim, gait_trajectory and dob only: with fsf_controller and the recorder expected, gait_trajectory
     and dob would hold their outputs for those nodes' subscriptions and be the silent ones.)"""
@@ -242,7 +242,7 @@ def test_lockstep_timeout_names_the_silent_node(tmp_path: Path, ros_domain: int)
     assert "silent node fsf_controller (no /osl/voltage_desired for sample 0)" in out, out
 
 
-def test_plant_alone_names_every_missing_node(tmp_path: Path, ros_domain: int):
+def test_plant_alone_names_every_missing_node(tmp_path: Path, ros_domain: int) -> None:
     """plant_sim started alone (README: "alone it stops after lockstep.timeout_s ... naming the silent
     node"): the first node of the chain is the culprit, the others are named as not running, and the
     summary line is strict JSON (no NaN; no fresh fraction of a run that stepped no sample)."""
@@ -260,7 +260,7 @@ def test_plant_alone_names_every_missing_node(tmp_path: Path, ros_domain: int):
     assert summ["samples"] == 0 and summ["fresh_fraction"] is None, summ
 
 
-def test_diverging_simulation_ends_the_run_with_the_reason(ros_domain: int):
+def test_diverging_simulation_ends_the_run_with_the_reason(ros_domain: int) -> None:
     """An in-range parameter the RFSEA substep cannot carry: plant_sim stops (status 3) saying why."""
     p = _start("plant_sim", ["-p", "model:=rfsea_linkage", "-p", "mode:=realtime", "-p", "n_steps:=3000",
                              "-p", "nominal.B_m:=1.0", "-p", "theta_0:=0.3", "-p", "load.masses:=[5.0]",
@@ -271,7 +271,7 @@ def test_diverging_simulation_ends_the_run_with_the_reason(ros_domain: int):
 
 
 @pytest.mark.parametrize("action", ["zero_voltage", "damping"])
-def test_realtime_watchdog_without_controller(ros_domain: int, make_node: Callable[..., Any], action: str):
+def test_realtime_watchdog_without_controller(ros_domain: int, make_node: Callable[..., Any], action: str) -> None:
     """Real time, no controller: every step after the first is a watchdog step (``action``), run ends;
     the stale_input fault (k > 0 only: 199 of 200 steps) is logged naming the action.
 
@@ -358,7 +358,7 @@ def _probe(name: str, args: List[str], inputs: List[str], output: str, samples: 
     return seen, [m.header.stamp.nanosec for m in outs], out, proc.returncode
 
 
-def test_refused_sample_is_a_compute_error_not_a_crash(ros_domain: int):
+def test_refused_sample_is_a_compute_error_not_a_crash(ros_domain: int) -> None:
     """A finite measurement the linkage cannot close (theta_m far beyond the stroke): the state
     estimator counts a compute_error, publishes nothing for it, keeps its state, and computes the
     next sample it is given (here fed directly; in a lockstep graph the plant would wait for the
@@ -376,7 +376,7 @@ def test_refused_sample_is_a_compute_error_not_a_crash(ros_domain: int):
     assert "cannot close the linkage" in out
 
 
-def test_non_finite_input_is_a_fault_and_not_computed(ros_domain: int):
+def test_non_finite_input_is_a_fault_and_not_computed(ros_domain: int) -> None:
     """A NaN in the measurement: the dob does not compute that sample, counts the fault in /diagnostics."""
     meas = lambda phi_a: {"phi_a": phi_a, "phi_j": 0.0, "phi_a_dot": 0.0, "phi_j_dot": 0.0}  # noqa: E731
     samples = [(0, {"/osl/measurement": meas(float("nan")), "/osl/voltage_desired": {"V_des": 1.0}}),
@@ -388,7 +388,7 @@ def test_non_finite_input_is_a_fault_and_not_computed(ros_domain: int):
     assert "non_finite_input" in out
 
 
-def test_watchdog_commands():
+def test_watchdog_commands() -> None:
     """The watchdog's safe commands: OSL zero voltage, or damping V_a = -gain * phi_a_dot
     (the environment motor, the test rig, keeps its last command); RFSEA zero torque for both."""
     from sea_control.nodes.plants import OSLAdapter, RFSEAAdapter
@@ -403,7 +403,7 @@ def test_watchdog_commands():
 
 
 @pytest.mark.parametrize("estimator", ["lms", "nlms", "none"])
-def test_state_estimator_takes_each_estimator(ros_domain: int, make_node: Callable[..., Any], estimator: str):
+def test_state_estimator_takes_each_estimator(ros_domain: int, make_node: Callable[..., Any], estimator: str) -> None:
     """``state_estimator`` builds the mass estimator named by ``estimator``: LMSMassEstimator, plain
     for lms and normalised for nlms, FixedMass at ``impedance.m_ref`` for none (rls is the default of
     every graph test; the estimators' accuracy is in test_mass_estimation.py). Checked on the node

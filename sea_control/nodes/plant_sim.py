@@ -10,7 +10,7 @@ exactly those floats; k += 1. Before sample 0 it waits until the nodes of
 ``lockstep.expect_nodes`` exist, every per-sample topic of the model has its
 expected subscribers (the recorder's too) and publisher and its measurement
 publisher has matched its own (the other nodes hold their first outputs until
-theirs have; unchanged for ``lockstep.timeout_s``: exit 3, naming what is missing), then
+theirs have; unchanged for ``lockstep.start_timeout_s``: exit 3, naming what is missing), then
 ``lockstep.settle_s``. While command k is missing, y_k is
 re-sent every ``lockstep.resend_s`` (consumers republish their cached outputs for
 a repeated stamp: :mod:`sea_control.nodes.sampling`); after ``lockstep.timeout_s``
@@ -46,7 +46,7 @@ from sea_control.nodes.base import SeaNode, request_stop, wall
 from sea_control.nodes.runner import run_node
 from sea_control.nodes.cdr import stamp_of
 from sea_control.nodes.match_gate import SubscriberGate, missing_subscribers
-from sea_control.nodes.plants import ADAPTERS, finite, node_specs, _run_length_ok
+from sea_control.nodes.plants import ADAPTERS, NODE_CHECKS, finite, node_specs
 from sea_control.nodes.sampling import codec
 from sea_control.nodes.silent_node import StartWatch, silent_node, start_waits
 from sea_control.params import ParamError, ParamSpec, ParamTable
@@ -64,7 +64,7 @@ class PlantSim(SeaNode):
         self.model = str(self.declare_early(MODEL_SPEC))
         self.adapter_cls = ADAPTERS[self.model]
         t = self.adapter_cls.table()
-        return ParamTable("plant_sim", [MODEL_SPEC] + list(t.specs) + node_specs(), tuple(t.checks) + (_run_length_ok,))
+        return ParamTable("plant_sim", [MODEL_SPEC] + list(t.specs) + node_specs(), tuple(t.checks) + NODE_CHECKS)
 
     def configure(self, v: Dict[str, Any]) -> None:
         from rosgraph_msgs.msg import Clock
@@ -166,13 +166,13 @@ class PlantSim(SeaNode):
         # every per-sample topic of the model: its expected subscribers (the contract lists the recorder
         # on each) and its publisher seen, not only the plant's own topics (a recorder that had not yet
         # matched the estimator's topics once lost the first 0.55 s of a 2.2 s lockstep run); then the DDS
-        # matches of its own writer. Unchanged for lockstep.timeout_s: the run stops (exit 3), naming them
-        waits = self._start_waits()
+        # matches of its own writer. Unchanged for lockstep.start_timeout_s: the run stops (exit 3), naming them
+        waits, limit = self._start_waits(), float(self.values["lockstep.start_timeout_s"])
         if not waits and self._meas_gate.open(wall()):
             return True
-        self._resend_or_stop(wall(), self._start_watch.since(waits, wall()), lambda: f"{self.mode} timeout: {self.values['lockstep.timeout_s']} "
+        self._resend_or_stop(wall(), self._start_watch.since(waits, wall()), lambda: f"{self.mode} start timeout: {limit} "
                              f"s unchanged before sample 0: waiting for {'; '.join(waits) or 'DDS matches of ' + self.meas_topic.name}",
-                             resend=False)
+                             resend=False, timeout_s=limit)
         return False
 
     def _start_waits(self) -> List[str]:
@@ -238,11 +238,12 @@ class PlantSim(SeaNode):
         return silent_node(self.contract, self.model, self.NODE_NAME, self.k, sample_stamp_ns(self.k, self.T_s),
                            self.seen, self.cmd_topics, self.cmd, self.count_publishers)
 
-    def _resend_or_stop(self, now: float, waiting_since: float, reason: Callable[[], str], resend: bool = True) -> None:
-        """While a command of sample k is missing: re-send y_k (same stamp) every
-        ``lockstep.resend_s``; once it has been missing ``lockstep.timeout_s`` since
-        ``waiting_since``, stop the run (exit 3) with the error diagnostic ``reason()``."""
-        if now - waiting_since > float(self.values["lockstep.timeout_s"]):
+    def _resend_or_stop(self, now: float, waiting_since: float, reason: Callable[[], str], resend: bool = True,
+                        timeout_s: Optional[float] = None) -> None:
+        """While a command of sample k is missing: re-send y_k (same stamp) every ``lockstep.resend_s``; once it
+        has been missing ``timeout_s`` (default ``lockstep.timeout_s``) since ``waiting_since``, stop the run
+        (exit 3) with the error diagnostic ``reason()``."""
+        if now - waiting_since > (float(self.values["lockstep.timeout_s"]) if timeout_s is None else timeout_s):
             msg = reason()
             self.faults.raise_("stale_input", msg)
             self.get_logger().error(msg)

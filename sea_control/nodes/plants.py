@@ -119,7 +119,9 @@ def node_specs() -> List[ParamSpec]:
     return [
         S("n_steps", 0, f"run length in samples (0: until stopped; at most {MAX_RUN_S:g} s of samples)", "samples", 0,
           int(MAX_RUN_S / 1e-5), read_only=True),   # 1e-5 s: the least nominal.T_s of either plant table
-        S("lockstep.timeout_s", 5.0, "lockstep: stop the run if command k is missing this long (wall clock), or if what sample 0 waits for (nodes, endpoints) is unchanged this long; real time: the same for the commands of sample 0", "s", 0.01, 3600.0),
+        S("lockstep.timeout_s", 5.0, "lockstep: stop the run if command k is missing this long (wall clock); real time: the same for the commands of sample 0", "s", 0.01, 3600.0),
+        S("lockstep.start_timeout_s", 60.0, "before sample 0: stop the run (exit 3, naming them) if what it waits for (nodes, "
+          "endpoints) is unchanged this long (wall clock; nodes started by hand one by one need their time)", "s", 0.1, 86400.0),
         S("lockstep.resend_s", 0.25, "lockstep (and real-time priming of sample 0): re-send y_k (same stamp) after this long without command k", "s", 0.01, 60.0),
         S("lockstep.settle_s", 0.25, "lockstep: once every expected node and every per-sample endpoint is seen, hold this long "
           "before sample 0 (the other nodes' outputs wait for their own subscribers to match: SampleNode)", "s", 0.0, 60.0,
@@ -153,6 +155,10 @@ def _run_length_ok(v: Mapping[str, Any]) -> Optional[str]:
         return None
     return (f"n_steps = {n} samples is {n * T_s:g} s at nominal.T_s = {T_s:g} s: expected at most "
             f"{int(MAX_RUN_S / T_s)} ({MAX_RUN_S:g} s, as sea_run.duration_s)")
+
+
+#: plant_sim's own cross-parameter checks (besides the model's plant table's)
+NODE_CHECKS = (_run_length_ok,)
 
 
 def finite(d: Mapping[str, float]) -> List[str]:
