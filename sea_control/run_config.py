@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
-from typing import Any, Dict, List, Mapping, Optional, Tuple
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import yaml
 
@@ -206,29 +206,25 @@ def _check_node_section(name: str, vals: Mapping[str, Any]) -> None:
     recorder's :data:`~sea_control.nodes.recorder.TABLE`), as ``check_overrides`` and the node's
     resolve make them. ``use_sim_time`` and ``qos_overrides.*`` are rcl's; a node's
     ``FOREIGN_SPECS`` (another node's values in its section) are checked for type and range."""
+    from sea_control.nodes.cli_args import value_reason
+
     if name == "recorder":
         from sea_control.nodes.recorder import TABLE as table
-        foreign: Dict[str, ParamSpec] = {}
+        foreign: Sequence[ParamSpec] = ()
     else:
         from sea_control.nodes.runner import offline_table
 
         cls = _node_class(name)
-        table = offline_table(cls, vals)
-        foreign = {sp.name: sp for sp in cls.FOREIGN_SPECS if sp.name not in table}
+        table, foreign = offline_table(cls, vals), cls.FOREIGN_SPECS
     own: Dict[str, Any] = {}
     for k, v in vals.items():
         if k == "use_sim_time" or k.startswith("qos_overrides."):
             continue
-        if k in foreign:
-            try:
-                r = foreign[k].check_range(foreign[k].coerce(v), prefix=f"{name}.")
-            except ParamError as e:
-                r = f"{name}.{e}"
-        else:
-            r = table.validate_one(k, v)
-            own[k] = v
+        r = value_reason(name, table, k, v, foreign)
         if r:
             raise ParamError(r)
+        if k in table:
+            own[k] = v
     table.resolve(own)  # the table's cross-parameter checks
 
 

@@ -174,6 +174,18 @@ def test_replay_accepts_the_params_file_sea_run_wrote(bag: Path, tmp_path: Path)
     assert r.returncode == 0, r.stderr
     a, b = _signals(bag, "/rfsea/state_estimate"), _signals(out, "/rfsea/state_estimate")
     np.testing.assert_allclose(b["m_hat"], a["m_hat"], rtol=1e-9, atol=1e-12)
+    # a params.yaml written before session 18 holds state_estimator's mass_estimator.method: rls (removed, it
+    # was ignored): still a valid --config; another value is refused (it never chose the estimator)
+    import yaml
+
+    doc = yaml.safe_load(cfg.read_text())
+    for method, ok in (("rls", True), ("lms", False)):
+        doc["state_estimator"]["ros__parameters"]["mass_estimator.method"] = method
+        old = tmp_path / f"old_{method}.yaml"
+        old.write_text(yaml.safe_dump(doc))
+        r = _replay(str(bag), "--config", str(old), "--out", str(tmp_path / f"old_{method}"))
+        assert (r.returncode == 0) == ok and "Traceback" not in r.stderr, r.stderr
+        assert ok or "unknown parameter(s) mass_estimator.method" in r.stderr, r.stderr
 
 
 def test_bad_values_rejected_with_reason(bag: Path, tmp_path: Path) -> None:

@@ -37,7 +37,7 @@ from typing import Any, Dict, List, Mapping, Optional
 
 from sea_control.bagio import BagError, BagReader, BagWriter
 from sea_control.nodes.cdr import stamp_of
-from sea_control.params import ParamError, load_params_file, parse_set_args, writable_dir
+from sea_control.params import ParamError, did_you_mean, load_params_file, parse_set_args, writable_dir
 
 NODES = {"state_estimator": ("sea_control.nodes.state_estimator", "StateEstimatorNode"),
          "impedance_controller": ("sea_control.nodes.impedance_controller", "ImpedanceNode")}
@@ -66,10 +66,7 @@ class Headless:
         base = {k: v for k, v in recorded.items() if k in table}
         unknown = [k for k in overrides if k not in table]
         if unknown:
-            import difflib
-
-            near = difflib.get_close_matches(unknown[0], list(own.names()), n=1)
-            raise ParamError(f"{name}: unknown parameter(s) {', '.join(unknown)}" + (f" (did you mean {near[0]!r}?)" if near else "")
+            raise ParamError(f"{name}: unknown parameter(s) {', '.join(unknown)}" + did_you_mean(unknown[0], own.names())
                              + f": expected one of {name}'s table: {', '.join(own.names())}")
         # the live node's own settings (mode, executor, timing, watchdog): the replay has no clock or DDS, so a new
         # value would change nothing and yet be recorded as a change (the value the bag holds is harmless)
@@ -167,10 +164,7 @@ def replay(bag: str, out: str, nodes: List[str], config: Optional[str], sets: Ma
     known = (_known_sections() | set(P)) if doc else set()  # NODE_MODULES holds the replayed NODES too
     unknown = [s for s in doc if s not in ("**", "*") and s not in known]
     if unknown:
-        import difflib
-
-        near = difflib.get_close_matches(unknown[0], list(NODES) + sorted(P), n=1)
-        hint = f" (did you mean {near[0]!r}?)" if near else ""
+        hint = did_you_mean(unknown[0], list(NODES) + sorted(P))
         raise ParamError(f"--config {config}: section {unknown[0]!r} is not a sea_control node or experiment section{hint}: "
                          f"expected one of {', '.join(nodes)} (replayed) or /**; the bag's nodes: {', '.join(sorted(P))}")
     runners = []
@@ -185,6 +179,10 @@ def replay(bag: str, out: str, nodes: List[str], config: Optional[str], sets: Ma
         # ROS's own clock switch: sea_run writes it into every node section of its params.yaml; the
         # replay's time is the bag's sample index, so it has no meaning here and is not a table entry
         over.pop("use_sim_time", None)
+        # removed in session 18 (the graph ignored it: state_estimator.estimator chooses); a params.yaml written
+        # before then holds its default, which meant nothing either
+        if over.get("mass_estimator.method") == "rls":
+            del over["mass_estimator.method"]
         over.update(sets.get(n, {}))
         if P[n].get("mode") == "realtime" and not allow_realtime:
             raise BagError(f"the bag was recorded in real time ({n}.mode = realtime): the live {n} fed a lagged input "

@@ -36,9 +36,9 @@ import time
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 from sea_control.contract import Contract, load_contract
-from sea_control.nodes.cli_args import check_overrides, params_files, prefer_command_line, ros_args_overrides
+from sea_control.nodes.cli_args import check_overrides, params_files, prefer_command_line
 from sea_control.nodes.diag import Faults, LoopStats, to_status_values
-from sea_control.params import ParamError, ParamSpec, ParamTable
+from sea_control.params import ParamError, ParamSpec, ParamTable, did_you_mean
 
 from rclpy.node import Node
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult
@@ -232,12 +232,11 @@ class SeaNode(Node):
         hint = None if model is None else f" (the table of model {model!r}: is the params file for another model?)"
         try:
             # the section rcl applies is the node's name after remapping (-r __node:=dob2 reads dob2:)
-            check_overrides(self.get_name(), self.table, argv, skip=_COMMON, foreign=self.FOREIGN_SPECS, hint=hint)
-            files = params_files(argv)
-            ov = ros_args_overrides(argv, self.get_name()) if files else None
+            ov = check_overrides(self.get_name(), self.table, argv, skip=_COMMON, foreign=self.FOREIGN_SPECS, hint=hint)
         except ParamError as e:
             raise StartupError(str(e)) from None
-        if ov is not None and not ov["node"] and not ov["**"]:  # e.g. the wrong file: the table's defaults, said
+        files = params_files(argv)
+        if files and not ov["node"] and not ov["**"]:  # e.g. the wrong file: the table's defaults, said
             self.get_logger().warning(f"params file(s) {', '.join(map(str, files))} hold no section for node "
                                       f"{self.get_name()!r} (nor /**): it runs on its table's defaults and -p values")
 
@@ -278,11 +277,8 @@ class SeaNode(Node):
         return p
 
     def _undeclared_reason(self, name: str) -> str:
-        import difflib
-
-        near = difflib.get_close_matches(name, list(self.table.names()), n=1)
         return (f"{self.NODE_NAME}.{name} is not a parameter of {self.NODE_NAME}"
-                + (f" (did you mean {near[0]!r}?)" if near else "") + f": see {self.NODE_NAME} --help")
+                + did_you_mean(name, self.table.names()) + f": see {self.NODE_NAME} --help")
 
     def _static_reason(self, p: Parameter) -> Optional[str]:
         """Why the table's parameter ``p`` cannot take its new value whatever the others are, or None."""

@@ -109,8 +109,21 @@ def prefer_command_line(node: Any, argv: Sequence[str]) -> None:
             continue
 
 
+def value_reason(name: str, table: ParamTable, k: str, v: Any, foreign: Sequence[ParamSpec] = ()) -> Optional[str]:
+    """Why node ``name`` would refuse value ``v`` for ``k`` at start, or None: ``table``'s reason (unknown name,
+    type, range), or for a name of ``foreign`` (:attr:`SeaNode.FOREIGN_SPECS`, another node's value in this
+    node's section) that ``table`` lacks, that spec's type and range."""
+    spec = next((s for s in foreign if s.name == k), None) if k not in table else None
+    if spec is None:
+        return table.validate_one(k, v)
+    try:
+        return spec.check_range(spec.coerce(v), prefix=f"{name}.")
+    except ParamError as e:
+        return f"{name}.{e}"
+
+
 def check_overrides(name: str, table: ParamTable, argv: Sequence[str], skip: Collection[str] = ("use_sim_time",),
-                    foreign: Sequence[ParamSpec] = (), hint: Optional[str] = None) -> None:
+                    foreign: Sequence[ParamSpec] = (), hint: Optional[str] = None) -> Dict[str, Dict[str, Any]]:
     """Validate the params-file section of node ``name`` and its ``-p`` values against ``table``.
 
     Names in ``skip`` and ``qos_overrides.*`` are not checked. ``foreign``: specs of
@@ -118,23 +131,18 @@ def check_overrides(name: str, table: ParamTable, argv: Sequence[str], skip: Col
     range when ``table`` lacks them. ``hint``: appended to the reason for a params-file
     name ``table`` does not have. The ``/**`` section's values are checked where ``table`` has
     the name (a shared file may hold other nodes' parameters there).
-    Raises ParamError with the table's reason (unknown name, type, range) and where it came from.
+    Raises ParamError with the table's reason (unknown name, type, range) and where it came from;
+    returns the :func:`ros_args_overrides` it checked.
     """
     ov = ros_args_overrides(argv, name)
-    others = {s.name: s for s in foreign if s.name not in table}
     shared = {k: v for k, v in ov["**"].items() if k in table and k not in ov["node"]}
     for src, vals in (("params file /**", shared), ("params file", ov["node"]), ("-p", ov["-p"])):
         for k, v in vals.items():
             if k in skip or k.startswith("qos_overrides."):
                 continue
-            if k in others:
-                try:
-                    r = others[k].check_range(others[k].coerce(v), prefix=f"{name}.")
-                except ParamError as e:
-                    r = f"{name}.{e}"
-            else:
-                r = table.validate_one(k, v)
-                if r and hint is not None and k not in table and src == "params file":
-                    r += hint
+            r = value_reason(name, table, k, v, foreign)
+            if r and hint is not None and k not in table and src == "params file" and not any(s.name == k for s in foreign):
+                r += hint
             if r:
                 raise ParamError(f"{src}: {r}")
+    return ov
