@@ -42,32 +42,32 @@ def _refused(p: subprocess.CompletedProcess, *words: str, status: int = 2) -> No
     ("sea_control.nodes.dob", ["--help", "--ros-args", "-p", "f_q_hz:=[1,2"]),
     ("sea_control.nodes.recorder", ["--ros-args", "-p", "output:=[1,2"]),
 ], ids=["dob", "dob-help", "recorder"])
-def test_malformed_yaml_in_p_is_one_line(ros_domain: int, module: str, args: List[str]):
+def test_malformed_yaml_in_p_is_one_line(ros_domain: int, module: str, args: List[str]) -> None:
     p = _run(module, args)
     _refused(p, "-p '", ":=[1,2'", "is not valid YAML", "expected ',' or ']'", "expected name:=<YAML value>")
 
 
 # A2: an integer too large for a float was an OverflowError traceback in ParamSpec.coerce
-def test_int_too_large_for_float_is_out_of_range(tmp_path: Path):
+def test_int_too_large_for_float_is_out_of_range(tmp_path: Path) -> None:
     p = _run("sea_control.experiments.cli", ["osl_frequency_response", "--set", f"dob.f_q_hz={HUGE_INT}",
                                              "--out", str(tmp_path / "out")])
     _refused(p, "dob.f_q_hz = 1000", "is out of range: expected", "f_q_hz <=", "Hz")
     assert not (tmp_path / "out").exists()
 
 
-def test_int_too_large_for_float_in_p_is_out_of_range(ros_domain: int):
+def test_int_too_large_for_float_in_p_is_out_of_range(ros_domain: int) -> None:
     p = _run("sea_control.nodes.dob", ["--ros-args", "-p", f"f_q_hz:={HUGE_INT}"])
     _refused(p, "-p: dob.f_q_hz = 1000", "is out of range: expected")
 
 
 # A3: an --out component longer than NAME_MAX was OSError 'File name too long' from Path.exists()
-def test_out_name_too_long_is_one_line(tmp_path: Path):
+def test_out_name_too_long_is_one_line(tmp_path: Path) -> None:
     p = _run("sea_control.experiments.cli", ["rfsea_force_step", "--out", str(tmp_path / ("a" * 300))])
     _refused(p, "--out ", "cannot be used: File name too long")
 
 
 # A4: DIR/summary.json a directory was IsADirectoryError after the run; now refused before it
-def test_summary_path_a_directory_is_refused_before_the_run(tmp_path: Path):
+def test_summary_path_a_directory_is_refused_before_the_run(tmp_path: Path) -> None:
     (tmp_path / "summary.json").mkdir()
     p = _run("sea_control.experiments.cli", ["rfsea_force_step", "--out", str(tmp_path)])
     _refused(p, f"--out {tmp_path}", "summary.json is a directory: expected a file name")
@@ -92,13 +92,13 @@ def test_summary_write_failure_is_one_line(tmp_path: Path, monkeypatch: pytest.M
     ("sea_control.experiments.osl_calibrate", ["--d", "2", "--maxiter", "1"]),
     ("sea_sim.osl_hysteresis_fit", ["bound"]),
 ], ids=["osl_calibrate", "osl_hysteresis_fit"])
-def test_fit_out_a_directory_is_refused_before_the_fit(tmp_path: Path, module: str, args: List[str]):
+def test_fit_out_a_directory_is_refused_before_the_fit(tmp_path: Path, module: str, args: List[str]) -> None:
     p = _run(module, [*args, "--out", str(tmp_path)])
     _refused(p, f"--out {tmp_path}: is a directory: expected a file name")
     assert p.stdout == "", "the fit ran before --out was checked"
 
 
-def test_fit_write_failure_is_one_line(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture):
+def test_fit_write_failure_is_one_line(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture) -> None:
     """The final write of both fit tools failing (injected): one line, status 2, the result printed."""
     from sea_control.experiments import osl_calibrate
     from sea_sim import osl_hysteresis_fit
@@ -117,7 +117,7 @@ def test_fit_write_failure_is_one_line(tmp_path: Path, monkeypatch: pytest.Monke
 
 
 # sea_experiment NAME | head: the reader closed the pipe early; it was a BrokenPipeError traceback
-def test_closed_stdout_pipe_exits_quietly(tmp_path: Path):
+def test_closed_stdout_pipe_exits_quietly(tmp_path: Path) -> None:
     out = tmp_path / "out"
     p = subprocess.Popen([PY, "-m", "sea_control.experiments.cli", "rfsea_force_step", "--out", str(out)], cwd=REPO,
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -135,28 +135,28 @@ def test_closed_stdout_pipe_exits_quietly(tmp_path: Path):
     ("experiment.zetas=[]", "zetas is empty: expected at least one damping ratio"),
     ("experiment.f_q_grid_hz=[]", "f_q_grid_hz is empty: expected at least one DOB cutoff"),
 ])
-def test_empty_walking_limit_grid_is_refused(tmp_path: Path, setting: str, words: str):
+def test_empty_walking_limit_grid_is_refused(tmp_path: Path, setting: str, words: str) -> None:
     p = _run("sea_control.experiments.cli", ["osl_dob_walking_limit", "--set", setting, "--out", str(tmp_path / "o")])
     _refused(p, words)
     assert not (tmp_path / "o").exists()
 
 
 # B9: a very long value was echoed in full (a 100 kB error line)
-def test_long_value_is_cut_in_the_message(tmp_path: Path):
+def test_long_value_is_cut_in_the_message(tmp_path: Path) -> None:
     p = _run("sea_control.experiments.cli", ["osl_frequency_response", "--set", "dob.f_q_hz=" + "x" * 100_000,
                                              "--out", str(tmp_path / "o")])
     _refused(p, "dob.f_q_hz = 'xxx", "...", "has the wrong type: expected a number")
     assert len(p.stderr) < 400, len(p.stderr)
 
 
-def test_long_p_value_is_cut_in_the_message(ros_domain: int):
+def test_long_p_value_is_cut_in_the_message(ros_domain: int) -> None:
     p = _run("sea_control.nodes.dob", ["--ros-args", "-p", "model:=" + "x" * 100_000])
     _refused(p, "dob.model = 'xxx", "...", "is not allowed: expected one of")
     assert len(p.stderr) < 600, len(p.stderr)
 
 
 # (found with A4) osl_calibrate --d 4 6: latency 6 was refused only after the whole fit at d = 4
-def test_calibrate_unstable_latency_is_refused_before_any_fit(tmp_path: Path):
+def test_calibrate_unstable_latency_is_refused_before_any_fit(tmp_path: Path) -> None:
     p = _run("sea_control.experiments.osl_calibrate", ["--d", "4", "6", "--out", str(tmp_path / "c.json")], timeout=300)
     _refused(p, "sampled FSF loop unstable with latency_samples = 6")
     assert p.stdout == "", "a fit ran before the latencies were checked"
@@ -164,13 +164,13 @@ def test_calibrate_unstable_latency_is_refused_before_any_fit(tmp_path: Path):
 
 # B12, B13: an empty --out / --scenario meant the default, silently; an empty params file was "expected a mapping"
 @pytest.mark.parametrize("opt", ["--out", "--scenario"])
-def test_an_empty_path_is_refused(opt: str):
+def test_an_empty_path_is_refused(opt: str) -> None:
     p = _run("sea_control.experiments.cli", ["rfsea_force_step", opt, ""])
     assert p.returncode == 2 and "Traceback" not in p.stderr, p.stderr[-2000:]
     assert f"error: {opt} is empty: expected a path (or leave {opt} out for the default)" in p.stderr, p.stderr
 
 
-def test_an_empty_params_file_is_said_to_be_empty(tmp_path: Path):
+def test_an_empty_params_file_is_said_to_be_empty(tmp_path: Path) -> None:
     f = tmp_path / "empty.yaml"
     f.write_text("# nothing here\n")
     p = _run("sea_control.experiments.cli", ["rfsea_force_step", "--scenario", str(f), "--out", str(tmp_path / "o")])
@@ -178,7 +178,7 @@ def test_an_empty_params_file_is_said_to_be_empty(tmp_path: Path):
 
 
 # B10: YAML 1.1 read "--set dob.variant=no" as False; the reason said only "False has the wrong type"
-def test_a_yaml_bool_for_a_string_says_to_quote_it(tmp_path: Path):
+def test_a_yaml_bool_for_a_string_says_to_quote_it(tmp_path: Path) -> None:
     p = _run("sea_control.experiments.cli", ["osl_frequency_response", "--set", "dob.variant=no", "--out", str(tmp_path)])
     _refused(p, "dob.variant = False has the wrong type: expected a string", "quote it, 'no'")
     p = _run("sea_control.experiments.cli", ["osl_frequency_response", "--set", "dob.variant='no'", "--out", str(tmp_path)])

@@ -7,6 +7,7 @@ full run (all loads, three initial masses) is in docs/readme/rfsea_mass_impedanc
 """
 import json
 import math
+from pathlib import Path
 
 import pytest
 
@@ -21,7 +22,7 @@ def summary():
     return run_experiment("rfsea_mass_estimation", SHORT, seed=0)
 
 
-def test_summary_layout(summary):
+def test_summary_layout(summary) -> None:
     m = summary["metrics"]
     for est in ("rls", "lms"):
         for key in ("err_pct_1p5s", "err_pct_2p0s"):
@@ -34,7 +35,7 @@ def test_summary_layout(summary):
     json.dumps(summary, allow_nan=False)          # strict JSON
 
 
-def test_rls_targets(summary):
+def test_rls_targets(summary) -> None:
     """Issue targets (< 5 % initial, < 1 % window error), LMS far behind, and the torque-chain scale.
 
     The calibration absorbs any proportional torque-chain error, so ``rls_err_pct < 1`` alone cannot
@@ -57,7 +58,7 @@ def test_rls_targets(summary):
     assert all(1.0 < e < 1.8 for e in raw_pct), (raw_pct, cal)                       # uncalibrated: misses 1 %
 
 
-def test_lowest_point_invariant_with_estimation_not_without(summary):
+def test_lowest_point_invariant_with_estimation_not_without(summary) -> None:
     """Fig. 10: with the RLS in the loop the lowest point and the impedance output do not depend on the
     load; without estimation (m_hat = m_ref = 0) the impedance output at the lowest point is the load
     torque over K_d (derived from (13), (18), (32)): m (g r cos(dip) + r^2 A w^2 / 2) / K_d, the
@@ -92,7 +93,7 @@ def _quick(**over) -> dict:
     return {"experiment": {**QUICK, **over.pop("experiment", {})}, **over}
 
 
-def test_cli_writes_summary_and_rejects_bad_set(tmp_path, capsys):
+def test_cli_writes_summary_and_rejects_bad_set(tmp_path, capsys) -> None:
     quick = [a for k, v in QUICK.items() for a in ("--set", f"experiment.{k}={json.dumps(v)}")]
     assert cli.main(["rfsea_mass_estimation", *quick, "--out", str(tmp_path)]) == 0
     s = json.loads((tmp_path / "summary.json").read_text())
@@ -112,7 +113,7 @@ def test_cli_writes_summary_and_rejects_bad_set(tmp_path, capsys):
     assert not (tmp_path / "bad" / "summary.json").exists()
 
 
-def test_gate_torque_threshold_is_applied():
+def test_gate_torque_threshold_is_applied() -> None:
     """gating.tau_min reaches the experiment's gate: above every load torque of the run no sample
     is used, so there is no window estimate (it was accepted and ignored)."""
     on = run_experiment("rfsea_mass_estimation", _quick(), seed=0)["metrics"]
@@ -121,7 +122,7 @@ def test_gate_torque_threshold_is_applied():
     assert off["increasing"]["rls"]["mean_pct"] is None, off["increasing"]["rls"]
 
 
-def test_initial_errors_of_a_shorter_run_are_not_read_at_its_end():
+def test_initial_errors_of_a_shorter_run_are_not_read_at_its_end() -> None:
     """With a 1-s initial move the estimate at 1.5 s and 2.0 s does not exist: '-' (None), not the
     value at 1 s printed beside the paper's 1.5 s / 2.0 s figures."""
     m = run_experiment("rfsea_mass_estimation", _quick(experiment={"initial_move_s": 1.0}), seed=0)["metrics"]["initial"]
@@ -130,7 +131,7 @@ def test_initial_errors_of_a_shorter_run_are_not_read_at_its_end():
         assert m[k]["err_pct_end"] is not None, m[k]
 
 
-def test_a_load_the_actuator_cannot_hold_is_a_one_line_error(tmp_path, capsys):
+def test_a_load_the_actuator_cannot_hold_is_a_one_line_error(tmp_path, capsys) -> None:
     """50 kg is within the load range but beyond the 897 N force limit: the arm drops into its end stop
     and the run stops with the reason (was a ValueError traceback, exit 1)."""
     heavy = [a for k, v in {**QUICK, "loads_increasing": [50.0], "loads_decreasing": [50.0], "initial_masses": [50.0]}.items()
@@ -141,7 +142,7 @@ def test_a_load_the_actuator_cannot_hold_is_a_one_line_error(tmp_path, capsys):
     assert len(err.strip().splitlines()) == 1 and not (tmp_path / "o" / "summary.json").exists(), err
 
 
-def test_scenario_docstring_examples():
+def test_scenario_docstring_examples() -> None:
     import doctest
 
     from sea_control.experiments import rfsea_scenario
@@ -150,7 +151,7 @@ def test_scenario_docstring_examples():
 
 
 @pytest.mark.parametrize("inertia_acc", ["desired", "measured"])
-def test_impedance_loop_stable_when_estimate_overshoots(inertia_acc: str):
+def test_impedance_loop_stable_when_estimate_overshoots(inertia_acc: str) -> None:
     """A 7.5 kg estimate on a 2.5 kg load for a whole run (worse than the first samples after a
     decrease) on the true plant: the loop stays bounded, Delta theta stays near (m_hat - m) g r cos / K_d,
     with the inertia of Delta m taken on the desired acceleration (the default) and on the measured one
@@ -204,7 +205,7 @@ def test_impedance_loop_stable_when_estimate_overshoots(inertia_acc: str):
     assert dth.max() < 0.05 and dth.min() == pytest.approx(-peak, rel=0.06), (dth.min(), dth.max(), peak)
 
 
-def test_first_dip_after_load_change_bumpless(summary):
+def test_first_dip_after_load_change_bumpless(summary) -> None:
     """The first dip after each load change (estimate still stale at its start): with the bumpless
     feedforward transfer of ArmPID measured -0.7 deg (increases) and +1.3 deg (decreases) in the full
     run; without it -3.5 deg and up to +10 deg. Bound 2.0 deg = measured plus margin."""
@@ -214,13 +215,12 @@ def test_first_dip_after_load_change_bumpless(summary):
         assert max(abs(d) for d in first) < 2.0, (run, first)
 
 
-def test_graph_refuses_a_mass_estimator_method(tmp_path):
+def test_graph_refuses_a_mass_estimator_method(tmp_path: Path) -> None:
     """The graph's estimator is ``state_estimator.estimator``. Until session 18 the tables also held
     ``mass_estimator.method``, which sea_run accepted and the state_estimator ignored: a run with
     ``method=lms`` ran RLS. It is refused now, and ``estimator`` is what the reason offers."""
     import subprocess
     import sys
-    from pathlib import Path
 
     repo = Path(__file__).resolve().parents[1]
     base = [sys.executable, "-m", "sea_control.bringup", "config/run_rfsea_mass_estimation.yaml", "--write-params"]
