@@ -27,7 +27,8 @@ import yaml
 
 from sea_control.param_errors import REPR_MAX, ParamError, did_you_mean, short_repr
 # params files, --set arguments and output paths: re-exported, callers import them from here
-from sea_control.params_files import flatten, load_params_file, parse_set_args, writable_dir, writable_file, yaml_problem
+from sea_control.params_files import (flatten, load_params_file, parse_set_args, writable_dir, writable_file, write_file,
+                                      yaml_problem)
 
 Scalar = Union[bool, int, float, str]
 Value = Union[Scalar, List[float], List[int], List[str]]
@@ -293,4 +294,4 @@ def dataclass_from(cls: Any, values: Mapping[str, Any], prefix: str = "nominal."
 
 
 __all__ = ["ParamError", "ParamSpec", "ParamTable", "CrossCheck", "REPR_MAX", "short_repr", "did_you_mean", "read_only", "dataclass_from",
-           "flatten", "load_params_file", "parse_set_args", "writable_dir", "writable_file", "yaml_problem"]
+           "flatten", "load_params_file", "parse_set_args", "writable_dir", "writable_file", "write_file", "yaml_problem"]

@@ -133,6 +133,21 @@ def writable_dir(path: Union[str, Path]) -> Optional[str]:
     return None
 
 
+def write_file(path: Union[str, Path], text: str) -> Optional[str]:
+    """Write ``text`` to file ``path``, its directory created; why that failed (the OS's reason: a full
+    disk, a path changed since :func:`writable_file` checked it), or None.
+
+    >>> write_file("/proc/no/such/file.json", "{}")
+    'No such file or directory'
+    """
+    try:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        Path(path).write_text(text)
+    except OSError as e:
+        return e.strerror or str(e)
+    return None
+
+
 def writable_file(path: Union[str, Path]) -> Optional[str]:
     """Why output file ``path`` could not be written, or None if it can (checked before a long computation).
 

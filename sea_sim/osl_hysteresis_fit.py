@@ -42,7 +42,6 @@ import itertools
 import json
 import math
 import sys
-from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional, Sequence
 
 import numpy as np
@@ -231,11 +230,11 @@ def _run(a: argparse.Namespace) -> int:
         print(json.dumps({k: res[k] for k in ("plant", "cost", "limits", "n_evaluations")}, indent=2, default=float))
         print(" ".join(f"{x:5.1f}" for x in cells(res)))
     if a.out:
-        try:
-            Path(a.out).parent.mkdir(parents=True, exist_ok=True)
-            Path(a.out).write_text(json.dumps(res, indent=2, default=float))
-        except OSError as e:   # the path changed meanwhile, or the disk is full
-            print(f"osl_hysteresis_fit: error: cannot write --out {a.out}: {e.strerror or e} "
+        from sea_control.params import write_file
+
+        err = write_file(a.out, json.dumps(res, indent=2, default=float))
+        if err:   # the path changed meanwhile, or the disk is full
+            print(f"osl_hysteresis_fit: error: cannot write --out {a.out}: {err} "
                   "(the result is printed above)", file=sys.stderr)
             return 2
     return 0

@@ -29,7 +29,7 @@ from types import ModuleType
 from typing import Any, Dict, List, Mapping, Optional
 
 from sea_control.console import print_text
-from sea_control.params import ParamError, ParamTable, load_params_file, parse_set_args, writable_dir, writable_file
+from sea_control.params import ParamError, ParamTable, load_params_file, parse_set_args, writable_dir, writable_file, write_file
 from sea_control.share import config_path
 
 EXPERIMENTS = (
@@ -148,11 +148,9 @@ def main(argv: Optional[List[str]] = None) -> int:
     except KeyboardInterrupt:
         print(f"sea_experiment: interrupted: no summary written to {out}", file=sys.stderr)
         return 130
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "summary.json").write_text(json.dumps(summary, indent=2, sort_keys=False, default=float))
-    except OSError as e:  # checked before the run, but the directory can change (or the disk fill) meanwhile
-        print(f"sea_experiment: error: cannot write the summary {out / 'summary.json'}: {e.strerror or e}: "
+    err = write_file(out / "summary.json", json.dumps(summary, indent=2, sort_keys=False, default=float))
+    if err:  # checked before the run, but the directory can change (or the disk fill) meanwhile
+        print(f"sea_experiment: error: cannot write the summary {out / 'summary.json'}: {err}: "
               "expected a writable file (the results are lost)", file=sys.stderr)
         return 2
     print_text(mod.format_table(summary) + f"\n\nsummary: {out / 'summary.json'}")  # | head: quiet, status 0

@@ -37,7 +37,6 @@ import argparse
 import json
 import math
 import sys
-from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional, Sequence
 
 import numpy as np
@@ -109,9 +108,11 @@ def cost(ev: Mapping[str, Any], w_limits: float = 1.0, form: str = "admittance")
 
 
 def fit_latency(d: int, x0: Sequence[float] = (3.5, 0.5, 2e-3), maxiter: int = 40, w_limits: float = 1.0,
-                form: str = "admittance") -> Dict[str, Any]:
-    """Nelder-Mead over log(F_c), log(F_s - F_c), log(b_g) at fixed latency d, cells read in ``form``."""
-    lim = paper_limits(d, {"friction.viscous_nms": float(x0[2])})   # at x0's b_g (not on Coulomb/stiction)
+                form: str = "admittance", lim: Optional[Dict[str, float]] = None) -> Dict[str, Any]:
+    """Nelder-Mead over log(F_c), log(F_s - F_c), log(b_g) at fixed latency d, cells read in ``form``;
+    ``lim``: :func:`paper_limits` at x0's b_g, if the caller has them."""
+    if lim is None:
+        lim = paper_limits(d, {"friction.viscous_nms": float(x0[2])})   # at x0's b_g (not on Coulomb/stiction)
     cache: Dict[tuple, float] = {}
 
     def f(z: np.ndarray) -> float:
@@ -169,7 +170,7 @@ def main(argv: Optional[List[str]] = None) -> int:
                     help="read the Table III cells on theta_j/tau_s (the paper's) or on tau_s/theta_j")
     ap.add_argument("--out", default="runs/calibration.json")
     args = ap.parse_args(argv)
-    from sea_control.params import ParamError, writable_file
+    from sea_control.params import ParamError, writable_file, write_file
 
     err = writable_file(args.out)   # checked before the fit (minutes of it), so that no result is lost
     if err:
@@ -181,10 +182,11 @@ def main(argv: Optional[List[str]] = None) -> int:
         return 2
     results = []
     try:
-        for d in args.d:   # a latency the FSF loop cannot run at is refused before any fit (the limits at x0's
-            paper_limits(d, {"friction.viscous_nms": float(args.x0[2])})   # b_g are the fit's first step: ~1 s)
+        # a latency the FSF loop cannot run at is refused before any fit; the limits at x0's b_g are the fit's
+        # first step (~1 s each), computed here once
+        lims = {d: paper_limits(d, {"friction.viscous_nms": float(args.x0[2])}) for d in args.d}
         for d in args.d:
-            best = fit_latency(d, x0=args.x0, maxiter=args.maxiter, w_limits=args.w_limits, form=args.form)
+            best = fit_latency(d, x0=args.x0, maxiter=args.maxiter, w_limits=args.w_limits, form=args.form, lim=lims[d])
             results.append(best)
             print("\n".join(fit_report(best)), flush=True)
     except ParamError as e:
@@ -192,11 +194,9 @@ def main(argv: Optional[List[str]] = None) -> int:
         return 2
     winner = min(results, key=lambda r: r["cost"])
     print("\nbest:\n" + "\n".join(fit_report(winner)))
-    try:
-        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.out).write_text(json.dumps({"best": winner, "per_latency": results}, indent=2, default=float))
-    except OSError as e:   # the path changed during the fit, or the disk is full
-        print(f"osl_calibrate: error: cannot write --out {args.out}: {e.strerror or e} "
+    err = write_file(args.out, json.dumps({"best": winner, "per_latency": results}, indent=2, default=float))
+    if err:   # the path changed during the fit, or the disk is full
+        print(f"osl_calibrate: error: cannot write --out {args.out}: {err} "
               "(the result is the 'best' printed above)", file=sys.stderr)
         return 2
     return 0
