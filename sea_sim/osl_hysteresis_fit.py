@@ -41,14 +41,17 @@ import argparse
 import itertools
 import json
 import math
+import os
 import sys
-from typing import Any, Dict, List, Mapping, Optional, Sequence
+from dataclasses import replace
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
 from sea_control.experiments import osl_frequency_response as fr
 from sea_control.experiments.cli import resolve_params
 from sea_control.experiments.osl_loop import OSLLoop
+from sea_control.params import ParamError
 
 #: Motor-side friction at plausible values for an ActPack-class motor (motor frame, N m, N m s/rad).
 PLAUSIBLE_MOTOR_FRICTION: Dict[str, float] = {
@@ -92,12 +95,16 @@ def dc_bound(d: int = 4) -> Dict[str, float]:
 
 def evaluate(plant: Mapping[str, Any], experiment: Optional[Mapping[str, Any]] = None, d: int = 4,
              limits: bool = False, seed: int = 0) -> Dict[str, Any]:
-    """DOB-off Table III cells (and optionally the paper-DOB stability limits) for plant overrides."""
+    """DOB-off Table III cells (and optionally the paper-DOB stability limits) for plant overrides.
+
+    Returns ``{"plant_sim": the plant values set (params-table names), "dob_off": the cells,
+    "dob_max_stable_cutoff_hz": {"paper": {zeta: Hz}}}`` (the last with ``limits``)."""
     cfgs = fr.configurations(params_for(plant, experiment, d))
     off = fr.frequency_response(cfgs["dob_off"], seed=seed, check=False)
-    out: Dict[str, Any] = {"plant": dict(plant), "d": d, "dob_off": off}
-    if limits:
-        out["limits"] = fr.stability_limits(cfgs)["paper"]
+    # the plant values of the run, as the params tables name them (plant_sim.<param>; was "plant" + "d")
+    out: Dict[str, Any] = {"plant_sim": {"latency_samples": d, **PLAUSIBLE_MOTOR_FRICTION, **plant}, "dob_off": off}
+    if limits:   # sea_experiment's key for the same numbers (was "limits")
+        out["dob_max_stable_cutoff_hz"] = {"paper": fr.stability_limits(cfgs)["paper"]}
     return out
 
 
@@ -154,15 +161,21 @@ def scan(K_g: Sequence[float], F_b: Sequence[float], backlash: Sequence[float] =
          experiment: Optional[Mapping[str, Any]] = None, alpha: float = 1.0) -> List[Dict[str, Any]]:
     """Evaluate the grid (plus the stage-off reference first); prints one line each."""
     rows = []
-    grid = [({}, "stage off")] + [(stage(k, f, alpha=alpha, backlash=b), f"K_g={k:g} F_b={f:g} b={b:g}")
+    grid = [({}, "stage off")] + [(stage(k, f, alpha=alpha, backlash=b), stage_label(k, f, b))
                                   for k, f, b in itertools.product(K_g, F_b, backlash)]
+    width = max(len(name) for _, name in grid)
     for pl, name in grid:
         ev = evaluate(pl, experiment)
         ev["cost"] = cost(ev)
         rows.append(ev)
         c = cells(ev) if not ev["dob_off"].get("diverged") else [float("nan")] * 9
-        print(f"{name:28s} cost={ev['cost']:.3f} | " + " ".join(f"{x:5.1f}" for x in c), flush=True)
+        print(f"{name:{width}s} cost={ev['cost']:.3f} | " + " ".join(f"{x:5.1f}" for x in c), flush=True)
     return rows
+
+
+def stage_label(K_g: float, F_b: float, backlash: float) -> str:
+    """A grid point as the options that give it: ``--K-g 3000 --F-b 3 --backlash 0`` (was ``K_g=3000 F_b=3 b=0``)."""
+    return f"--K-g {K_g:g} --F-b {F_b:g} --backlash {backlash:g}"
 
 
 def fit(x0: Sequence[float] = (2000.0, 5.0), maxiter: int = 20,
@@ -187,22 +200,107 @@ def fit(x0: Sequence[float] = (2000.0, 5.0), maxiter: int = 20,
     return best
 
 
-def main(argv: Optional[List[str]] = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("mode", choices=("bound", "scan", "fit", "view"))
-    ap.add_argument("--per-decade", type=int, default=FIT_EXPERIMENT["per_decade"])
-    ap.add_argument("--K-g", type=float, nargs="+", default=[191.0, 1000.0, 3000.0, 10000.0])
-    ap.add_argument("--F-b", type=float, nargs="+", default=[1.0, 5.0, 20.0])
-    ap.add_argument("--backlash", type=float, nargs="+", default=[0.0])
-    ap.add_argument("--alpha", type=float, default=1.0, help="slip_fraction of the stage")
-    ap.add_argument("--maxiter", type=int, default=20)
-    ap.add_argument("--out", default=None)
-    a = ap.parse_args(argv)
-    from sea_control.params import ParamError, writable_file
+#: The options that set a parameter of the params tables (option -> section, parameter): a refused
+#: value is named by the option the user typed and the ``section.param`` key it sets.
+OPTION_KEYS: Dict[str, Tuple[str, str]] = {
+    "--K-g": ("plant_sim", "transmission.stiffness_nm_rad"),
+    "--F-b": ("plant_sim", "transmission.breakaway_nm"),
+    "--backlash": ("plant_sim", "transmission.backlash_rad"),
+    "--alpha": ("plant_sim", "transmission.slip_fraction"),
+    "--per-decade": ("experiment", "per_decade"),
+}
+#: The modes each option acts in (given with another mode it would be ignored, silently) and its default.
+OPTION_MODES: Dict[str, Tuple[Tuple[str, ...], Any]] = {
+    "--K-g": (("scan", "view"), [191.0, 1000.0, 3000.0, 10000.0]),
+    "--F-b": (("scan", "view"), [1.0, 5.0, 20.0]),
+    "--backlash": (("scan", "view"), [0.0]),
+    "--alpha": (("scan", "view"), 1.0),
+    "--per-decade": (("scan", "fit"), FIT_EXPERIMENT["per_decade"]),
+    "--maxiter": (("fit",), 20),
+}
+#: The header of the nine DOB-off cells (scan rows, fit's last line).
+CELLS_HEADER = "cells: mag 0.5 [0.5,5] (0.5,50] | phase ... | combined ...; paper: " + " ".join(
+    f"{x:5.1f}" for x in [fr.PAPER["dob_off"][b][m] for m in fr.METRICS for b in fr.BANDS])
 
-    err = None if a.out is None else writable_file(a.out)   # checked before the scan or fit, so no result is lost
+
+def _dest(opt: str) -> str:
+    return opt.lstrip("-").replace("-", "_")
+
+
+def option_reason(opt: str, value: Any) -> Optional[str]:
+    """Why ``value`` of option ``opt`` (one of :data:`OPTION_KEYS`) is refused by its parameter's table, or None.
+
+    >>> option_reason("--K-g", 0.0)
+    '--K-g 0: plant_sim.transmission.stiffness_nm_rad = 0.0 is out of range: expected 1 <= --K-g <= 1e+07 N m/rad'
+    >>> option_reason("--F-b", 3.0) is None
+    True
+    """
+    section, key = OPTION_KEYS[opt]
+    spec = fr.tables()[section][key]
+    r = fr.tables()[section].validate_one(key, value)
+    if r is None:
+        return None
+    r = r.replace(f"expected {spec.range_text()}", f"expected {replace(spec, name=opt).range_text()}")
+    shown = f"{value:g}" if isinstance(value, float) else str(value)
+    return f"{opt} {shown}: {r}"
+
+
+def check_options(a: argparse.Namespace, given: Sequence[str]) -> Optional[str]:
+    """Why the parsed options cannot be used (before any run, so no result is computed and lost), or None.
+
+    ``given``: the options on the command line. One given with a mode that ignores it, a value its
+    parameter's table refuses (named by the option and the ``section.param`` key), a grid point the
+    plant table's cross-checks refuse, and ``--maxiter`` below 1 are refused.
+    """
+    for opt in given:
+        modes = OPTION_MODES[opt][0]
+        if a.mode not in modes:
+            return f"{opt} has no effect in mode {a.mode}: expected it only with {' or '.join(modes)}"
+    for opt in OPTION_KEYS:
+        v = getattr(a, _dest(opt))
+        for x in (v if isinstance(v, list) else [v]):
+            r = option_reason(opt, x)
+            if r:
+                return r
+    if a.maxiter < 1:
+        return f"--maxiter {a.maxiter} is out of range: expected an integer >= 1 (Nelder-Mead iterations)"
+    if a.mode in ("scan", "view"):
+        for k, f, b in itertools.product(a.K_g, a.F_b, a.backlash):
+            try:
+                params_for(stage(k, f, alpha=a.alpha, backlash=b), {"per_decade": a.per_decade})
+            except ParamError as e:
+                return f"{stage_label(k, f, b)} --alpha {a.alpha:g}: {e}"
+    return None
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    ap = argparse.ArgumentParser(prog="osl_hysteresis_fit", description=__doc__.split("\n\n")[0])
+    ap.add_argument("mode", choices=("bound", "scan", "fit", "view"), metavar="MODE",
+                    help="bound, scan, fit or view (see the module docstring)")
+    ap.add_argument("--per-decade", type=int, help="wavelet frequencies per decade (experiment.per_decade); scan, fit")
+    ap.add_argument("--K-g", type=float, nargs="+", help="stage stiffness K_g [N m/rad] (plant_sim.transmission.stiffness_nm_rad); scan, view")
+    ap.add_argument("--F-b", type=float, nargs="+", help="stage breakaway F_b [N m] (plant_sim.transmission.breakaway_nm); scan, view")
+    ap.add_argument("--backlash", type=float, nargs="+", help="stage backlash [rad] (plant_sim.transmission.backlash_rad); scan, view")
+    ap.add_argument("--alpha", type=float, help="share of K_g in the slip elements (plant_sim.transmission.slip_fraction); scan, view")
+    ap.add_argument("--maxiter", type=int, help="Nelder-Mead iterations; fit")
+    ap.add_argument("--out", default=None, help="JSON file of the result")
+    a = ap.parse_args(argv)
+    given = [opt for opt in OPTION_MODES if getattr(a, _dest(opt)) is not None]
+    for opt in OPTION_MODES:
+        if getattr(a, _dest(opt)) is None:
+            setattr(a, _dest(opt), OPTION_MODES[opt][1])
+    from sea_control.params import writable_file
+
+    err = check_options(a, given)
+    if err is None and a.out is not None:   # checked before the scan or fit, so no result is lost
+        if a.out == "":
+            err = "--out is empty: expected a file name (or leave --out out: the result is only printed)"
+        elif a.out.endswith(("/", os.sep)):   # Path() drops the separator: it wrote a file of that name
+            err = f"--out {a.out}: ends with {a.out[-1]!r}, a directory: expected a file name"
+        elif writable_file(a.out):
+            err = f"--out {a.out}: {writable_file(a.out)}"
     if err:
-        print(f"osl_hysteresis_fit: error: --out {a.out}: {err}", file=sys.stderr)
+        print(f"osl_hysteresis_fit: error: {err}", file=sys.stderr)
         return 2
     try:
         return _run(a)
@@ -217,18 +315,21 @@ def _run(a: argparse.Namespace) -> int:
         res: Any = dc_bound()
         print(json.dumps(res, indent=2))
     elif a.mode == "view":
-        res = {f"K_g={k:g} F_b={f:g} b={b:g}": encoder_vs_true(stage(k, f, alpha=a.alpha, backlash=b))
+        res = {stage_label(k, f, b): encoder_vs_true(stage(k, f, alpha=a.alpha, backlash=b))
                for k, f, b in itertools.product(a.K_g, a.F_b, a.backlash)}
+        width = max(len(name) for name in res)
+        print(f"0.5 Hz, DOB off, --alpha {a.alpha:g}: encoder (the paper's metric) and true spring torque")
         for name, v in res.items():
-            print(f"{name:28s} " + " ".join(f"{kk}={vv:.2f}" for kk, vv in v.items()), flush=True)
+            print(f"{name:{width}s} " + " ".join(f"{kk}={vv:.2f}" for kk, vv in v.items()), flush=True)
     elif a.mode == "scan":
-        print("cells: mag 0.5 [0.5,5] (0.5,50] | phase ... | combined ...; paper: "
-              + " ".join(f"{x:5.1f}" for x in [fr.PAPER['dob_off'][b][m] for m in fr.METRICS for b in fr.BANDS]))
+        print(f"{CELLS_HEADER}   (--alpha {a.alpha:g})")
         res = scan(a.K_g, a.F_b, a.backlash, ex, a.alpha)
     else:
         res = fit(maxiter=a.maxiter, experiment=ex)
-        print(json.dumps({k: res[k] for k in ("plant", "cost", "limits", "n_evaluations")}, indent=2, default=float))
-        print(" ".join(f"{x:5.1f}" for x in cells(res)))
+        print(json.dumps({k: res[k] for k in ("plant_sim", "cost", "dob_max_stable_cutoff_hz", "n_evaluations")},
+                         indent=2, default=float))
+        print(CELLS_HEADER)
+        print("ours: " + " ".join(f"{x:5.1f}" for x in cells(res)))
     if a.out:
         from sea_control.params import write_file
 
