@@ -262,9 +262,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     from rclpy.executors import ExternalShutdownException
 
     args = list(sys.argv if argv is None else argv)
-    from rclpy.signals import SignalHandlerOptions
-
-    from sea_control.nodes.runner import bad_ros_arguments, check_overrides, print_text, stray_argument, usage_text, wants_help
+    from sea_control.nodes.runner import check_overrides, print_text, start_rclpy, stray_argument, usage_text, wants_help
     from sea_control.params import ParamError
 
     stray = stray_argument(args)
@@ -286,18 +284,12 @@ def main(argv: Optional[List[str]] = None) -> int:
         stop["flag"] = True
 
     # SIGINT/SIGTERM/SIGHUP set a flag (rclpy's own handler would shut the context down: no drain possible)
-    old_handlers = {sg: signal.signal(sg, on_term) for sg in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
-    from sea_control.nodes import stop_if_signalled_early
-
-    if stop_if_signalled_early("recorder", old_handlers, "no bag written") is not None:   # during the imports
+    start = start_rclpy("recorder", args, on_term, "no bag written")
+    if start.early_signal is not None:   # during the imports
         return 0
-    try:
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as e:  # rcl rejected the arguments (as runner.run_nodes reports it)
-        for sg, h in old_handlers.items():
-            signal.signal(sg, h)
-        print(f"recorder: error: {bad_ros_arguments(args, e)}", file=sys.stderr)
+    if start.refused:
         return 2
+    old_handlers = start.old_handlers
     node = writer = None
     try:
         from rclpy.exceptions import ParameterException

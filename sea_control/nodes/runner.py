@@ -17,7 +17,8 @@ import gc
 import signal
 import sys
 import time
-from typing import Any, List, Mapping, Optional, Sequence, Tuple, Type
+from dataclasses import dataclass
+from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple, Type
 
 import rclpy
 
@@ -34,7 +35,7 @@ from sea_control.params import ParamError, ParamSpec, ParamTable
 #: the mutex it holds). The data is safe by then (shutdown() and the recorder's close ran before).
 TEARDOWN_TIMEOUT_S = 10.0
 
-__all__ = ["run_nodes", "run_node", "offline_table", "usage", "usage_text", "wants_help", "stray_argument", "bad_ros_arguments", "check_overrides", "print_text"]
+__all__ = ["run_nodes", "run_node", "start_rclpy", "RclpyStart", "offline_table", "usage", "usage_text", "wants_help", "stray_argument", "bad_ros_arguments", "check_overrides", "print_text"]
 
 
 def teardown_watchdog(on: bool = True) -> None:
@@ -150,6 +151,42 @@ def wants_help(argv: Sequence[str]) -> bool:
     return "-h" in args or "--help" in args
 
 
+@dataclass
+class RclpyStart:
+    """What :func:`start_rclpy` did: the handlers it replaced, and why it did not start rclpy (if so)."""
+
+    old_handlers: Dict[int, Any]
+    early_signal: Optional[int] = None   # a signal during the imports: nothing started, handlers restored
+    refused: bool = False                # rcl refused the arguments: reason on stderr, handlers restored
+
+
+def start_rclpy(name: str, argv: Sequence[str], handler: Callable[[int, Any], None], what_not_done: str) -> RclpyStart:
+    """Install ``handler`` for SIGINT/SIGTERM/SIGHUP, then ``rclpy.init`` (without rclpy's own handlers).
+
+    The handlers go first, so a signal during start-up also ends in a clean stop; a signal caught
+    while Python imported numpy, scipy and rclpy (:mod:`sea_control.nodes`) stops here, saying
+    ``what_not_done`` (e.g. ``"nothing started"``), and arguments rcl refuses get
+    :func:`bad_ros_arguments` on stderr as ``name: error: ...``. Used by :func:`run_nodes` and the
+    recorder's ``main``.
+    """
+    from rclpy.signals import SignalHandlerOptions
+
+    from sea_control.nodes import stop_if_signalled_early
+
+    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+    early = stop_if_signalled_early(name, old, what_not_done)
+    if early is not None:
+        return RclpyStart(old, early_signal=early)
+    try:
+        rclpy.init(args=list(argv), signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as e:  # rcl rejected the arguments
+        for sig, h in old.items():
+            signal.signal(sig, h)
+        print(f"{name}: error: {bad_ros_arguments(argv, e)}", file=sys.stderr)
+        return RclpyStart(old, refused=True)
+    return RclpyStart(old)
+
+
 def _make_executor(kind: str) -> Any:
     if kind == "events":
         from rclpy.experimental import EventsExecutor
@@ -183,8 +220,6 @@ def run_nodes(node_classes: Sequence[Type[SeaNode]], argv: Optional[Sequence[str
             print(f"{node_classes[0].NODE_NAME}: error: {e}", file=sys.stderr)
             return 2
         return 0
-    from rclpy.signals import SignalHandlerOptions
-
     stop = rclpy.task.Future()
 
     def _handler(signum: int, _frame: Any) -> None:
@@ -197,21 +232,12 @@ def run_nodes(node_classes: Sequence[Type[SeaNode]], argv: Optional[Sequence[str
     except ParamError as e:
         print(f"{name}: error: {e}", file=sys.stderr)
         return 2
-    # installed first, so a signal during start-up also ends in a clean stop
-    old = {s: signal.signal(s, _handler) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
-    from sea_control.nodes import stop_if_signalled_early
-
-    # caught while Python imported numpy, scipy, rclpy (sea_control/nodes/__init__.py)
-    early = stop_if_signalled_early(name, old, "nothing started")
-    if early is not None:
-        return 128 + early if signal_status else 0
-    try:
-        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as e:  # rcl rejected the arguments
-        for sig, h in old.items():
-            signal.signal(sig, h)
-        print(f"{name}: error: {bad_ros_arguments(argv, e)}", file=sys.stderr)
+    start = start_rclpy(name, argv, _handler, "nothing started")
+    if start.early_signal is not None:
+        return 128 + start.early_signal if signal_status else 0
+    if start.refused:
         return 2
+    old = start.old_handlers
     nodes: List[SeaNode] = []
     others: List[Any] = []
     status = 0
