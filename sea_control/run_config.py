@@ -14,6 +14,8 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import yaml
 
+from sea_control.experiments.cli import EXPERIMENTS, plant_of
+from sea_control.param_errors import did_you_mean, short_repr
 from sea_control.params import ParamError, ParamSpec, ParamTable, load_params_file, parse_set_args
 from sea_control.share import config_path
 
@@ -30,7 +32,9 @@ def _nodes_ok(v: Mapping[str, Any]) -> Optional[str]:
         return f"sea_run.nodes = {nodes}: a node is named twice: expected each node once"
     if "plant_sim" not in nodes:
         return f"sea_run.nodes = {nodes}: plant_sim is missing: expected the plant, which publishes /clock and ends the run"
-    model = _model_of(str(v["experiment"]))
+    if str(v["experiment"]) not in EXPERIMENTS:   # refused by _model_ok, naming the experiments
+        return None
+    model = plant_of(str(v["experiment"]))
     loop = _loop_nodes(model)
     lacking = [n for n in loop if n not in nodes]
     if lacking:
@@ -55,22 +59,24 @@ def _loop_nodes(model: str) -> List[str]:
     return need
 
 
-def _model_of(name: str) -> str:
-    """The plant model of an experiment or trajectory, by its name (``osl_*`` or ``rfsea_*``)."""
-    return "rfsea_linkage" if name.startswith("rfsea_") else "osl_testbed"
-
-
 def _model_ok(v: Mapping[str, Any]) -> Optional[str]:
-    """``sea_run.model`` and ``sea_run.trajectory``: those of ``sea_run.experiment``."""
+    """``sea_run.experiment`` one of the experiments; ``sea_run.model`` and ``sea_run.trajectory``: those
+    of its plant (:data:`sea_control.experiments.cli.PLANTS`, the one table of every name's plant)."""
     exp = str(v["experiment"])
-    if v["model"] != _model_of(exp):
+    if exp not in EXPERIMENTS:   # it was mapped to osl_testbed by its prefix, or refused later for the wrong reason
+        return (f"sea_run.experiment = {short_repr(exp)} is not an experiment: expected one of "
+                f"{', '.join(EXPERIMENTS)}{did_you_mean(exp, EXPERIMENTS)}")
+    model = plant_of(exp)
+    if v["model"] != model:
         return (f"sea_run.model = {v['model']!r} does not match sea_run.experiment = {exp!r}: "
-                f"expected {_model_of(exp)!r} (the experiment's tables are for that plant)")
+                f"expected {model!r} (the experiment's tables are for that plant)")
     from sea_control.nodes.sources import TRAJECTORIES
 
-    if v["trajectory"] in TRAJECTORIES and _model_of(str(v["trajectory"])) != _model_of(exp):
-        return (f"sea_run.trajectory = {v['trajectory']!r} is a {_model_of(str(v['trajectory']))} schedule: expected "
-                f"one for sea_run.experiment = {exp!r} ({_model_of(exp)})")
+    if v["trajectory"] in TRAJECTORIES:
+        traj_model = plant_of(str(v["trajectory"]), "trajectory")
+        if traj_model != model:
+            return (f"sea_run.trajectory = {v['trajectory']!r} is a {traj_model} schedule: expected "
+                    f"one for sea_run.experiment = {exp!r} ({model})")
     return None
 
 

@@ -32,6 +32,7 @@ import numpy as np
 
 from sea_control.bagio import BagError, BagReader
 from sea_control.contract import Contract
+from sea_control.experiments.cli import plant_of
 
 
 class MetricsUnavailable(BagError):
@@ -70,16 +71,22 @@ def recognise(reader: BagReader, contract: Contract) -> Tuple[str, str]:
         raise BagError(f"bag {reader.path}: wrong message types: " + "; ".join(wrong))
     P = reader.parameters
     model = str(P.get("plant_sim", {}).get("model", ""))
-    if not model:
-        model = "rfsea_linkage" if any(n.startswith("/rfsea/") for n in ours) else "osl_testbed"
     traj = str(P.get("gait_trajectory", {}).get("trajectory", ""))
     exp = traj if traj in EXPERIMENT_TOPICS else "generic"
+    if not model:   # a bag without plant_sim's parameters: its schedule's plant, else its topics' namespace
+        model = plant_of(exp) if exp in EXPERIMENT_TOPICS else (
+            "rfsea_linkage" if any(n.startswith("/rfsea/") for n in ours) else "osl_testbed")
     return exp, model
 
 
 def configuration(exp: str, P: Mapping[str, Mapping[str, Any]]) -> str:
-    """Label of the configuration in the bag (the offline experiment's key)."""
-    if exp.startswith("osl_"):
+    """Label of the configuration in the bag (the offline experiment's key); ``""`` for ``generic``.
+
+    The plant comes from :data:`sea_control.experiments.cli.PLANTS` (an unknown name is a ParamError
+    naming the known ones; any name that began with ``osl_`` was taken as an OSL one)."""
+    if exp == "generic":
+        return ""
+    if plant_of(exp) == "osl_testbed":
         d = P.get("dob", {})
         if not d.get("enabled", True):
             return "dob_off"

@@ -29,6 +29,7 @@ from types import ModuleType
 from typing import Any, Dict, List, Mapping, Optional
 
 from sea_control.console import print_text
+from sea_control.param_errors import short_repr
 from sea_control.params import ParamError, ParamTable, load_params_file, parse_set_args, writable_dir, writable_file, write_file
 from sea_control.share import config_path
 
@@ -39,6 +40,38 @@ EXPERIMENTS = (
     "rfsea_mass_estimation",
     "rfsea_force_step",
 )
+
+#: The plant model of every experiment (:data:`EXPERIMENTS`) and of every ``gait_trajectory`` schedule
+#: (``sea_control.nodes.sources.TRAJECTORIES``): the one table ``sea_run``, ``ros2 launch`` and
+#: ``sea_analyze`` take a name's plant from (:func:`plant_of`). A new experiment or schedule is added
+#: here too; a name missing here is an error naming these, never a guess from its prefix.
+PLANTS: Dict[str, str] = {
+    "osl_frequency_response": "osl_testbed",
+    "osl_walking_perturbation": "osl_testbed",
+    "osl_dob_walking_limit": "osl_testbed",
+    "osl_zero": "osl_testbed",              # a schedule only: the joint held at zero
+    "rfsea_mass_estimation": "rfsea_linkage",
+    "rfsea_force_step": "rfsea_linkage",
+}
+
+
+def plant_of(name: str, what: str = "experiment or trajectory") -> str:
+    """The plant model (``osl_testbed`` or ``rfsea_linkage``) of experiment or schedule ``name``.
+
+    Raises ParamError naming the known names for a name not in :data:`PLANTS`.
+
+    >>> plant_of("rfsea_mass_estimation"), plant_of("osl_zero")
+    ('rfsea_linkage', 'osl_testbed')
+    >>> plant_of("rfsea_typo")
+    Traceback (most recent call last):
+    ...
+    sea_control.param_errors.ParamError: unknown experiment or trajectory 'rfsea_typo': expected one of osl_frequency_response, osl_walking_perturbation, osl_dob_walking_limit, osl_zero, rfsea_mass_estimation, rfsea_force_step (sea_control.experiments.cli.PLANTS: the plant of each)
+    """
+    try:
+        return PLANTS[name]
+    except (KeyError, TypeError):
+        raise ParamError(f"unknown {what} {short_repr(name)}: expected one of {', '.join(PLANTS)} "
+                         "(sea_control.experiments.cli.PLANTS: the plant of each)") from None
 
 
 def load_experiment(name: str) -> ModuleType:
