@@ -5,14 +5,21 @@ use 150-199). Each test that asks for ``ros_domain`` gets the next id of the
 range, offset by the pytest process id so that two concurrent runs rarely
 collide, and the environment of the test (and of every subprocess it starts)
 has ``ROS_DOMAIN_ID`` and ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``.
+
+Also here: ``start_node`` (a node executable as a subprocess), ``read_line`` / ``wait_for_line``
+(a subprocess's output line within a deadline, not a blocking ``readline``), and the bags of the
+shortened runs that the test_analysis_*.py modules share (``fr_bag``, ``rf_bag``; made once per session).
 """
 from __future__ import annotations
 
 import itertools
 import os
+import selectors
+import subprocess
 import sys
+import time
 from pathlib import Path
-from typing import Any, Callable, Iterator, List
+from typing import Any, Callable, Iterator, List, Optional, Tuple
 
 import pytest
 
@@ -87,3 +94,105 @@ def spin_until(nodes: List[Any], cond: Callable[[], bool], timeout_s: float = 20
         for e, n in zip(exes, nodes):
             e.remove_node(n)
             e.shutdown()
+
+
+def start_node(name: str, args: List[str]) -> subprocess.Popen:
+    """``python -m sea_control.nodes.<name> --ros-args *args`` from the repository, stdout and stderr on one
+    text pipe (the environment of the test: the ``ros_domain`` fixture's domain)."""
+    return subprocess.Popen([PY, "-m", f"sea_control.nodes.{name}", "--ros-args"] + args, cwd=REPO,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+_EOF = "its output ended (end of file: it closed stdout or exited)"
+
+
+def _next_line(p: subprocess.Popen, t_end: float) -> Tuple[Optional[str], str, str]:
+    """(the next line of ``p.stdout``, "", "") if it is whole before ``time.monotonic()`` reaches ``t_end``,
+    else (None, why not, the part of a line read).
+
+    The pipe's file descriptor is read directly, a byte at a time, and never past the newline: what the
+    process printed after the line stays in the pipe for a later ``p.communicate()``. (So ``p.stdout``,
+    the file object, must not have been read before: what its buffer held would be missed.)"""
+    fd = p.stdout.fileno()
+    buf = bytearray()
+    with selectors.DefaultSelector() as sel:
+        sel.register(fd, selectors.EVENT_READ)
+        while True:
+            left = t_end - time.monotonic()
+            if left <= 0:
+                return None, "no whole line in time", buf.decode(errors="replace")
+            if not sel.select(left):
+                continue
+            b = os.read(fd, 1)
+            if not b:
+                return None, _EOF, buf.decode(errors="replace")
+            buf += b
+            if b == b"\n":
+                return buf.decode(errors="replace"), "", ""
+
+
+def _no_line(p: subprocess.Popen, expected: str, timeout: float, why: str, printed: str) -> AssertionError:
+    """The failure of a wait for ``expected``: ``p`` is killed if it still runs, and the message names the
+    expected line, why none came, everything the process printed and its return code."""
+    if why == _EOF:  # at the end of its output a process is exiting: its status, if it comes
+        try:
+            p.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            pass
+    killed = p.poll() is None
+    if killed:
+        p.kill()
+    try:
+        rest = p.communicate(timeout=10)[0] or ""
+    except subprocess.TimeoutExpired:
+        rest = "(its output could not be read to the end in 10 s)"
+    if isinstance(rest, bytes):
+        rest = rest.decode(errors="replace")
+    cmd = " ".join(str(a) for a in p.args) if isinstance(p.args, (list, tuple)) else str(p.args)
+    status = (f"still running, killed here (return code {p.returncode})" if killed
+              else f"it exited with return code {p.returncode}")
+    out = (printed + rest)[-3000:]
+    return AssertionError(f"expected {expected} from `{cmd[:300]}` within {timeout:g} s: {why}; {status}. "
+                          f"It printed (last 3000 characters):\n{out if out.strip() else '(nothing)'}")
+
+
+def read_line(p: subprocess.Popen, timeout: float, expected: str) -> str:
+    """The next line the subprocess ``p`` prints on its stdout pipe (a ``text`` or bytes pipe), read within
+    ``timeout`` [s]: unlike ``p.stdout.readline()``, a process that prints nothing does not block the test
+    until pytest-timeout. ``expected`` says which line the caller waits for; without a whole line in time,
+    or at the end of the output, the test fails naming it, what the process printed and its return code
+    (the process is killed if it still runs)."""
+    line, why, partial = _next_line(p, time.monotonic() + timeout)
+    if line is None:
+        raise _no_line(p, expected, timeout, why, partial)
+    return line
+
+
+def wait_for_line(p: subprocess.Popen, text: str, timeout: float, lines: Optional[List[str]] = None) -> str:
+    """Read the lines of ``p`` (appended to ``lines``) until one holds ``text``, within ``timeout`` [s] for
+    all of them; that line. Fails as :func:`read_line` does, the lines read before included."""
+    lines = [] if lines is None else lines
+    t_end = time.monotonic() + timeout
+    while True:
+        line, why, partial = _next_line(p, t_end)
+        if line is None:
+            raise _no_line(p, f"a line holding {text!r}", timeout, why, "".join(lines) + partial)
+        lines.append(line)
+        if text in line:
+            return line
+
+
+@pytest.fixture(scope="session")
+def fr_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Bag of a real shortened ``sea_run`` of the OSL frequency response (conftest_bags.SHORT_FR)."""
+    from conftest_bags import SHORT_FR, sea_run_bag
+
+    return sea_run_bag("config/run_osl_frequency_response.yaml", SHORT_FR, tmp_path_factory.getbasetemp())
+
+
+@pytest.fixture(scope="session")
+def rf_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Bag of a real shortened ``sea_run`` of the RFSEA mass estimation (conftest_bags.SHORT_RF, a load change)."""
+    from conftest_bags import SHORT_RF, sea_run_bag
+
+    return sea_run_bag("config/run_rfsea_mass_estimation.yaml", SHORT_RF, tmp_path_factory.getbasetemp())

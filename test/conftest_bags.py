@@ -1,16 +1,19 @@
 """Helpers for the bag/recorder/analysis tests: real rclpy-serialised messages, real bags.
 
 Imported by test_bagio*.py, test_recorder*.py, test_analysis*.py, test_replay*.py.
-ROS domains 150-199 are this area's (other areas use 100-140).
+ROS domains 150-199 are this area's (other areas use 100-140). The bags of the shortened runs the
+test_analysis_*.py modules share are conftest.py's fixtures ``fr_bag`` and ``rf_bag`` (:func:`sea_run_bag`).
 """
 from __future__ import annotations
 
 import itertools
 import os
+import subprocess
+import sys
 from pathlib import Path
 from typing import Dict, Iterable, List, Sequence
 
-from sea_control.bagio import BagWriter
+from sea_control.bagio import BagReader, BagWriter
 
 _DOMAINS = itertools.count(150 + (os.getpid() % 10) * 5)
 
@@ -117,8 +120,6 @@ def _publish_main(argv: List[str]) -> int:
 
 
 if __name__ == "__main__":
-    import sys
-
     if sys.argv[1:2] == ["publish"]:
         sys.exit(_publish_main(sys.argv[2:]))
 
@@ -128,9 +129,6 @@ _RUNS: Dict[tuple, Path] = {}
 
 def sea_run_bag(scenario: str, sets: Sequence[str], root: Path) -> Path:
     """Bag of a real ``sea_run`` (separate processes, lockstep), run once per (scenario, sets) per session."""
-    import subprocess
-    import sys
-
     key = (scenario, tuple(sets))
     if key not in _RUNS or not _RUNS[key].exists():
         out = root / f"run{len(_RUNS)}"
@@ -144,6 +142,49 @@ def sea_run_bag(scenario: str, sets: Sequence[str], root: Path) -> Path:
     return _RUNS[key]
 
 
-#: the shortened RFSEA run shared by test_analysis and test_replay (a load change included)
+#: the shortened RFSEA run shared by test_analysis_*.py and test_replay (a load change included)
 SHORT_RF = ["experiment.loads_increasing=[2.5,5.0]", "experiment.initial_move_s=2.0", "experiment.period_s=1.0",
             "experiment.cycles_per_load=1", "experiment.calibration=false"]
+
+#: the shortened OSL frequency-response run of test_analysis_frequency_response.py (conftest.py's ``fr_bag``)
+SHORT_FR = ["experiment.f_hi_hz=6.0", "experiment.per_decade=1", "experiment.repetitions=1",
+            "experiment.cycles=3.0", "experiment.min_wavelet_s=0.0", "experiment.pause_s=0.3"]
+#: a bag's metrics against the offline run's: the same computation on the same samples
+RTOL = 1e-9
+
+
+def analyze(*args: str) -> subprocess.CompletedProcess:
+    """``sea_analyze *args`` (``python -m sea_control.analysis.cli``) from the repository, 300 s at most."""
+    repo = Path(__file__).resolve().parents[1]
+    return subprocess.run([sys.executable, "-m", "sea_control.analysis.cli", *args], cwd=repo, capture_output=True,
+                          text=True, timeout=300)
+
+
+def rewrite_bag(src: Path, dst: Path, drop=(), retype=None, keep=None, mangle=None, params=None, append=()) -> Path:
+    """A real bag rewritten by the real writer without ``drop`` topics / with ``retype`` {topic: type};
+    ``params`` {node: {name: value}} updates the recorded parameters;
+    ``keep(topic, i)`` False drops the i-th message of a topic (as best-effort transport does);
+    ``mangle(topic, i, data)`` returns the bytes written instead;
+    ``append`` ((topic, msgtype, data), ...) are written after the bag's messages, 1 ms apart."""
+    rd = BagReader(src)
+    w = BagWriter(dst).open()
+    try:
+        cids = {n: w.add_topic(n, (retype or {}).get(n, t.msgtype), t.qos[0] if t.qos else {})
+                for n, t in rd.topics.items() if n not in drop}
+        for node, p in rd.parameters.items():
+            w.record_parameters(node, {**p, **(params or {}).get(node, {})})
+        seen: dict = {}
+        t_last = 0
+        for m in rd.messages():
+            i = seen[m.topic] = seen.get(m.topic, -1) + 1
+            t_last = max(t_last, m.log_time_ns)
+            if m.topic in cids and (keep is None or keep(m.topic, i)):
+                data = m.data if mangle is None else mangle(m.topic, i, m.data)
+                w.write(cids[m.topic], data, m.log_time_ns, m.publish_time_ns, m.sequence)
+        for j, (topic, msgtype, data) in enumerate(append, 1):
+            if topic not in cids:
+                cids[topic] = w.add_topic(topic, msgtype, {})
+            w.write(cids[topic], data, t_last + j * 1_000_000)
+    finally:
+        w.close()
+    return dst

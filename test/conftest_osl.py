@@ -1,6 +1,7 @@
 """Helpers for the OSL tests: the linear loop with a DOB, simulated after a theta_j bump
-(test_dob_stability.py, test_osl_inductance.py), and an experiment refused up front
-(test_osl_experiments.py, test_osl_dob_walking_limit.py).
+(test_dob_stability.py, test_osl_inductance.py), an experiment refused up front
+(test_osl_experiments_walking.py, test_osl_dob_walking_limit.py), and the shortened
+frequency-response run of test_osl_experiments_table3.py and test_osl_experiments_design_variants.py.
 """
 from __future__ import annotations
 
@@ -16,6 +17,8 @@ from sea_control.experiments.cli import resolve_params
 from sea_control.experiments.osl_loop import OSLLoop
 
 LINEAR = {f"enable.{e}": False for e in ("coulomb", "stiction", "viscous", "quantisation", "saturation")}
+#: ``experiment`` values of the short frequency-response run: 0.5, 1.58, 5, 15.8, 50 Hz, 2 repetitions
+SHORT = {"per_decade": 2, "repetitions": 2, "pause_s": 1.0, "compare_predictor": False}
 
 
 def linear_loop_run(d: int, f_q: float, variant: str, predictor: bool, t_end: float = 3.0,

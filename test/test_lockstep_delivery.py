@@ -23,7 +23,7 @@ from typing import Dict, List
 
 import pytest
 
-from conftest import PY, REPO
+from conftest import PY, REPO, wait_for_line
 
 
 def _start(name: str, args: List[str]) -> subprocess.Popen:
@@ -40,18 +40,6 @@ node.create_subscription(String, "/osl/motor_command", lambda m: None, 10)
 print("ready", flush=True)
 rclpy.spin(node)
 """
-
-
-def _wait_for_line(p: subprocess.Popen, text: str, lines: List[str], timeout: float = 60.0) -> None:
-    t_end = time.monotonic() + timeout
-    while time.monotonic() < t_end:
-        line = p.stdout.readline()
-        if not line:
-            break
-        lines.append(line)
-        if text in line:
-            return
-    raise AssertionError(f"no {text!r} in the output: {''.join(lines)[-3000:]}")
 
 
 @pytest.mark.parametrize("extra_subscriber", ["", "compatible", "incompatible", "other-type"],
@@ -82,7 +70,7 @@ def test_first_output_waits_until_its_subscriber_has_matched(ros_domain: int, ex
     other = None
     if extra_subscriber == "other-type":  # in its own process: one participant takes one type per topic
         other = subprocess.Popen([PY, "-c", _OTHER_TYPE], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-        _wait_for_line(other, "ready", [])
+        wait_for_line(other, "ready", 60.0)
     elif extra_subscriber:
         from rclpy.qos import DurabilityPolicy, QoSProfile
 
@@ -182,7 +170,7 @@ def test_measurements_outlive_the_plant_until_the_recorder_has_them(tmp_path: Pa
         probe.wait_for(sample_stamp_ns(1, T_s))
         os.kill(rec.pid, signal.SIGSTOP)
         try:
-            _wait_for_line(plant, "lockstep run complete", lines)
+            wait_for_line(plant, "lockstep run complete", 60.0, lines)
             time.sleep(1.0)
         finally:
             os.kill(rec.pid, signal.SIGCONT)
@@ -260,7 +248,7 @@ def test_outputs_outlive_a_stopped_node_until_acknowledged(ros_domain: int):
     feeder = rclpy.create_node("feeder")
     lines: List[str] = []
     try:
-        _wait_for_line(sub, "ready", lines)
+        wait_for_line(sub, "ready", 60.0, lines)
         ins = {"/osl/measurement": {"phi_a": 0.0, "phi_j": 0.0, "phi_a_dot": 0.0, "phi_j_dot": 0.0},
                "/osl/voltage_desired": {"V_des": 1.0}}
         pubs = {t: feeder.create_publisher(JointState, t, qos_profile(t)) for t in ins}
@@ -320,7 +308,7 @@ def test_gate_counts_only_the_subscriptions_that_can_match(ros_domain: int):
     rclpy.init(domain_id=int(os.environ["ROS_DOMAIN_ID"]))
     nodes = [rclpy.create_node(n) for n in ("dob", "topic_echo", "late_joiner", "plant_sim")]
     try:
-        _wait_for_line(other, "ready", [])
+        wait_for_line(other, "ready", 60.0)
         pub_node, echo, late, expected = nodes
         pub = pub_node.create_publisher(JointState, topic, qos)
         echo.create_subscription(JointState, topic, lambda m: None, qos)

@@ -1,8 +1,14 @@
-"""Runtime parameter changes that the nodes accepted without applying them, and the input
-faults around them: each test builds the real rclpy node in this process (its own context,
-the ``ros_domain`` fixture's domain), calls ``node.set_parameters`` (which runs the node's
-real pre-set and on-set callbacks) and inspects the answer and the node's core objects.
-No node is spun: nothing is exchanged over DDS. (``make_node`` is conftest.py's fixture.)"""
+"""Runtime parameter changes that the nodes accepted without applying them: each test builds the real
+rclpy node in this process (its own context, the ``ros_domain`` fixture's domain), calls
+``node.set_parameters`` (which runs the node's real pre-set and on-set callbacks) and inspects the
+answer and the node's core objects. No node is spun: nothing is exchanged over DDS. (``make_node`` is
+conftest.py's fixture.)
+
+Here: read-only parameters refused with their reason, the caller told what and why, the changes that
+are taken reaching the core (saturation, publish_truth), and how start-up values are read (an integer
+for a double, -p over the params file, the sections checked). The DOB loop's cross-checks are in
+test_node_params_dob_loop.py, the input faults in test_node_input_faults.py.
+"""
 from __future__ import annotations
 
 import math
@@ -11,20 +17,8 @@ from typing import Any, Callable, List, Tuple
 
 import pytest
 
-OSL_PARAMS = ["--params-file", "config/osl_testbed.yaml"]
-RFSEA_PARAMS = ["--params-file", "config/rfsea_mass_estimation.yaml"]
-TS_OSL_NS = 2_222_222  # the OSL sample time, 1/450 s, in ns
-
-
-def _set(node: Any, name: str, value: Any) -> Any:
-    from rclpy.parameter import Parameter
-
-    return node.set_parameters([Parameter(name, value=value)])[0]
-
-
-def _refusal(node: Any) -> str:
-    """The reason the node logged and counted for its last refused change."""
-    return node.faults.last.get("rejected_parameter", "")
+from _helpers_node_params import OSL_PARAMS, RFSEA_PARAMS, refusal, set_param
+from _helpers_node_params import PAPER_DOB  # noqa: F401  (imported from here by test_peer_params.py)
 
 
 # ---- 1. gait_trajectory: its schedule is computed at start ---------------------------------------
@@ -46,14 +40,14 @@ def test_gait_trajectory_parameters_are_read_only(make_node: Callable[..., Any])
     ref = node.source.at(300)
     for name, value in (("fade_in_s", 1.0), ("stride_period_s", 1.5), ("pulse.amplitude_deg", 3.0)):
         before = node.get_parameter(name).value
-        r = _set(node, name, value)
+        r = set_param(node, name, value)
         assert not r.successful, name
-        assert (f"gait_trajectory.{name} is read-only: gait_trajectory computes its schedule" in _refusal(node)
-                and "set it in the params file" in _refusal(node)), _refusal(node)
+        assert (f"gait_trajectory.{name} is read-only: gait_trajectory computes its schedule" in refusal(node)
+                and "set it in the params file" in refusal(node)), refusal(node)
         assert node.get_parameter(name).value == before and node.values[name] == before
     assert node.source.at(300) == ref
     assert node.faults.counts["rejected_parameter"] == 3
-    assert _set(node, "stale_timeout_s", 0.1).successful  # a common parameter keeps its own flag
+    assert set_param(node, "stale_timeout_s", 0.1).successful  # a common parameter keeps its own flag
 
 
 # ---- 2. fsf_controller: gait_trajectory leads its references by these ----------------------------
@@ -69,13 +63,13 @@ def test_fsf_reference_lead_parameters_are_read_only(make_node: Callable[..., An
         d = node.describe_parameter(name)
         assert d.read_only and "gait_trajectory leads its references by it" in d.description, (name, d)
         before = node.core.params[name]
-        r = _set(node, name, value)
+        r = set_param(node, name, value)
         assert not r.successful, name
-        assert f"fsf_controller.{name} is read-only: gait_trajectory leads its references" in _refusal(node), _refusal(node)
+        assert f"fsf_controller.{name} is read-only: gait_trajectory leads its references" in refusal(node), refusal(node)
         assert node.core.params[name] == before
     assert node.core.reference_lead_samples == lead
     K_k = float(node.values["K_k"])
-    r = _set(node, "K_k", 0.9 * K_k)
+    r = set_param(node, "K_k", 0.9 * K_k)
     assert r.successful, r.reason
     assert node.core.params["K_k"] == pytest.approx(0.9 * K_k)
 
@@ -90,9 +84,9 @@ def test_state_estimator_kind_is_read_only(make_node: Callable[..., Any]):
     node = make_node(StateEstimatorNode, *RFSEA_PARAMS)
     est = node.core["est"]
     assert isinstance(est, KalmanEstimator)
-    r = _set(node, "kind", "lowpass")
+    r = set_param(node, "kind", "lowpass")
     assert not r.successful
-    assert "state_estimator.kind is read-only: the filter state cannot carry over" in _refusal(node), _refusal(node)
+    assert "state_estimator.kind is read-only: the filter state cannot carry over" in refusal(node), refusal(node)
     assert node.core["est"] is est and node.values["kind"] == "kalman"
 
 
@@ -108,13 +102,13 @@ def test_state_estimator_refuses_the_other_filters_parameters(make_node: Callabl
     node = make_node(StateEstimatorNode, *RFSEA_PARAMS, "-p", f"kind:={kind}")
     est = node.core["est"]
     name, value = inactive
-    r = _set(node, name, value)
+    r = set_param(node, name, value)
     other = "lowpass" if kind == "kalman" else "kalman"
     assert not r.successful
     assert r.reason == f"state_estimator.{name} is used only with kind = {other}; this node runs kind = {kind} (read-only)", r.reason
     assert node.values[name] != value
     name, value = active
-    r = _set(node, name, value)
+    r = set_param(node, name, value)
     assert r.successful, r.reason
     assert node.core["est"] is est and est.params[name] == value
 
@@ -132,11 +126,11 @@ def test_osl_saturation_flag_follows_runtime_changes(make_node: Callable[..., An
 
     v = float(node.values["v_supply"])
     assert not saturated(0.9 * v) and saturated(1.1 * v)
-    assert _set(node, "v_supply", 10.0).successful
+    assert set_param(node, "v_supply", 10.0).successful
     assert saturated(12.0) and not saturated(9.0)
-    assert _set(node, "enable.saturation", False).successful
+    assert set_param(node, "enable.saturation", False).successful
     assert not saturated(1.1 * v)
-    assert _set(node, "enable.saturation", True).successful
+    assert set_param(node, "enable.saturation", True).successful
     assert saturated(12.0)
 
 
@@ -147,89 +141,12 @@ def test_publish_truth_adds_the_true_state_to_diagnostics(make_node: Callable[..
 
     node = make_node(PlantSim, *args, "-p", f"model:={model}")
     assert not any(kv.key.startswith("truth.") for kv in node.extra_status())
-    assert _set(node, "publish_truth", True).successful
+    assert set_param(node, "publish_truth", True).successful
     truth = node.plant.truth()
     got = {kv.key: kv.value for kv in node.extra_status() if kv.key.startswith("truth.")}
     assert got == {f"truth.{k}": repr(float(v)) for k, v in truth.items()} and len(got) >= 5, got
     assert all(math.isfinite(float(v)) for v in got.values())
     assert {kv.key for kv in node.extra_status()} >= {"model", "k", "fresh_fraction"}
-
-
-# ---- 7. JointState names ---------------------------------------------------------------------
-def _swapped(topic: Any, values: dict, stamp: int) -> bytes:
-    """A valid JointState of ``topic`` with its joints (and their arrays) in reverse order."""
-    from sea_control.nodes.cdr import JointStateCodec
-
-    rev = JointStateCodec(topic.joints[::-1], {f: fl.symbols[::-1] for f, fl in topic.fields.items()})
-    return rev.encode(values, stamp)
-
-
-def test_joint_state_in_another_order_is_refused():
-    """The codec and Topic.unpack compare the names: [environment_motor, knee_motor] is refused with the
-    expected order and what arrived, not read swapped; padding bytes are still not compared."""
-    import rclpy.serialization
-    from sensor_msgs.msg import JointState
-
-    from sea_control.contract import load_contract
-    from sea_control.nodes.cdr import JointStateCodec
-    from sea_control.nodes.sampling import codec
-
-    t = load_contract().topic("/osl/measurement")
-    c = codec(t)
-    vals = {"phi_a": 1.0, "phi_j": 2.0, "phi_a_dot": 3.0, "phi_j_dot": 4.0}
-    data = _swapped(t, vals, TS_OSL_NS)
-    assert len(data) == len(c.encode(vals, TS_OSL_NS))  # the same layout: only the names tell
-    with pytest.raises(ValueError, match=r"JointState.name is \['environment_motor', 'knee_motor'\]: "
-                                         r"expected \['knee_motor', 'environment_motor'\], in this order"):
-        c.decode(data)
-    msg = rclpy.serialization.deserialize_message(data, JointState)
-    with pytest.raises(ValueError, match=r"/osl/measurement: JointState.name is \['environment_motor', 'knee_motor'\]"):
-        t.unpack(msg)
-    good = bytearray(c.encode(vals, TS_OSL_NS))
-    good[12 + 5:12 + 8] = b"\xff\xff\xff"  # the padding after frame_id: not compared
-    assert c.decode(bytes(good)) == (TS_OSL_NS, vals)
-    assert t.unpack(t.pack(vals, TS_OSL_NS)) == (TS_OSL_NS, vals)
-    short = JointStateCodec(t.joints, {"position": ["phi_a", "phi_j"]}).encode(vals, 0)  # the names right, no velocity
-    with pytest.raises(ValueError, match="do not match the contract layout"):
-        c.decode(short)
-
-
-def test_bad_input_fault_is_counted_by_sample_nodes_and_plant(make_node: Callable[..., Any]):
-    """A message in another joint order is a ``bad_input`` fault naming the topic and the names (not
-    ``non_finite_input``), and nothing is computed from it: fsf_controller and plant_sim."""
-    from sea_control.nodes.fsf_controller import FSFNode
-    from sea_control.nodes.plant_sim import PlantSim
-
-    fsf = make_node(FSFNode, *OSL_PARAMS)
-    t = fsf.contract.topic("/osl/measurement")
-    fsf._on_msg(0, _swapped(t, {"phi_a": 1.0, "phi_j": 2.0, "phi_a_dot": 3.0, "phi_j_dot": 4.0}, 0))
-    assert fsf.faults.counts["bad_input"] == 1 and fsf.faults.counts["non_finite_input"] == 0
-    assert fsf.faults.last["bad_input"].startswith("/osl/measurement: JointState.name is ['environment_motor', 'knee_motor']")
-    assert fsf._latest[0] is None and fsf.faults.level() == 2
-    plant = make_node(PlantSim, *OSL_PARAMS)
-    t = plant.contract.topic("/osl/motor_command")
-    plant._on_cmd(0, _swapped(t, {"V_a": 1.0, "V_d_hat": 0.5}, 0))
-    assert plant.faults.counts["bad_input"] == 1 and plant.faults.counts["non_finite_input"] == 0
-    assert "/osl/motor_command: JointState.name is ['dob', 'knee_motor']" in plant.faults.last["bad_input"]
-    assert plant.latest[0] is None
-
-
-# ---- 8. gait_trajectory real time: a stamp off the grid --------------------------------------
-def test_gait_realtime_stamp_off_the_grid_is_a_compute_error(make_node: Callable[..., Any]):
-    """In real time a trigger stamped off the sample grid (a plant with another T_s) is counted as a
-    compute_error, nothing published, and the next sample is computed: no exception escapes."""
-    from sea_control.nodes.gait_trajectory import GaitNode
-    from sea_control.nodes.sampling import codec
-
-    node = make_node(GaitNode, *OSL_PARAMS, "-p", "mode:=realtime")
-    c = codec(node.contract.topic("/osl/measurement"))
-    y = {"phi_a": 0.0, "phi_j": 0.0, "phi_a_dot": 0.0, "phi_j_dot": 0.0}
-    node._on_msg(0, c.encode(y, 1_000_000))  # 1 ms: off the 2222222 ns grid
-    assert node.faults.counts["compute_error"] == 1, node.faults.counts
-    assert "1000000 ns is not on the 2222222 ns sample grid" in node.faults.last["compute_error"]
-    assert node.samples_done == 0
-    node._on_msg(0, c.encode(y, 3 * TS_OSL_NS))
-    assert node.samples_done == 1 and node.faults.counts["compute_error"] == 1
 
 
 # ---- impedance_controller: a parameter with two allowed values -----------------------------------
@@ -244,11 +161,11 @@ def test_contact_sign_descriptor_allows_only_plus_and_minus_one(make_node: Calla
     assert (rng.from_value, rng.to_value, rng.step) == (-1.0, 1.0, 2.0), rng
     assert "impedance.contact_sign in {-1, 1}" in d.description, d.description
     for bad in (0.0, 0.5):
-        r = _set(node, "impedance.contact_sign", bad)
+        r = set_param(node, "impedance.contact_sign", bad)
         assert not r.successful, bad
         assert r.reason == f"impedance_controller.impedance.contact_sign = {bad!r} is not allowed: expected impedance.contact_sign in {{-1, 1}}", r.reason
         assert node.model.cfg.contact_sign == -1.0
-    r = _set(node, "impedance.contact_sign", 1.0)
+    r = set_param(node, "impedance.contact_sign", 1.0)
     assert r.successful, r.reason
     assert node.model.cfg.contact_sign == 1.0
 
@@ -270,9 +187,9 @@ def test_a_refused_change_answers_the_caller_with_what_and_why(make_node: Callab
              ("K_k", "stiff", "fsf_controller.K_k = 'stiff' has the wrong type: expected a double, got a string"),
              ("K_k", -5.0, "fsf_controller.K_k = -5.0 is out of range: expected 0 < K_k <= 10000 N m/rad")]
     for i, (name, value, reason) in enumerate(cases, 1):
-        r = _set(node, name, value)
+        r = set_param(node, name, value)
         assert not r.successful and r.reason.startswith(reason), (name, value, r.reason)
-        assert _refusal(node) == r.reason
+        assert refusal(node) == r.reason
         assert node.faults.counts["rejected_parameter"] == i
     r = node.set_parameters_atomically([Parameter("K_k", Parameter.Type.NOT_SET)])
     assert not r.successful and r.reason == "fsf_controller.K_k cannot be unset: expected a value (a double)", r.reason
@@ -288,11 +205,11 @@ def test_a_refused_change_answers_the_caller_with_what_and_why(make_node: Callab
     assert not r.successful and r.reason.startswith("fsf_controller.K_k = [1.0, 2.0] has the wrong type"), r.reason
     assert node.faults.counts["rejected_parameter"] == 7
     assert node.values["K_k"] == K_k and node.get_parameter("K_k").value == K_k
-    r = _set(node, "K_k", 0.9 * K_k)
+    r = set_param(node, "K_k", 0.9 * K_k)
     assert r.successful, r.reason
     assert node.get_parameter("K_k").value == pytest.approx(0.9 * K_k)
     # an integer for a double (what `ros2 param set /fsf_controller K_k 60` sends): taken as 60.0
-    r = _set(node, "K_k", 60)
+    r = set_param(node, "K_k", 60)
     assert r.successful, r.reason
     assert node.get_parameter("K_k").value == 60.0 and isinstance(node.get_parameter("K_k").value, float)
     assert node.core.params["K_k"] == 60.0 and node.faults.counts["rejected_parameter"] == 7
@@ -306,97 +223,6 @@ def test_an_integer_override_of_a_double_is_taken_at_start(make_node: Callable[.
     node = make_node(FSFNode, "-p", "K_k:=60", "-p", "predictor.env_window:=16")
     assert node.get_parameter("K_k").value == 60.0 and node.values["K_k"] == 60.0
     assert node.get_parameter("predictor.env_window").value == 16
-
-
-# ---- dob: an accepted fsf_controller change that makes the loop with the DOB unstable ------------
-def _fsf_event(**values: float) -> Any:
-    from rcl_interfaces.msg import ParameterEvent
-    from rclpy.parameter import Parameter
-
-    return ParameterEvent(node="/fsf_controller", changed_parameters=[Parameter(k, value=v).to_parameter_msg()
-                                                                      for k, v in values.items()])
-
-
-PAPER_DOB = ["-p", "variant:=paper", "-p", "q_dc:=1.0", "-p", "f_q_hz:=10.0", "-p", "zeta:=0.7", "-p", "latency_samples:=4"]
-
-
-def test_dob_switches_itself_off_when_an_fsf_change_makes_its_loop_unstable(make_node: Callable[..., Any]):
-    """fsf_controller checks its own loop only: K_k = 1, B_k = 6.3 passes it, but with the paper's
-    10 Hz / 0.7 DOB at 4 samples of latency the loop is predicted unstable. The dob, following
-    fsf_controller's parameter events, switches itself off (its ``enabled`` parameter false, an
-    ``unstable_loop`` fault, /diagnostics ERROR) and refuses to be switched on again until the FSF is
-    back; an FSF change that keeps the loop stable leaves it on."""
-    from sea_control.core.fsf import FSFController, fsf_table
-    from sea_control.nodes.dob import DOBNode
-
-    node = make_node(DOBNode, *OSL_PARAMS, *PAPER_DOB)
-    assert node.values["enabled"] and node.core._on
-    fsf = fsf_table().resolve(base={**node._fsf_values(), "K_k": 1.0, "B_k": 6.3})
-    FSFController(fsf)  # fsf_controller's own check takes it
-    node._on_param_event(_fsf_event(K_k=40.0))  # stable: nothing happens
-    assert node.values["enabled"] and node.faults.counts["unstable_loop"] == 0
-    node._on_param_event(_fsf_event(K_k=1.0, B_k=6.3))
-    assert node.faults.counts["unstable_loop"] == 1, node.faults.last
-    assert "fsf_controller K_k = 1.0, B_k = 6.3: dob: f_q_hz = 10" in node.faults.last["unstable_loop"]
-    assert "predicted unstable" in node.faults.last["unstable_loop"]
-    assert node.get_parameter("enabled").value is False and not node.values["enabled"] and not node.core._on
-    assert node.faults.level() == 2
-    r = _set(node, "enabled", True)  # checked against the FSF as it is now
-    assert not r.successful and "predicted unstable" in r.reason, r.reason
-    node._on_param_event(_fsf_event(K_k=50.0, B_k=1.59))
-    assert node.faults.counts["unstable_loop"] == 1  # off: nothing to re-check
-    r = _set(node, "enabled", True)
-    assert r.successful, r.reason
-    assert node.core._on
-
-
-def _dob_event(**values: Any) -> Any:
-    from rcl_interfaces.msg import ParameterEvent
-    from rclpy.parameter import Parameter
-
-    return ParameterEvent(node="/dob", changed_parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
-
-
-def test_fsf_controller_refuses_a_change_that_destabilises_the_running_dob(make_node: Callable[..., Any], ros_domain: int):
-    """With a dob in the graph whose settings it follows (the paper's 10 Hz / 0.7 DOB at 4 samples),
-    fsf_controller refuses K_k = 1, B_k = 6.3 (stable alone, unstable with that DOB) with the reason;
-    without a dob in the graph, or with the dob disabled, it takes it."""
-    import time
-
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.parameter import Parameter
-
-    from sea_control.nodes.fsf_controller import FSFNode
-
-    node = make_node(FSFNode, *OSL_PARAMS)
-    node._on_param_event(_dob_event(variant="paper", q_dc=1.0, f_q_hz=10.0, zeta=0.7, latency_samples=4))
-    soft = [Parameter("K_k", value=1.0), Parameter("B_k", value=6.3)]
-    back = [Parameter("K_k", value=50.0), Parameter("B_k", value=1.59)]
-    assert "dob" not in node.get_node_names()
-    r = node.set_parameters_atomically(soft)
-    assert r.successful, r.reason                       # no dob running: the FSF's own check only
-    assert node.set_parameters_atomically(back).successful
-    ctx = Context()
-    rclpy.init(context=ctx, domain_id=ros_domain)
-    dob = rclpy.create_node("dob", context=ctx)
-    try:
-        t_end = time.monotonic() + 10.0
-        while "dob" not in node.get_node_names() and time.monotonic() < t_end:
-            time.sleep(0.05)
-        assert "dob" in node.get_node_names()
-        r = node.set_parameters_atomically(soft)
-        assert not r.successful, "accepted"
-        assert r.reason.startswith("fsf_controller: K_k = 1.0, B_k = 6.3 would make the loop with the running dob "
-                                   "predicted unstable (dob: f_q_hz = 10, zeta = 0.7, variant = paper"), r.reason
-        assert node.values["K_k"] == 50.0 and node.core.params["K_k"] == 50.0
-        assert _refusal(node) == r.reason
-        node._on_param_event(_dob_event(enabled=False))
-        r = node.set_parameters_atomically(soft)
-        assert r.successful, r.reason
-    finally:
-        dob.destroy_node()
-        rclpy.shutdown(context=ctx)
 
 
 def test_a_command_line_value_wins_over_the_params_file(make_node: Callable[..., Any]):

@@ -17,6 +17,7 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
+from conftest import read_line  # noqa: E402
 from conftest_bags import ros_env  # noqa: E402
 
 from sea_control.bagio import BagReader  # noqa: E402
@@ -97,7 +98,7 @@ def _kill_mid_stream(bag: Path) -> float:
     rec = _recorder(bag, env)
     pub = _publisher(env, "/osl/measurement", 6000, 1000.0)
     # wait for the stream to start, let it run ~2.5 s, then kill the recorder mid-stream
-    assert pub.stdout.readline().strip() == "start"
+    assert read_line(pub, 60.0, "'start' from the publisher (every topic has a subscriber)").strip() == "start"
     time.sleep(2.5)
     t_kill = time.time_ns()
     rec.send_signal(signal.SIGKILL)
