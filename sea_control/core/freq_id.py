@@ -19,7 +19,7 @@ on the calibrated testbed it puts the paper's DOB at 10 Hz over (0.5, 50] Hz
 at two to three and a half times Table III's 31.1 % magnitude RMSPE, also after
 refitting the friction in that form (``python -m
 sea_control.experiments.osl_calibrate --form impedance``,
-``test_osl_experiments.py::test_table3_is_read_on_the_admittance``).
+``test_osl_experiments_table3.py::test_table3_is_read_on_the_admittance``).
 
 Table III's bands: ``"0.5"`` = the f = 0.5 Hz point, ``"0.5-5"`` =
 f in [0.5, 5] Hz, ``"0.5-50"`` = f in (0.5, 50] Hz.
