@@ -21,7 +21,8 @@ input (missing bag, foreign bag, missing topics, wrong types, an unusable
 ``experiment``, ``model``, ``configuration``, ``recovery`` (complete,
 chunks_read, messages_recovered, bytes_total, bytes_read, bytes_lost,
 last_log_time_ns, reason, metadata_yaml_counts), ``topics`` (per topic: type,
-count, dds_sequence_gaps, dds_sequence_missing, k_first, k_last, k_missing,
+count, undecodable (messages skipped), undecodable_first (where the first is: message number, log time,
+byte offset, and why), dds_sequence_gaps, dds_sequence_missing, k_first, k_last, k_missing,
 k_duplicates, k_gaps_first, receive_interval_p50_s/p99_s/max_s),
 ``coverage`` (samples_expected = plant_sim.n_steps, samples_recorded, samples_spanned, complete),
 ``loop_timing`` (loop, latency and period {n, p50_s, p99_s, max_s, mean_s},
@@ -34,6 +35,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import struct
 import sys
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional, Tuple
@@ -121,7 +123,10 @@ def _infer_dt_ns(reader: BagReader) -> int:
     stamps: List[int] = []
     for m in reader.messages():
         if m.msgtype == "sensor_msgs/msg/JointState":
-            stamps.append(stamp_of(m.data))
+            try:
+                stamps.append(stamp_of(m.data))
+            except struct.error:   # a cut or damaged message (a traceback): extract skips and counts it
+                continue
             if len(stamps) > 200:
                 break
     d = sorted({b - a for a, b in zip(stamps, stamps[1:]) if b > a})
@@ -251,6 +256,9 @@ def render(summaries: List[Dict[str, Any]], fmt: str = "table") -> str:
         nf = [f"{n} {sym} {c}" for n, t in s["topics"].items() for sym, c in (t.get("non_finite") or {}).items()]
         if nf:
             state += f"; NaN/inf values (samples): {', '.join(nf)}: a metric over them is '-'"
+        for n, t in s["topics"].items():   # where the first one is, to look at it (it was a count only)
+            if t.get("undecodable_first"):
+                state += f"; {t['undecodable']} undecodable {n} message(s) skipped, the first: {t['undecodable_first']}"
         if (s.get("metrics") or {}).get("window_cut_dropped"):
             state += "; the bag ends inside an estimation window: that window has no window end and is not counted"
         for c in (s.get("metrics") or {}).get("caveats") or []:

@@ -36,6 +36,7 @@ from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional
 
 from sea_control.bagio import BagError, BagReader, BagWriter
+from sea_control.bagio.common import error_text
 from sea_control.nodes.cdr import stamp_of
 from sea_control.params import ParamError, did_you_mean, load_params_file, parse_set_args, writable_dir
 
@@ -121,16 +122,19 @@ def _columns(reader: BagReader, names: List[str]) -> Dict[str, Dict[int, Dict[st
     for m in reader.messages(names):
         try:
             stamp, _, joints, *arrs = read_joint_state(m.data)
-        except (struct.error, ValueError, IndexError) as e:
-            raise BagError(f"{m.topic}: a message is not a valid sensor_msgs/msg/JointState ({e})") from None
+        except (struct.error, ValueError, IndexError) as e:   # named by its place in the file (it was the topic only)
+            raise reader.message_error(m, f"a message is not a valid sensor_msgs/msg/JointState ({error_text(e)})",
+                                       "a little-endian CDR JointState, as the recorder stores it") from None
         t = c.topic(m.topic)
         if joints != t.joints:  # the arrays would be read swapped
-            raise BagError(f"{m.topic} stamp {stamp}: JointState.name is {joints}: expected {t.joints}, in this order")
+            raise BagError(f"{m.topic} stamp {stamp}: JointState.name is {joints}: expected {t.joints}, in this order; "
+                           f"{reader.where(m)}")
         by = dict(zip(("position", "velocity", "effort"), arrs))
         vals: Dict[str, float] = {}
         for f, spec in t.fields.items():
             if len(by[f]) != len(spec.symbols):
-                raise BagError(f"{m.topic} stamp {stamp}: field {f} has {len(by[f])} values, expected {len(spec.symbols)}")
+                raise BagError(f"{m.topic} stamp {stamp}: field {f} has {len(by[f])} values, expected {len(spec.symbols)}; "
+                               f"{reader.where(m)}")
             vals.update(zip(spec.symbols, by[f]))
         cols[m.topic].setdefault(stamp, vals)  # a re-sent sample is kept once
     return cols
@@ -229,7 +233,8 @@ def replay(bag: str, out: str, nodes: List[str], config: Optional[str], sets: Ma
                 try:
                     k = stamp_of(m.data)
                 except struct.error:
-                    raise BagError(f"{m.topic}: a message of {len(m.data)} bytes has no header.stamp") from None
+                    raise reader.message_error(m, f"a message of {len(m.data)} bytes has no header.stamp",
+                                               "a message that starts with a std_msgs/Header") from None
                 if k in written[m.topic]:   # a lockstep resend of sample k (a loaded host): one copy is kept
                     duplicates[m.topic] += 1
                     continue

@@ -29,7 +29,8 @@ from typing import Any, Callable, Dict, List, Optional, Tuple
 
 import numpy as np
 
-from sea_control.bagio import BagError, BagReader
+from sea_control.bagio import BagError, BagMessage, BagReader
+from sea_control.bagio.common import error_text
 from sea_control.contract import Contract, Topic
 from sea_control.nodes.cdr import read_joint_state, read_names
 
@@ -114,6 +115,8 @@ class TopicStats:
         self.recv = array("q")
         self.count = 0
         self.undecodable = 0   # messages that could not be deserialised (in count; skipped)
+        self.first_undecodable: Optional[Tuple[int, bytes, str]] = None   # (log time, bytes, why) of the first
+        self.undecodable_first: Optional[str] = None   # where it is in the file and why (BagReader.where), set by extract
         self.non_finite: Dict[str, int] = {}   # per-sample symbol -> samples holding NaN or inf
 
     def add(self, seq: int, k: Optional[int], recv_ns: int) -> None:
@@ -134,7 +137,8 @@ class TopicStats:
         k = np.frombuffer(self.k, dtype=np.int64)
         out: Dict[str, Any] = {"count": len(self.recv), "dds_sequence_gaps": int(gaps.size) if known else None,
                                "dds_sequence_missing": int((gaps - 1).sum()) if known else None,
-                               "undecodable": self.undecodable, "non_finite": dict(self.non_finite),
+                               "undecodable": self.undecodable, "undecodable_first": self.undecodable_first,
+                               "non_finite": dict(self.non_finite),
                                "k_first": None, "k_last": None, "k_missing": 0, "k_duplicates": 0, "k_gaps_first": []}
         if k.size:
             u = np.unique(k)
@@ -198,6 +202,7 @@ class _Columns:
         self.bad = 0
         self.lay: Any = None
         self.first_names: Optional[List[str]] = None  # the names of a message that did not match (for the error)
+        self.first_bad: Optional[Tuple[int, bytes]] = None   # (log time, bytes) of the first message not used (for the error)
 
     def push(self, data: bytes, recv: int, dt_ns: int) -> None:
         self.pending.append(data)
@@ -260,14 +265,19 @@ class _Columns:
         for i in np.flatnonzero(~ok):                      # anything else: the general decoder
             try:
                 st, _, names, p, v, e = read_joint_state(batch[i])
-            except (struct.error, ValueError, IndexError):  # not a JointState (cut, damaged): skipped, counted,
-                known[i] = False                             # its sample counted missing
+            except (struct.error, ValueError, IndexError) as err:  # not a JointState (cut, damaged): skipped, counted,
+                known[i] = False                                    # its sample counted missing
+                if self.stats.first_undecodable is None:
+                    self.stats.first_undecodable = (int(recv[i]), batch[i], error_text(err))
                 continue
             stamps[i] = st
             if (len(p), len(v), len(e)) == self.want and self._names_ok(names):
                 vals[i] = p + v + e
                 ok[i] = True
         self.bad += int((~ok).sum())
+        if self.first_bad is None and not ok.all():
+            i = int(np.flatnonzero(~ok)[0])
+            self.first_bad = (int(recv[i]), batch[i])
         self.stats.undecodable += int((~known).sum())
         k = stamps // dt_ns if dt_ns > 0 else np.full(len(batch), -1, np.int64)
         if dt_ns > 0:
@@ -345,15 +355,18 @@ def extract(reader: BagReader, contract: Contract, dt_ns: int, keep_other: Tuple
             try:
                 c.push(m.data, m.log_time_ns, dt_ns)
             except (struct.error, ValueError, IndexError) as e:
-                raise BagError(f"{topic}: a message is not a valid sensor_msgs/msg/JointState ({e})") from None
+                raise reader.message_error(m, f"a message is not a valid sensor_msgs/msg/JointState ({e})",
+                                           "a little-endian CDR JointState") from None
             st.seq.append(0 if is_multi else m.sequence)
             st.recv.append(m.log_time_ns)
             continue
         if kind == 2:
             try:
                 other[topic].append((m.log_time_ns, deserialize(m.data, m.msgtype)))
-            except Exception:   # rclpy's RMWError, rosbags' errors: one damaged message of a secondary topic
+            except Exception as e:   # rclpy's RMWError, rosbags' errors: one damaged message of a secondary topic
                 st.undecodable += 1   # is skipped and counted (topics.<name>.undecodable), not fatal
+                if st.first_undecodable is None:
+                    st.first_undecodable = (m.log_time_ns, m.data, error_text(e))
         st.add(0 if is_multi else m.sequence, None, m.log_time_ns)
     show(reader.recovery.messages)
     sig = {}
@@ -365,7 +378,13 @@ def extract(reader: BagReader, contract: Contract, dt_ns: int, keep_other: Tuple
         if c.bad and not sum(len(x) for x in c.k):
             exp = "; ".join(f"{f}: {len(v.symbols)} ({', '.join(v.symbols)})" for f, v in c.topic.fields.items())
             got = "" if c.first_names is None else f"; the joint names are {c.first_names}"
+            first = "" if c.first_bad is None else \
+                f"; the first: {reader.where(BagMessage(name, '', c.first_bad[0], 0, 0, c.first_bad[1]))}"
             raise BagError(f"{name}: no message matches the contract's layout (expected joints {c.topic.joints} "
-                           f"in this order; {exp}{got})")
+                           f"in this order; {exp}{got}){first}")
         sig[name] = c.freeze()
+    for name, st in stats.items():   # where the first skipped message is (a second pass over the file, only then)
+        if st.first_undecodable is not None:
+            lt, data, why = st.first_undecodable
+            st.undecodable_first = f"{reader.where(BagMessage(name, '', lt, 0, 0, data))} ({' '.join(why.split())})"
     return sig, stats, other

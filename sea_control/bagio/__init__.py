@@ -21,6 +21,16 @@ open and rewritten every ``metadata_period_s`` (2 s) with the counts so far, so 
 still a recognisable rosbag2 directory; :class:`BagReader` ignores its stale
 counts and recovers every complete chunk of the MCAP file.
 
+Damage
+------
+A damaged record is named by its place: its kind and byte offset (in the file, or in a chunk's
+decompressed records and the chunk's offset), what its decoder said and what was expected. One
+before any message makes the file unreadable (BagError); a damaged chunk later is skipped (its
+byte offset and the log times of its messages in ``recovery.reason``), a damaged frame ends the
+read there. A message whose bytes a caller cannot decode is named by :meth:`BagReader.where`
+(message number in the file and on its topic, log time, byte offset of its CDR bytes; a second
+pass, made only then) and :meth:`BagReader.message_error`, as ``sea_analyze`` and ``sea_replay`` do.
+
 Parameters
 ----------
 Recorded parameters are MCAP *metadata* records named
@@ -49,7 +59,8 @@ Examples
 from __future__ import annotations
 
 from sea_control.bagio.common import PARAMS_METADATA, BagError
-from sea_control.bagio.reader import BagMessage, BagReader, Recovery, TopicInfo, find_mcap
+from sea_control.bagio.reader import BagMessage, BagReader, MessagePosition, Recovery, TopicInfo, find_mcap
 from sea_control.bagio.writer import BagWriter, qos_v9
 
-__all__ = ["PARAMS_METADATA", "BagError", "BagMessage", "BagReader", "BagWriter", "Recovery", "TopicInfo", "find_mcap", "qos_v9"]
+__all__ = ["PARAMS_METADATA", "BagError", "BagMessage", "BagReader", "BagWriter", "MessagePosition", "Recovery", "TopicInfo",
+           "find_mcap", "qos_v9"]

@@ -9,9 +9,10 @@ from typing import Any, Dict, Iterable, Iterator, List, Mapping, NamedTuple, Opt
 
 import yaml
 from mcap.exceptions import McapError
-from mcap.records import Channel, Metadata, Schema
+from mcap.records import Channel, Chunk, Metadata, Schema
 
-from sea_control.bagio.common import PARAMS_METADATA, BagError, _MSG_HDR, _U64, _chunk, _decompress, _record
+from sea_control.bagio.common import (PARAMS_METADATA, BagError, _MSG_HDR, _U64, _chunk, _decompress, _record,
+                                      error_text, record_at, record_name)
 
 @dataclass
 class TopicInfo:
@@ -78,6 +79,22 @@ def truncation_text(rec: Mapping[str, Any]) -> Optional[str]:
     if rec.get("messages_unknown_channel"):
         text += f"; {rec['messages_unknown_channel']} messages lost with their channel definitions (in a damaged chunk)"
     return text
+
+
+class MessagePosition(NamedTuple):
+    """Where a message is in its MCAP file (:meth:`BagReader.locate`): its number in file order among
+    all messages and among its topic's (from 1), and the byte offset of its record: in the file, or,
+    in a chunk, in the chunk's decompressed records (``chunk_at``: the chunk record's byte offset)."""
+
+    number: int
+    topic_number: int
+    record_at: int
+    chunk_at: Optional[int]
+
+    @property
+    def payload_at(self) -> int:
+        """Byte offset of the serialised message (its first CDR byte) where :attr:`record_at` counts."""
+        return self.record_at + 9 + 22   # opcode + length, then channel id, sequence, log and publish time
 
 
 class BagMessage(NamedTuple):
@@ -175,18 +192,23 @@ class BagReader:
             for _ in self._scan(None, count_only=True):
                 pass
 
-    def _scan(self, wanted: Optional[set], count_only: bool = False) -> Iterator[BagMessage]:
+    def _scan(self, wanted: Optional[set], count_only: bool = False, positions: bool = False) -> Iterator[Any]:
+        """Messages in file order (with ``positions``: ``(message, MessagePosition)`` pairs, for :meth:`locate`)."""
         schemas: Dict[int, str] = {}
         rec = Recovery(bytes_total=self.recovery.bytes_total, metadata_counts=self.recovery.metadata_counts,
                        metadata_problem=self.recovery.metadata_problem)
         counts: Dict[int, int] = {}
+        per_topic: Dict[str, int] = {}
         chans = self._channels
 
-        def take(buf: bytes, bo: int, end: int) -> Optional[BagMessage]:
+        def take(buf: bytes, bo: int, end: int) -> Any:
             """The Message record whose body is ``buf[bo:end]`` (in a chunk, or at top level in an
             unchunked file), counted; None if it is not to be yielded."""
+            if end - bo < 22:
+                raise ValueError(f"a message record of {end - bo} bytes: expected at least 22 (channel id, sequence, "
+                                 "log and publish time)")
             cid, seq, lt, pt = _MSG_HDR.unpack_from(buf, bo)
-            if cid not in chans:  # its channel record was in a damaged chunk: unreadable
+            if cid not in chans:  # its channel record was in a damaged chunk (or its channel id is damaged): unreadable
                 rec.messages_unknown_channel += 1
                 return None
             rec.messages += 1
@@ -196,16 +218,25 @@ class BagReader:
             if count_only:
                 return None
             topic, mtype = chans[cid]
+            if positions:
+                per_topic[topic] = per_topic.get(topic, 0) + 1
             if wanted is not None and topic not in wanted:
                 return None
-            return BagMessage(topic, mtype, lt, pt, seq, buf[bo + 22: end])
+            m = BagMessage(topic, mtype, lt, pt, seq, buf[bo + 22: end])
+            if positions:   # in a chunk (buf: its decompressed records) or at the file's top level
+                inner = buf is not body
+                return m, MessagePosition(rec.messages, per_topic[topic], bo - 9 if inner else pos, pos if inner else None)
+            return m
 
         with open(self.mcap_path, "rb") as f:
             if f.read(8) != b"\x89MCAP0\r\n":
-                raise BagError(f"{self.mcap_path} is not a readable MCAP file (no MCAP magic at its start)")
+                raise BagError(f"{self.mcap_path} is not a readable MCAP file: no MCAP magic at its start "
+                               "(expected the 8 bytes 89 4d 43 41 50 30 0d 0a)")
             footer = False
+            pos, op, body = 8, None, b""   # the record being read: its byte offset and opcode (None: not read)
             try:
                 while True:
+                    pos, op = f.tell(), None
                     hdr = f.read(9)
                     if len(hdr) < 9:
                         raise EOFError("file ends inside a record header")
@@ -222,28 +253,35 @@ class BagReader:
                     if len(body) < ln:
                         raise EOFError("file ends inside a record")
                     if op == 0x06:
+                        chunk: Optional[Chunk] = None
                         try:
-                            data = _decompress(_chunk(body))
+                            chunk = _chunk(body)
+                            data = _decompress(chunk)
                         except Exception as e:  # CRC or decompression failure inside an intact record frame:
-                            rec.complete = False      # lose this chunk only and go on with the next record
-                            rec.reason = rec.reason or f"damaged chunk ({e})"
-                            rec.chunks_damaged += 1
-                            rec.bytes_damaged += 9 + ln
+                            self._damaged_chunk(rec, pos, ln, e, chunk)   # lose this chunk only, go on with the next record
                             rec.bytes_read = f.tell()
                             continue
                         rec.chunks_read += 1
                         o, n = 0, len(data)
-                        while o < n:
-                            op2 = data[o]
-                            (ln2,) = _U64.unpack_from(data, o + 1)
-                            bo = o + 9
-                            if op2 == 0x05:
-                                m = take(data, bo, bo + ln2)
-                                if m is not None:
-                                    yield m
-                            elif op2 in (0x03, 0x04):
-                                self._meta_record(_record(data[o: bo + ln2]), schemas, count_only)
-                            o = bo + ln2
+                        try:
+                            while o < n:
+                                op2 = data[o]
+                                (ln2,) = _U64.unpack_from(data, o + 1)
+                                bo = o + 9
+                                if bo + ln2 > n:
+                                    raise ValueError(f"record length {ln2} runs past the end of the chunk's {n} bytes")
+                                if op2 == 0x05:
+                                    m = take(data, bo, bo + ln2)
+                                    if m is not None:
+                                        yield m
+                                elif op2 in (0x03, 0x04):
+                                    self._meta_record(_record(data[o: bo + ln2]), schemas, count_only)
+                                o = bo + ln2
+                        except (McapError, struct.error, StopIteration, ValueError, KeyError, UnicodeDecodeError) as e:
+                            # a damaged record inside a chunk that has no CRC (0: not computed, valid MCAP): the rest
+                            # of this chunk is lost, the records before were read, the next chunk is read on
+                            rec.chunks_read -= 1
+                            self._damaged_chunk(rec, pos, ln, f"{record_at(op2, o, pos)} is damaged ({error_text(e)})", chunk)
                     elif op == 0x05:        # a message outside chunks: an unchunked file (valid MCAP)
                         m = take(body, 0, ln)
                         if m is not None:
@@ -257,10 +295,15 @@ class BagReader:
                 if footer:
                     rec.bytes_read = rec.bytes_total
             except (McapError, struct.error, EOFError, StopIteration, ValueError, KeyError, UnicodeDecodeError) as e:
+                where = record_at(op, pos)
+                if isinstance(e, EOFError):
+                    where = f"{where} (the file has {rec.bytes_total} bytes)"
+                what = error_text(e)
                 if rec.messages == 0 and rec.chunks_read == 0 and not self._channels:
-                    raise BagError(f"{self.mcap_path} is not a readable MCAP file ({e})") from None
+                    raise BagError(f"{self.mcap_path} is not a readable MCAP file: {where} is damaged ({what}): expected "
+                                   f"a valid MCAP {record_name(op)} there (nothing before it holds a message)") from None
                 rec.reason = rec.reason or ("file ends inside a record (no summary/footer)" if isinstance(e, EOFError)
-                                            else f"damaged record ({type(e).__name__}: {e})")
+                                            else f"damaged record ({what}): {where}; the rest of the file is not read")
             if not footer:
                 rec.complete = False
                 rec.reason = rec.reason or "no footer"
@@ -268,6 +311,15 @@ class BagReader:
             for t in self.topics.values():
                 t.count = sum(counts.get(c, 0) for c in t.channel_ids)
             self.recovery = rec
+
+    @staticmethod
+    def _damaged_chunk(rec: Recovery, pos: int, ln: int, e: Any, chunk: Optional[Chunk]) -> None:
+        """Count a chunk whose body is damaged (CRC, decompression), its frame intact: it alone is lost."""
+        rec.complete = False
+        span = "" if chunk is None else f"; its messages were logged {chunk.message_start_time}..{chunk.message_end_time} ns"
+        rec.reason = rec.reason or f"damaged chunk at byte {pos} ({e}{span})"
+        rec.chunks_damaged += 1
+        rec.bytes_damaged += 9 + ln
 
     def _meta_record(self, r: Any, schemas: Dict[int, str], count_only: bool) -> None:
         if isinstance(r, Schema):
@@ -298,6 +350,29 @@ class BagReader:
         """Stream the messages (of ``topics`` if given) in file order: a damaged chunk is skipped, and a
         truncated or unframeable rest of the file ends the stream (see ``recovery``)."""
         return self._scan(set(topics) if topics is not None else None)
+
+    def locate(self, m: BagMessage) -> Optional[MessagePosition]:
+        """Where message ``m`` (its topic, log time and bytes, as :meth:`messages` yielded them) is in
+        the file: a second pass, made only for an error message; None if it is not found again."""
+        for cand, p in self._scan({m.topic}, positions=True):
+            if cand.log_time_ns == m.log_time_ns and cand.data == m.data:
+                return p
+        return None
+
+    def where(self, m: BagMessage) -> str:
+        """``message 12 of 6000 in FILE (6 of 3000 on TOPIC), log time T ns, its N serialised bytes at byte B
+        of the file`` (or ``of the decompressed chunk at byte C``): the place of ``m``, for an error about it."""
+        p = self.locate(m)
+        if p is None:
+            return f"a message of log time {m.log_time_ns} ns in {self.mcap_path} (not found again in the file)"
+        n_topic = self.topics[m.topic].count if m.topic in self.topics else "?"
+        at = "of the file" if p.chunk_at is None else f"of the decompressed chunk at byte {p.chunk_at}"
+        return (f"message {p.number} of {self.recovery.messages} in {self.mcap_path} ({p.topic_number} of {n_topic} on "
+                f"{m.topic}), log time {m.log_time_ns} ns, its {len(m.data)} serialised bytes at byte {p.payload_at} {at}")
+
+    def message_error(self, m: BagMessage, problem: str, expected: str) -> BagError:
+        """``TOPIC: problem: expected ...; WHERE`` (:meth:`where`) as a BagError, to raise."""
+        return BagError(f"{m.topic}: {problem}: expected {expected}; {self.where(m)}")
 
     def require(self, expected: Mapping[str, str], what: str = "this analysis") -> None:
         """Raise BagError naming every topic of ``expected`` ({name: type}) that is missing or has another type."""
