@@ -245,3 +245,21 @@ def test_a_damaged_chunk_or_record_later_is_named_by_its_byte(tmp_path: Path) ->
     got = [m.data for m in r2.messages(["/osl/measurement"])]
     assert good not in got and all(len(x) == len(good) for x in got), "a garbled message was yielded"
     assert got[-1] == last
+
+
+def test_a_cut_message_in_a_bag_without_a_sample_period_is_skipped(tmp_path: Path) -> None:
+    """Without plant_sim's nominal.T_s, sea_analyze infers the sample period from the first stamps:
+    a message cut to 6 bytes there was a struct.error traceback (status 1). It is skipped and counted."""
+    w = BagWriter(tmp_path / "b").open()
+    try:
+        cid = w.add_topic("/osl/measurement", "sensor_msgs/msg/JointState")
+        for k in range(50):
+            d = joint_state_bytes(k * DT, JOINTS, [0.0, 0.0], [0.0, 0.0])
+            w.write(cid, d if k != 10 else d[:6], 10**9 + k * DT)
+    finally:
+        w.close()
+    r = _analyze(str(tmp_path / "b"), "--out", str(tmp_path / "an"), "--no-plots")
+    assert r.returncode == 0 and "Traceback" not in r.stderr, r.stderr[-2000:]
+    s = json.loads((tmp_path / "an" / "summary.json").read_text())
+    assert s["sample_period_ns"] == DT and s["topics"]["/osl/measurement"]["undecodable"] == 1, s["topics"]
+    assert "(11 of 50 on /osl/measurement), log time" in s["topics"]["/osl/measurement"]["undecodable_first"]
