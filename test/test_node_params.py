@@ -247,7 +247,8 @@ def test_params_file_sections_a_node_reads_are_checked_and_a_missing_one_is_said
 
     renamed = tmp_path / "dob2.yaml"
     renamed.write_text("dob2:\n  ros__parameters:\n    f_q_hzz: 50.0\n")
-    with pytest.raises(StartupError, match=r"^params file: dob\.f_q_hzz is not a parameter of dob"):
+    with pytest.raises(StartupError, match=r"^params file: /dob2\.f_q_hzz is not a parameter of /dob2: .*"
+                                           r"\(node /dob2 uses the dob parameter table\)$"):  # named as it runs
         make_node(DOBNode, "--params-file", str(renamed), "-r", "__node:=dob2")
     shared = tmp_path / "shared.yaml"
     shared.write_text("/**:\n  ros__parameters:\n    f_q_hz: 5000.0\n")

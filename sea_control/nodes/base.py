@@ -9,7 +9,10 @@ range, the table's named cross-parameter checks, then the node's
 :meth:`SeaNode.apply_params`, which forwards to the cores' ``set_params`` so a
 DOB/FSF design predicted unstable is rejected with the core's reason). An
 accepted change reaches the core's next ``update``. A rejected one changes
-nothing and the run goes on.
+nothing and the run goes on. The refusals made before rclpy's own checks, and the
+name a renamed node (``-r __node:=my_dob``) gives itself in its messages, are
+:mod:`sea_control.nodes.param_guard`'s; a params file's ``/**`` name that no node
+declares is warned about by :mod:`sea_control.nodes.known_params`.
 
 Every node publishes ``/diagnostics`` once per ``diagnostics_period_s`` of wall
 time: loop period/latency p50/p99/max, missed deadlines and fault counts
@@ -36,12 +39,13 @@ import time
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 from sea_control.contract import Contract, load_contract
-from sea_control.nodes.cli_args import check_overrides, params_files, prefer_command_line
+from sea_control.nodes.cli_args import check_overrides, params_files, prefer_command_line, typed_reason
 from sea_control.nodes.diag import Faults, LoopStats, to_status_values
-from sea_control.params import ParamError, ParamSpec, ParamTable, did_you_mean
+from sea_control.nodes.param_guard import ROS_SPECS, GuardedParams, node_label, ptype
+from sea_control.params import ParamError, ParamSpec, ParamTable
 
 from rclpy.node import Node
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.parameter import Parameter
 
 #: Parameters every node declares (besides its table); set them under ``/**``.
@@ -57,16 +61,8 @@ COMMON_SPECS = [
               "contract names as a subscriber; plant_sim also waits for them to be up before sample 0 (real time: for their "
               "commands of sample 0)", "", read_only=True),
 ]
-_COMMON = {s.name for s in COMMON_SPECS} | {"use_sim_time"}
-
-_PTYPE = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER, float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}
-_ATYPE = {bool: ParameterType.PARAMETER_BOOL_ARRAY, int: ParameterType.PARAMETER_INTEGER_ARRAY, float: ParameterType.PARAMETER_DOUBLE_ARRAY, str: ParameterType.PARAMETER_STRING_ARRAY}
+_COMMON = {s.name for s in COMMON_SPECS} | {s.name for s in ROS_SPECS}
 _INT64 = 2**63 - 1
-_TYPE_WORD = {ParameterType.PARAMETER_BOOL: "a bool (true or false)", ParameterType.PARAMETER_INTEGER: "an integer",
-              ParameterType.PARAMETER_DOUBLE: "a double", ParameterType.PARAMETER_STRING: "a string",
-              ParameterType.PARAMETER_BOOL_ARRAY: "a list of bools", ParameterType.PARAMETER_INTEGER_ARRAY: "a list of integers",
-              ParameterType.PARAMETER_DOUBLE_ARRAY: "a list of doubles", ParameterType.PARAMETER_STRING_ARRAY: "a list of strings",
-              ParameterType.PARAMETER_BYTE_ARRAY: "a byte array"}
 
 
 class StartupError(RuntimeError):
@@ -76,13 +72,12 @@ class StartupError(RuntimeError):
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
     """The ROS ``ParameterDescriptor`` of one table entry (units in the description)."""
     t = spec.type
-    ptype = _ATYPE[spec.element_type or float] if t is list else _PTYPE[t]
     desc = spec.description + (f" [{spec.units}]" if spec.units else "")
     if spec.choices:
         desc += f" (one of: {', '.join(spec.choices)})"
     if spec.min_exclusive or spec.max_exclusive or spec.step is not None:
         desc += f" (range {spec.range_text()})"
-    d = ParameterDescriptor(name=spec.name, type=ptype, description=desc, read_only=spec.read_only, dynamic_typing=False)
+    d = ParameterDescriptor(name=spec.name, type=ptype(spec), description=desc, read_only=spec.read_only, dynamic_typing=False)
     if spec.min is not None or spec.max is not None:
         if t is float or (t is list and spec.element_type is float):
             d.floating_point_range = [FloatingPointRange(
@@ -97,13 +92,15 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
     return d
 
 
-class SeaNode(Node):
+class SeaNode(GuardedParams, Node):
     """Base of every sea_control node: parameters from a table, diagnostics, faults.
 
     Subclasses set ``NODE_NAME`` and implement :meth:`make_table` (the node's
     parameters, without :data:`COMMON_SPECS`), :meth:`configure` (build the core
     objects from the resolved values; raise ParamError to refuse) and, for
-    runtime changes, :meth:`apply_params`.
+    runtime changes, :meth:`apply_params` (and :meth:`read_only_reason`, of
+    :class:`~sea_control.nodes.param_guard.GuardedParams`, to say why a parameter is read-only).
+    A node renamed (``-r __node:=my_dob``) is ``label`` (``/my_dob``) in its messages.
     """
 
     NODE_NAME = "sea_node"
@@ -114,10 +111,33 @@ class SeaNode(Node):
     def __init__(self, argv: Optional[Sequence[str]] = None, contract: Optional[Contract] = None, **kw: Any) -> None:
         from rclpy.exceptions import ParameterException
 
+        self._argv = list(argv if argv is not None else sys.argv)
         try:  # rclpy declares use_sim_time itself, from the -p / params-file overrides
             super().__init__(self.NODE_NAME, **kw)
         except ParameterException as e:
-            raise StartupError(f"{self.NODE_NAME}: {e}") from None
+            raise StartupError(self.relabel(self._ros_param_reason(e))) from None
+        self.label = node_label(self, self.NODE_NAME)
+        try:
+            self._start(contract)
+        except StartupError as e:  # the node named as it runs (renamed: /my_dob), its table said once
+            raise StartupError(self.relabel(str(e))) from None
+
+    def _ros_param_reason(self, e: Exception) -> str:
+        """The reason for rclpy's refusal ``e`` of one of its own parameters (``-p use_sim_time:=3``)
+        while the node was built: where the value came from and what was expected."""
+        try:
+            name = self.get_name()
+            self.label = node_label(self, self.NODE_NAME)
+        except Exception:  # rcl did not create the node: rclpy's own words
+            name = self.label = self.NODE_NAME
+        for spec in ROS_SPECS:
+            r = typed_reason(name, self.NODE_NAME, spec, self._argv)
+            if r:
+                return r
+        return f"{self.NODE_NAME}: " + " ".join(str(a) for a in getattr(e, "args", (e,))[:1])
+
+    def _start(self, contract: Optional[Contract]) -> None:
+        """The rest of ``__init__``: the table's parameters declared, checked and configured."""
         self.contract = contract or load_contract()
         self.faults = Faults()
         self._fault_log: Dict[str, Tuple[float, int]] = {}  # kind -> (last logged [s, monotonic], suppressed since)
@@ -125,7 +145,6 @@ class SeaNode(Node):
         self.scheduler = "SCHED_OTHER"  # set by run_nodes in real-time mode (rt_sched)
         own = self.make_table()
         self.table = ParamTable(own.section, list(COMMON_SPECS) + list(own.specs), own.checks)
-        self._argv = list(argv if argv is not None else sys.argv)
         self._check_overrides(self._argv)
         prefer_command_line(self, self._argv)
         self.values: Dict[str, Any] = {}
@@ -168,10 +187,9 @@ class SeaNode(Node):
     def shutdown(self) -> None:
         """Called once on a clean stop, before the node is destroyed."""
 
-    def read_only_reason(self, name: str) -> str:
-        """Why a runtime change of the read-only parameter ``name`` is refused (the answer to the caller,
-        logged and counted). Subclasses may say why."""
-        return f"{self.NODE_NAME}.{name} is read-only: set it in the params file before start"
+    def count_rejected(self, reason: str) -> None:
+        """A refused parameter change is a ``rejected_parameter`` fault."""
+        self.faults.raise_("rejected_parameter", reason)
 
     # ---- helpers -------------------------------------------------------------
     def steady_timer(self, period_s: float, callback: Any) -> Any:
@@ -220,8 +238,9 @@ class SeaNode(Node):
         """Declare one parameter before :meth:`make_table` returns (e.g. a read-only ``model``)."""
         try:
             p = self.declare_parameter(spec.name, spec.default, descriptor(spec))
-        except Exception as e:
-            raise StartupError(f"{self.NODE_NAME}.{spec.name}: {e}") from None
+        except Exception as e:  # rclpy's type refusal: where the value came from, what was expected
+            raise StartupError(typed_reason(self.get_name(), self.NODE_NAME, spec, self._argv)
+                               or f"{self.NODE_NAME}.{spec.name}: {e}") from None
         r = spec.check_range(spec.coerce(p.value), prefix=f"{self.NODE_NAME}.")
         if r:
             raise StartupError(r)
@@ -239,60 +258,10 @@ class SeaNode(Node):
         if files and not ov["node"] and not ov["**"]:  # e.g. the wrong file: the table's defaults, said
             self.get_logger().warning(f"params file(s) {', '.join(map(str, files))} hold no section for node "
                                       f"{self.get_name()!r} (nor /**): it runs on its table's defaults and -p values")
+        if ov["**"]:  # a /** name no sea_control node declares (a typo): said, not refused
+            from sea_control.nodes.known_params import warn_unknown_shared
 
-    def set_parameters_atomically(self, parameter_list: List[Parameter]) -> SetParametersResult:
-        """rclpy's, but an integer for a double parameter is taken (:meth:`_int_as_double`), and a change
-        that rclpy's descriptor checks would refuse (read-only, wrong type, out of range) is refused here
-        first, with the table's reason: the caller (``ros2 param set``, the
-        ``set_parameters`` services, :meth:`set_parameters`) reads what and why instead of rclpy's
-        generic "Trying to set a read-only parameter". The refusal is logged and counted
-        (``rejected_parameter``); nothing changes."""
-        parameter_list = [self._int_as_double(p) for p in parameter_list]
-        reasons = [self._undeclared_reason(p.name) for p in parameter_list
-                   if p.name not in self.table and not self.has_parameter(p.name)]  # rclpy: "...undeclared parameter(s): []"
-        reasons += [r for p in parameter_list if p.name in self.table and (r := self._static_reason(p))]
-        if reasons:
-            reason = "; ".join(reasons)
-            self.faults.raise_("rejected_parameter", reason)
-            self.get_logger().warning(f"rejected parameter change: {reason}")
-            return SetParametersResult(successful=False, reason=reason)
-        return super().set_parameters_atomically(parameter_list)
-
-    def set_parameters(self, parameter_list: List[Parameter]) -> List[SetParametersResult]:
-        """rclpy's (each parameter on its own), through :meth:`set_parameters_atomically`."""
-        return [self.set_parameters_atomically([p]) for p in parameter_list]
-
-    def _int_as_double(self, p: Parameter) -> Parameter:
-        """An integer (array) for one of the table's double (array) parameters, as a double (array):
-        ``ros2 param set /fsf_controller K_k 60`` and ``-p K_k:=60`` send an integer, which rclpy
-        refuses for a double ("Wrong parameter type"). The conversion is exact; anything else is left
-        to :meth:`_static_reason`."""
-        spec = self.table[p.name] if p.name in self.table else None
-        if spec is None:
-            return p
-        if spec.type is float and p.type_ == Parameter.Type.INTEGER:
-            return Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
-        if spec.type is list and spec.element_type is float and p.type_ == Parameter.Type.INTEGER_ARRAY:
-            return Parameter(p.name, Parameter.Type.DOUBLE_ARRAY, [float(x) for x in p.value])
-        return p
-
-    def _undeclared_reason(self, name: str) -> str:
-        return (f"{self.NODE_NAME}.{name} is not a parameter of {self.NODE_NAME}"
-                + did_you_mean(name, self.table.names()) + f": see {self.NODE_NAME} --help")
-
-    def _static_reason(self, p: Parameter) -> Optional[str]:
-        """Why the table's parameter ``p`` cannot take its new value whatever the others are, or None."""
-        spec = self.table[p.name]
-        if spec.read_only:
-            return self.read_only_reason(p.name)
-        ptype = _ATYPE[spec.element_type or float] if spec.type is list else _PTYPE[spec.type]
-        value = p.value.tolist() if hasattr(p.value, "tolist") else list(p.value) if isinstance(p.value, (list, tuple)) else p.value
-        if p.type_ == Parameter.Type.NOT_SET:
-            return f"{self.NODE_NAME}.{p.name} cannot be unset: expected a value ({_TYPE_WORD[ptype]})"
-        if p.type_.value != ptype:
-            return (f"{self.NODE_NAME}.{p.name} = {value!r} has the wrong type: expected {_TYPE_WORD[ptype]}, "
-                    f"got {_TYPE_WORD.get(p.type_.value, p.type_.name.lower())}")
-        return self.table.validate_one(p.name, value)
+            warn_unknown_shared(self, argv, set(self.table.names()) | {s.name for s in self.FOREIGN_SPECS})
 
     def _on_set(self, params: List[Parameter]) -> SetParametersResult:
         changes = {p.name: (list(p.value) if isinstance(p.value, (list, tuple)) else p.value) for p in params if p.name in self.table}
@@ -310,10 +279,7 @@ class SeaNode(Node):
             except ParamError as e:
                 reasons = [str(e)]
         if reasons:
-            reason = "; ".join(reasons)
-            self.faults.raise_("rejected_parameter", reason)
-            self.get_logger().warning(f"rejected parameter change: {reason}")
-            return SetParametersResult(successful=False, reason=reason)
+            return self.refuse(reasons)
         self.values = cand
         self.get_logger().info("parameters changed: " + ", ".join(f"{k}={cand[k]!r}" for k in changes))
         return SetParametersResult(successful=True)

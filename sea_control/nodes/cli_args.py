@@ -9,7 +9,9 @@ rcl does not do:
   range);
 - :func:`prefer_command_line` makes ``-p`` win over the node's params-file section;
 - :func:`node_section` gives another node's values from the same files (the dob checks its loop
-  with the fsf_controller's gains, the gait trajectory reads the FSF's latency).
+  with the fsf_controller's gains, the gait trajectory reads the FSF's latency);
+- :func:`typed_reason` says where a value rclpy refused for its type came from (``-p
+  use_sim_time:=3``: rclpy's own exception named neither the source nor what was expected).
 
 No rclpy import at module level: ``--help`` and the offline tools use it without ROS.
 """
@@ -120,6 +122,50 @@ def value_reason(name: str, table: ParamTable, k: str, v: Any, foreign: Sequence
         return spec.check_range(spec.coerce(v), prefix=f"{name}.")
     except ParamError as e:
         return f"{name}.{e}"
+
+
+#: What rcl types a value as, by its Python type after YAML parsing (the words of the node's messages).
+_PY_TYPE_WORD = {bool: "a bool (true or false)", int: "an integer", float: "a double", str: "a string", list: "a list"}
+
+
+def type_word(value: Any) -> str:
+    """``"an integer"`` for ``3``: the words for ``value``'s type in a message (``"a mapping"`` for a dict).
+
+    >>> type_word(True), type_word(3), type_word("yes please"), type_word([1])
+    ('a bool (true or false)', 'an integer', 'a string', 'a list')
+    """
+    return _PY_TYPE_WORD.get(type(value), "a mapping" if isinstance(value, dict) else type(value).__name__)
+
+
+def typed_reason(node_name: str, label: str, spec: ParamSpec, argv: Sequence[str]) -> Optional[str]:
+    """Why a value of parameter ``spec`` in ``argv`` has a type rclpy refuses for it, or None.
+
+    For parameters that rclpy declares before the node's own checks run (``use_sim_time``) or that
+    a node declares first (a read-only ``model``): rcl types each value from its YAML text and rclpy
+    refuses one of another type than the default's, so the check here is as strict (``'true'``
+    quoted is a string). ``node_name``: the section the node reads (its name after remapping);
+    ``label``: the node as its messages name it. Looked at in the order ``check_overrides`` takes:
+    the ``/**`` section, the node's section, ``-p``.
+
+    >>> typed_reason("dob", "dob", ParamSpec("use_sim_time", False, "sim"), ["--ros-args", "-p", "use_sim_time:=3"])
+    '-p: dob.use_sim_time = 3 has the wrong type: expected a bool (true or false), got an integer'
+    """
+    try:
+        ov = ros_args_overrides(argv, node_name)
+    except ParamError:
+        return None
+    want = list if spec.type is list else spec.type
+    for src, vals in (("params file /**", ov["**"]), ("params file", ov["node"]), ("-p", ov["-p"])):
+        if spec.name not in vals:
+            continue
+        v = vals[spec.name]
+        ok = isinstance(v, want) and not (want is int and isinstance(v, bool))
+        if want is float and isinstance(v, int) and not isinstance(v, bool):
+            ok = True   # an integer for a double: the node takes it as the double
+        if not ok:
+            return (f"{src}: {label}.{spec.name} = {short_repr(v)} has the wrong type: expected "
+                    f"{_PY_TYPE_WORD[want]}, got {type_word(v)}")
+    return None
 
 
 def check_overrides(name: str, table: ParamTable, argv: Sequence[str], skip: Collection[str] = ("use_sim_time",),
