@@ -68,6 +68,38 @@ TABLE = ParamTable("recorder", [
 ])
 
 
+def _node_class() -> Any:
+    """The recorder's node class: an rclpy ``Node`` whose runtime changes are checked against :data:`TABLE`
+    (:class:`~sea_control.nodes.param_guard.GuardedParams`: every parameter is read-only, said as the other
+    nodes say it), and whose ``use_sim_time`` of the wrong type is refused with the table's words."""
+    from rclpy.exceptions import ParameterException
+    from rclpy.node import Node
+
+    from sea_control.nodes.cli_args import typed_reason
+    from sea_control.nodes.param_guard import ROS_SPECS, GuardedParams, node_label
+    from sea_control.params import ParamError
+
+    class RecorderNode(GuardedParams, Node):
+        NODE_NAME = "recorder"
+        table = TABLE
+
+        def __init__(self, cli_args: Optional[List[str]]) -> None:
+            argv = list(sys.argv if cli_args is None else cli_args)
+            try:
+                super().__init__("recorder", cli_args=cli_args, parameter_overrides=[])
+            except ParameterException as e:  # rclpy's own parameter (use_sim_time) of another type
+                self.label = node_label(self, "recorder")
+                r = next((r for sp in ROS_SPECS if (r := typed_reason(self.get_name(), "recorder", sp, argv))), None)
+                raise ParamError(self.relabel(r or f"recorder: {e.args[0] if e.args else e}")) from None
+            self.label = node_label(self, "recorder")
+
+        def read_only_reason(self, name: str) -> str:
+            return (f"recorder.{name} is read-only: the recorder sets up its bag and subscriptions from it at start; "
+                    f"set it in the params file or with -p {name}:=... and restart the recorder")
+
+    return RecorderNode
+
+
 def _qos_dict(contract: Any, topic: Topic, mode: str, depth: int) -> Dict[str, Any]:
     p = dict(contract.qos_profiles[topic.qos_name(mode)])
     p["depth"] = depth
@@ -113,15 +145,17 @@ def _diagnostics(node: Any, writer: BagWriter, contract: Any) -> None:
 def make_node(overrides: Optional[Dict[str, Any]] = None, cli_args: Optional[List[str]] = None) -> Tuple[Any, BagWriter]:
     """Build the recorder node (rclpy must be initialised); returns ``(node, writer)``."""
     from rcl_interfaces.srv import GetParameters, ListParameters
-    from rclpy.node import Node
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-    node = Node("recorder", cli_args=cli_args, parameter_overrides=[])
+    node = _node_class()(cli_args)
     values: Dict[str, Any] = {}
     from sea_control.nodes.base import descriptor
     from sea_control.nodes.cli_args import params_files, prefer_command_line
+    from sea_control.nodes.known_params import warn_unknown_shared
 
-    prefer_command_line(node, list(cli_args) if cli_args is not None else sys.argv)
+    argv = list(cli_args) if cli_args is not None else sys.argv
+    prefer_command_line(node, argv)
+    warn_unknown_shared(node, argv, TABLE.names())
 
     for spec in TABLE.specs:
         values[spec.name] = node.declare_parameter(spec.name, spec.default, descriptor(spec)).value
