@@ -41,6 +41,13 @@ def _one_error_line(p: subprocess.CompletedProcess) -> str:
     return lines[0]
 
 
+def _unwritable(tmp_path: Path) -> Path:
+    """A bag path no one can create, root included (tests here may run as root, who can create /nonexistent):
+    its parent is a regular file."""
+    (tmp_path / "a_file").write_text("")
+    return tmp_path / "a_file" / "bag"
+
+
 def _params_file(tmp_path: Path, name: str, text: str) -> Path:
     path = tmp_path / name
     path.write_text(text)
@@ -199,11 +206,22 @@ def test_a_renamed_executable_says_one_line(ros_domain: int) -> None:
     ("sea_control.nodes.fsf_controller", ["-p", "use_sim_time:=fast"],
      "fsf_controller: error: -p: fsf_controller.use_sim_time = 'fast' has the wrong type: expected a bool (true or false), "
      "got a string"),
-    ("sea_control.nodes.recorder", ["-p", "use_sim_time:=3", "-p", "output:=/nonexistent/never/bag"],
+    ("sea_control.nodes.recorder", ["-p", "use_sim_time:=3", "-p", "output:={unwritable}"],
      "recorder: error: -p: recorder.use_sim_time = 3 has the wrong type: expected a bool (true or false), got an integer"),
 ], ids=["dob-int", "fsf-string", "recorder"])
-def test_use_sim_time_of_another_type_is_one_line(ros_domain: int, module: str, args: List[str], expected: str) -> None:
+def test_use_sim_time_of_another_type_is_one_line(ros_domain: int, tmp_path: Path, module: str, args: List[str],
+                                                  expected: str) -> None:
+    args = [a.format(unwritable=_unwritable(tmp_path)) for a in args]
     assert _one_error_line(_run(module, ["--ros-args", *args])) == expected
+
+
+def test_rclpys_own_parameters_pass_the_recorders_start_check(ros_domain: int, tmp_path: Path) -> None:
+    """``-p start_type_description_service:=false`` (rclpy's own, taken by every node) passes the recorder's
+    start-up check as it passes the other nodes' (was "not a parameter of recorder"); the start then fails
+    only where it should, on the unwritable output."""
+    line = _one_error_line(_run("sea_control.nodes.recorder", ["--ros-args", "-p", "start_type_description_service:=false",
+                                                              "-p", f"output:={_unwritable(tmp_path)}"]))
+    assert line.startswith(f"recorder: error: cannot create the bag: {tmp_path}"), line
 
 
 def test_use_sim_time_in_a_params_file_and_renamed(ros_domain: int, tmp_path: Path) -> None:

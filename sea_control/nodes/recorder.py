@@ -296,6 +296,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     from rclpy.executors import ExternalShutdownException
 
     args = list(sys.argv if argv is None else argv)
+    from sea_control.nodes.param_guard import ROS_SPECS
     from sea_control.nodes.runner import check_overrides, print_text, start_rclpy, stray_argument, usage_text, wants_help
     from sea_control.params import ParamError
 
@@ -307,7 +308,7 @@ def main(argv: Optional[List[str]] = None) -> int:
         print_text(usage_text("recorder", TABLE))
         return 0
     try:  # the table's reason for a bad params file or -p value, before rclpy raises its own
-        check_overrides("recorder", TABLE, args)
+        check_overrides("recorder", TABLE, args, skip={s.name for s in ROS_SPECS})   # rclpy's own: checked by the node
     except ParamError as e:
         print(f"recorder: error: {e}", file=sys.stderr)
         return 2
