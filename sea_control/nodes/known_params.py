@@ -115,7 +115,13 @@ def names_module() -> str:
 
 
 if __name__ == "__main__":
+    import sys
     from pathlib import Path
+
+    if sys.argv[1:]:  # --help must not rewrite the module
+        print("usage: python -m sea_control.nodes.known_params\n  writes sea_control/nodes/node_param_names.py from the "
+              "nodes' parameter tables; takes no arguments", file=sys.stdout if sys.argv[1:] in (["-h"], ["--help"]) else sys.stderr)
+        sys.exit(0 if sys.argv[1:] in (["-h"], ["--help"]) else 2)
 
     target = Path(__file__).with_name("node_param_names.py")
     target.write_text(names_module())
