@@ -118,10 +118,11 @@ def value_reason(name: str, table: ParamTable, k: str, v: Any, foreign: Sequence
     spec = next((s for s in foreign if s.name == k), None) if k not in table else None
     if spec is None:
         return table.validate_one(k, v)
+    section = table.section   # as the table's own reasons name it (a renamed node relabels it, param_guard.relabel)
     try:
-        return spec.check_range(spec.coerce(v), prefix=f"{name}.")
+        return spec.check_range(spec.coerce(v), prefix=f"{section}.")
     except ParamError as e:
-        return f"{name}.{e}"
+        return f"{section}.{e}"
 
 
 #: What rcl types a value as, by its Python type after YAML parsing (the words of the node's messages).

@@ -16,7 +16,7 @@ the section's name, as before.
 from __future__ import annotations
 
 import re
-from typing import Any, List, Optional
+from typing import Any, Collection, List, Optional
 
 from rclpy.parameter import Parameter
 from rcl_interfaces.msg import ParameterType, SetParametersResult
@@ -59,19 +59,30 @@ def node_label(node: Any, section: str) -> str:
     return section if fq == "/" + section else fq
 
 
-def relabel(text: str, section: str, label: str) -> str:
+def relabel(text: str, section: str, label: str, names: Collection[str] = ()) -> str:
     """``text`` with the table's ``section`` as a name (``dob.f_q_hz``, ``dob: ...``, ``of dob:``) replaced
     by the node's ``label``, and once, at the end, which table that node uses; ``text`` itself when they are
-    the same. The executable's name (``see dob --help``) and paths (``config/dob.yaml``) stay.
+    the same. The executable's name (``see dob --help``) and paths (``config/dob.yaml``) stay, and so does
+    a parameter name of the table (``names``) that begins with the section: the RFSEA dob's own
+    ``dob.f_c_hz`` (in ``expected 0.05 <= dob.f_c_hz <= 200 Hz``) is not the node's ``f_c_hz``.
 
     >>> relabel("-p: dob.f_q_hz = 500.0 is out of range: expected 0.1 <= f_q_hz <= 200 Hz", "dob", "/my_dob")
     '-p: /my_dob.f_q_hz = 500.0 is out of range: expected 0.1 <= f_q_hz <= 200 Hz (node /my_dob uses the dob parameter table)'
     >>> relabel("dob.x is not a parameter of dob: see dob --help", "dob", "dob")
     'dob.x is not a parameter of dob: see dob --help'
+    >>> relabel("dob.dob.f_c_hz = 500.0 is out of range: expected 0.05 <= dob.f_c_hz <= 200 Hz", "dob", "/my_dob",
+    ...         ["dob.f_c_hz"])
+    '/my_dob.dob.f_c_hz = 500.0 is out of range: expected 0.05 <= dob.f_c_hz <= 200 Hz (node /my_dob uses the dob parameter table)'
     """
     if label == section:
         return text
-    out = re.sub(rf"(?<![\w./'\"-]){re.escape(section)}(?=[.:])", lambda _m: label, text)
+    own = set(names)
+
+    def sub(m: "re.Match[str]") -> str:   # the dotted name that starts here: a table's own name stays
+        token = re.match(r"[\w.]*", text[m.start():]).group(0).rstrip(".")  # type: ignore[union-attr]
+        return m.group(0) if token in own else label
+
+    out = re.sub(rf"(?<![\w./'\"-]){re.escape(section)}(?=[.:])", sub, text)
     return f"{out} (node {label} uses the {section} parameter table)"
 
 
@@ -97,7 +108,8 @@ class GuardedParams:
 
     def relabel(self, text: str) -> str:
         """:func:`relabel` for this node."""
-        return relabel(text, self.NODE_NAME, getattr(self, "label", self.NODE_NAME))
+        table = getattr(self, "table", None)   # not yet built when rclpy refused its own parameter
+        return relabel(text, self.NODE_NAME, getattr(self, "label", self.NODE_NAME), table.names() if table is not None else ())
 
     def refuse(self, reasons: List[str]) -> SetParametersResult:
         """The refusal of a change for ``reasons``: relabelled, counted, logged as a warning."""
