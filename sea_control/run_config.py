@@ -189,11 +189,12 @@ def _node_class(name: str) -> Any:
     return next(c for c in vars(mod).values() if isinstance(c, type) and c.__dict__.get("NODE_NAME") == name)
 
 
-def _node_own_names(section: str, run: Mapping[str, Any]) -> set:
+def _node_own_names(section: str, run: Mapping[str, Any], adapter: str = "") -> set:
     """Parameters node ``section`` declares (its class's own table, built without ROS) and the
     per-node common ones such as ``stale_timeout_s`` (``mode``/``executor`` come from ``sea_run``
     only). The caller subtracts the experiment's table for the section; what remains (the
-    state estimator's ``estimator``, plant_sim's lockstep settings, ...) goes to the node alone."""
+    state estimator's ``estimator``, plant_sim's lockstep settings, ...) goes to the node alone.
+    ``adapter``: plant_sim's (``--set plant_sim.adapter=...``), whose table replaces the simulated plant's."""
     from sea_control.nodes.base import COMMON_SPECS
     from sea_control.nodes.runner import offline_table
 
@@ -202,7 +203,8 @@ def _node_own_names(section: str, run: Mapping[str, Any]) -> set:
     if section == "recorder":
         names = {sp.name for sp in COMMON_SPECS}
     else:  # the read-only switches make_table reads first
-        names = set(offline_table(_node_class(section), {"model": run["model"], "trajectory": run["trajectory"]}).names())
+        early = {"model": run["model"], "trajectory": run["trajectory"], **({"adapter": adapter} if adapter else {})}
+        names = set(offline_table(_node_class(section), early).names())
     return names - {"mode", "executor"}
 
 
@@ -247,7 +249,7 @@ def resolve_run(scenario_file: str, sets: List[str], out: Path) -> Tuple[Dict[st
     exp_sets = {s: v for s, v in all_sets.items() if s in tables}
     node_sets = {s: v for s, v in all_sets.items() if s not in tables}
     for s, vals in exp_sets.items():  # the node's own parameters (watchdog, real-time, ...) of a section both have
-        own = _node_own_names(s, run) - set(tables[s].names())
+        own = _node_own_names(s, run, str(vals.get("adapter", ""))) - set(tables[s].names())
         unknown = [k for k in vals if k not in own and k not in tables[s]]
         for k in unknown:
             if k in ("mode", "executor"):
@@ -286,6 +288,11 @@ def resolve_run(scenario_file: str, sets: List[str], out: Path) -> Tuple[Dict[st
         nodes[n]["executor"] = "single_threaded" if rec_st else run["executor"]
         if n != "plant_sim":
             nodes[n]["use_sim_time"] = True
+    adapter = str(node_sets.get("plant_sim", {}).get("adapter", p.get("adapter", "")))
+    if adapter:  # a user's plant adapter (hardware): its table, not the simulated plant's (nodes/adapters.py)
+        from sea_control.nodes.adapters import section_for
+
+        nodes["plant_sim"] = p = section_for(str(run["model"]), adapter, p, list(exp_sets.get("plant_sim", {})))
     for n, vals in node_sets.items():  # --set node.param=value wins
         nodes.setdefault(n, {}).update(vals)
     for n in [m for m in nodes if m in run["nodes"] or m == "plant_sim"]:  # what each node would refuse, refused now

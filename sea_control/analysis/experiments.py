@@ -100,6 +100,11 @@ def configuration(exp: str, P: Mapping[str, Mapping[str, Any]]) -> str:
 
 def _osl_common(sig: Mapping[str, Any], P: Mapping[str, Mapping[str, Any]]) -> Dict[str, Any]:
     pp = _section(P, "plant_sim", "the OSL signals")
+    lack = [k for k in ("nominal.T_s", "nominal.N", "nominal.K_s") if k not in pp]
+    if lack:  # a user's plant adapter (plant_sim.adapter) whose table does not declare them
+        raise MetricsUnavailable(f"the recorded plant_sim parameters lack {', '.join(lack)} (plant_sim.adapter = "
+                                 f"{pp.get('adapter', '')!r}): the OSL signals (t = k T_s, theta_j = phi_j / N, tau_s = "
+                                 "K_s (phi_j - phi_a) / N) need them: expected them in the adapter's table()")
     T_s, N, K_s = float(pp["nominal.T_s"]), float(pp["nominal.N"]), float(pp["nominal.K_s"])
     m = sig["/osl/measurement"]
     phi_a, phi_j = m.values["phi_a"], m.values["phi_j"]

@@ -2,7 +2,8 @@
 
 ``model`` (read-only) is ``osl_testbed`` or ``rfsea_linkage``; the node then
 declares that plant's parameter table (section ``plant_sim``) plus the node's
-own parameters (:func:`sea_control.nodes.plants.node_specs`).
+own parameters (:func:`sea_control.nodes.plants.node_specs`). ``adapter`` (read-only,
+:mod:`sea_control.nodes.adapters`): a user's adapter class (hardware) and its table instead.
 
 Lockstep mode (default): publish ``/clock`` = t_k and y_k (stamp t_k); wait
 until every command topic has a message stamped t_k; ``step`` the plant with
@@ -42,6 +43,7 @@ from typing import Any, Callable, Dict, List, Optional
 
 from sea_control.contract import msg_class, sample_stamp_ns
 from sea_control.jsonsafe import strict
+from sea_control.nodes.adapters import ADAPTER_SPEC, adapter_for, apply_changes, make_adapter
 from sea_control.nodes.base import SeaNode, request_stop, wall
 from sea_control.nodes.runner import run_node
 from sea_control.nodes.cdr import stamp_of
@@ -61,22 +63,21 @@ class PlantSim(SeaNode):
     NODE_NAME = "plant_sim"
 
     def make_table(self) -> ParamTable:
-        self.model = str(self.declare_early(MODEL_SPEC))
-        self.adapter_cls = ADAPTERS[self.model]
-        t = self.adapter_cls.table()
-        return ParamTable("plant_sim", [MODEL_SPEC] + list(t.specs) + node_specs(), tuple(t.checks) + NODE_CHECKS)
+        self.model, self.adapter = str(self.declare_early(MODEL_SPEC)), str(self.declare_early(ADAPTER_SPEC))
+        self.adapter_cls, t = adapter_for(self.model, self.adapter)  # ParamError: one line, status 2
+        return ParamTable("plant_sim", [MODEL_SPEC, ADAPTER_SPEC] + list(t.specs) + node_specs(), tuple(t.checks) + NODE_CHECKS)
 
     def configure(self, v: Dict[str, Any]) -> None:
         from rosgraph_msgs.msg import Clock
 
-        self.plant = self.adapter_cls(v)
+        self.plant = make_adapter(self.adapter_cls, v, self.model, self.contract, self.adapter)
         self.T_s = self.plant.T_s
         self.k = 0
         self.n_steps = int(v["n_steps"])
         self.clock_every = int(v["realtime.clock_every"])
         c = self.contract
-        self.meas_topic = c.topic(self.plant.measurement)
-        self.cmd_topics = [c.topic(n) for n in self.plant.commands]
+        self.meas_topic = c.topic(ADAPTERS[self.model].measurement)  # the model's topics, whichever adapter
+        self.cmd_topics = [c.topic(n) for n in ADAPTERS[self.model].commands]
         self.clock_pub = self.create_publisher(Clock, "/clock", self.qos("/clock"))
         self.meas_pub = self.create_publisher(msg_class(self.meas_topic.type), self.meas_topic.name, self.qos(self.meas_topic.name))
         self.meas_codec = codec(self.meas_topic)
@@ -120,10 +121,8 @@ class PlantSim(SeaNode):
             self.steady_timer(self.T_s, self._realtime_tick)
 
     def apply_params(self, changes: Dict[str, Any], values: Dict[str, Any]) -> None:
-        plant_names = set(self.adapter_cls.table().names())
-        ch = {k: v for k, v in changes.items() if k in plant_names}
-        if ch:
-            self.plant.set_params(ch)  # raises ParamError (read-only, range, cross-check), changing nothing
+        # raises ParamError (read-only, range, cross-check; publish_truth without truth()), changing nothing
+        apply_changes(self.adapter_cls, self.plant, changes, values, self.adapter)
 
     # ---- publishing ----------------------------------------------------------------
     def _publish_sample(self) -> None:

@@ -150,6 +150,8 @@ def _run_length_ok(v: Mapping[str, Any]) -> Optional[str]:
     >>> _run_length_ok({"n_steps": 10**9, "nominal.T_s": 1 / 450})
     'n_steps = 1000000000 samples is 2.22222e+06 s at nominal.T_s = 0.00222222 s: expected at most 450000000 (1e+06 s, as sea_run.duration_s)'
     """
+    if "nominal.T_s" not in v:  # a user's adapter without it: checked against its T_s at start (nodes/adapters.py)
+        return None
     n, T_s = int(v["n_steps"]), float(v["nominal.T_s"])
     if n * T_s <= MAX_RUN_S * (1 + 1e-12):
         return None
