@@ -52,3 +52,27 @@ def test_a_renamed_node_names_another_nodes_value_in_its_section_as_it_runs(make
     with pytest.raises(StartupError) as e:   # under its own name, as before
         make_node(ImpedanceNode, "-p", "mass_estimator.lam:=5.0")
     assert str(e.value).startswith("-p: impedance_controller.mass_estimator.lam = 5.0 is out of range"), str(e.value)
+
+
+def test_a_renamed_recorder_checks_its_own_section_at_start(ros_domain: int, tmp_path: Path) -> None:
+    """``recorder --ros-args -r __node:=rec2``: rcl applies the ``rec2`` section, which the recorder's start-up
+    check did not read (it read ``recorder``): a value out of range there was rclpy's text ("Invalid parameter
+    value (0) for parameter. Reason: ..."), an unknown name was ignored silently. Now the table's reason,
+    the node named as it runs. The output path is under a regular file: no bag either way."""
+    import subprocess
+
+    from conftest import PY, REPO
+
+    (tmp_path / "a_file").write_text("")
+    out = tmp_path / "a_file" / "bag"
+    cases = [("queue_depth: 0", "/rec2.queue_depth = 0 is out of range: expected 1 <= queue_depth <= 100000 messages"),
+             ("queue_depthh: 5", "/rec2.queue_depthh is not a parameter of /rec2: expected one of output, model, ")]
+    for i, (line, reason) in enumerate(cases):
+        f = tmp_path / f"rec2_{i}.yaml"
+        f.write_text(f"rec2:\n  ros__parameters:\n    {line}\n    output: {out}\n")
+        p = subprocess.run([PY, "-m", "sea_control.nodes.recorder", "--ros-args", "-r", "__node:=rec2", "--params-file",
+                            str(f)], cwd=REPO, capture_output=True, text=True, timeout=60)
+        err = p.stderr.strip()
+        assert p.returncode == 2 and len(err.splitlines()) == 1, (p.returncode, err)
+        assert err.startswith(f"recorder: error: params file: {reason}") and err.endswith(
+            "(node /rec2 uses the recorder parameter table)"), err

@@ -150,10 +150,18 @@ def make_node(overrides: Optional[Dict[str, Any]] = None, cli_args: Optional[Lis
     node = _node_class()(cli_args)
     values: Dict[str, Any] = {}
     from sea_control.nodes.base import descriptor
-    from sea_control.nodes.cli_args import params_files, prefer_command_line
+    from sea_control.nodes.cli_args import check_overrides, params_files, prefer_command_line
     from sea_control.nodes.known_params import warn_unknown_shared
+    from sea_control.nodes.param_guard import ROS_SPECS
+    from sea_control.params import ParamError
 
     argv = list(cli_args) if cli_args is not None else sys.argv
+    if node.get_name() != "recorder":   # renamed (-r __node:=rec2): rcl applies the rec2 section, which main's
+        try:                             # check of the recorder section did not read (rclpy's text, or nothing)
+            check_overrides(node.get_name(), TABLE, argv, skip={s.name for s in ROS_SPECS})
+        except ParamError as e:
+            node.destroy_node()
+            raise ParamError(node.relabel(str(e))) from None
     prefer_command_line(node, argv)
     warn_unknown_shared(node, argv, TABLE.names())
 
