@@ -236,6 +236,15 @@ def _check_node_section(name: str, vals: Mapping[str, Any]) -> None:
     table.resolve(own)  # the table's cross-parameter checks
 
 
+#: experiment.design_for_plant_latency copies the *simulated* plant's latency_samples and v_supply into the dob
+#: and FSF design; with a user's adapter (hardware) those are not the plant's, so the run is refused
+_ADAPTER_DESIGN = ("plant_sim.adapter = {adapter!r} with experiment.design_for_plant_latency = true: the dob and FSF "
+                   "would be designed for the simulated plant's latency_samples and v_supply, not your hardware's: "
+                   "expected --set experiment.design_for_plant_latency=false with dob.latency_samples, "
+                   "fsf_controller.latency_samples (the measured loop latency, samples) and dob.v_supply (the "
+                   "driver's supply, V) set")
+
+
 def resolve_run(scenario_file: str, sets: List[str], out: Path) -> Tuple[Dict[str, Any], Dict[str, Dict[str, Any]]]:
     """``(run, node_sections)``: the resolved scenario and every node's parameters."""
     doc = load_params_file(config_path(scenario_file))
@@ -293,6 +302,8 @@ def resolve_run(scenario_file: str, sets: List[str], out: Path) -> Tuple[Dict[st
         from sea_control.nodes.adapters import section_for
 
         nodes["plant_sim"] = p = section_for(str(run["model"]), adapter, p, list(exp_sets.get("plant_sim", {})))
+        if secs.get("experiment", {}).get("design_for_plant_latency"):
+            raise ParamError(_ADAPTER_DESIGN.format(adapter=adapter))
     for n, vals in node_sets.items():  # --set node.param=value wins
         nodes.setdefault(n, {}).update(vals)
     for n in [m for m in nodes if m in run["nodes"] or m == "plant_sim"]:  # what each node would refuse, refused now

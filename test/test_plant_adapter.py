@@ -18,6 +18,10 @@ import pytest
 from conftest import PY, REPO, start_node
 
 EXAMPLE = "_example_adapter:ExampleOSLAdapter"
+#: what a hardware user sets with an adapter: the design for the adapter's own latency (1 sample, as its
+#: OSLTestbed) and driver limit (hw.v_limit, 24 V), not the simulated plant's (sea_run refuses the default)
+HW_DESIGN = ["experiment.design_for_plant_latency=false", "dob.latency_samples=1", "fsf_controller.latency_samples=1",
+             "dob.v_supply=24"]
 TEST_DIR = str(Path(__file__).resolve().parent)
 
 
@@ -71,7 +75,9 @@ def test_bad_adapter_is_a_one_line_start_error(ros_domain: int, test_dir_on_path
     (["plant_sim.adapter=_no_such_module:X"], "module '_no_such_module' is not importable: ModuleNotFoundError"),
     ([f"plant_sim.adapter={EXAMPLE}", "plant_sim.mismatch.b=0.1"],
      f"plant_sim.mismatch.b is a parameter of the simulated osl_testbed plant, not of the adapter {EXAMPLE}"),
-    ([f"plant_sim.adapter={EXAMPLE}", "plant_sim.hw.v_limit=100"], "plant_sim.hw.v_limit = 100.0 is out of range"),
+    ([f"plant_sim.adapter={EXAMPLE}", "plant_sim.hw.v_limit=100", *HW_DESIGN], "plant_sim.hw.v_limit = 100.0 is out of range"),
+    ([f"plant_sim.adapter={EXAMPLE}"], f"plant_sim.adapter = '{EXAMPLE}' with experiment.design_for_plant_latency = true: "
+     "the dob and FSF would be designed for the simulated plant's latency_samples and v_supply, not your hardware's"),
 ])
 def test_sea_run_refuses_a_bad_adapter_at_resolve_time(tmp_path: Path, test_dir_on_path: None, sets: List[str],
                                                        reason: str) -> None:
@@ -88,7 +94,8 @@ def test_write_params_takes_the_adapters_table(tmp_path: Path, test_dir_on_path:
     import yaml
 
     r = subprocess.run([PY, "-m", "sea_control.bringup", "config/run_osl_frequency_response.yaml", "--out", str(tmp_path / "o"),
-                        "--write-params", "--set", f"plant_sim.adapter={EXAMPLE}", "--set", "plant_sim.hw.v_limit=30"],
+                        "--write-params", "--set", f"plant_sim.adapter={EXAMPLE}", "--set", "plant_sim.hw.v_limit=30",
+                        *[a for s in HW_DESIGN for a in ("--set", s)]],
                        cwd=REPO, capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     ps = yaml.safe_load((tmp_path / "o" / "params.yaml").read_text())["plant_sim"]["ros__parameters"]
@@ -143,7 +150,7 @@ def test_lockstep_run_through_the_graph_and_analysis(tmp_path: Path, ros_domain:
 
     out = tmp_path / "run"
     r = subprocess.run([PY, "-m", "sea_control.bringup", "config/run_osl_frequency_response.yaml", "--out", str(out),
-                        "--set", f"plant_sim.adapter={EXAMPLE}",
+                        "--set", f"plant_sim.adapter={EXAMPLE}", *[a for s in HW_DESIGN for a in ("--set", s)],
                         # as test_bringup's run: the first wavelet (0.5 Hz, 3 cycles) ends within the 8 s
                         "--set", "sea_run.duration_s=8.0", "--set", "experiment.cycles=3.0",
                         "--set", "experiment.min_wavelet_s=0.0", "--set", "experiment.pause_s=0.3",
