@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import json
 import struct
-import subprocess
 import sys
 from pathlib import Path
 from typing import List, Tuple
@@ -22,7 +21,7 @@ from typing import List, Tuple
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
-from conftest_bags import joint_state_bytes  # noqa: E402
+from conftest_bags import analyze, joint_state_bytes  # noqa: E402
 
 from sea_control.bagio import BagError, BagReader, BagWriter  # noqa: E402
 
@@ -69,11 +68,6 @@ def _chunk_of(data: bytes, payload_at: int) -> int:
     return next(p for op, p, ln in _records(data) if op == 0x06 and p < payload_at < p + 9 + ln)
 
 
-def _analyze(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "sea_control.analysis.cli", *args], cwd=REPO,
-                          capture_output=True, text=True, timeout=300)
-
-
 def test_where_gives_file_topic_number_log_time_and_byte_offset(tmp_path: Path) -> None:
     """The bagio API: ``where`` / ``locate`` of a message, checked against the raw file bytes."""
     f = _write(tmp_path / "bag")
@@ -91,6 +85,25 @@ def test_where_gives_file_topic_number_log_time_and_byte_offset(tmp_path: Path) 
     e = r.message_error(m, "a message is not a valid sensor_msgs/msg/JointState (x)", "a JointState")
     assert isinstance(e, BagError) and str(e) == ("/osl/measurement: a message is not a valid sensor_msgs/msg/JointState (x): "
                                                   f"expected a JointState; {r.where(m)}")
+
+
+def test_locate_all_finds_several_messages_in_one_pass(tmp_path: Path) -> None:
+    """``locate_all`` / ``where_all`` (sea_analyze's one extra pass for the first undecodable message of every
+    topic; it made one pass per topic) give what ``locate`` / ``where`` give one by one, in the order asked,
+    and None / "not found again" for a message the file does not hold."""
+    from sea_control.bagio import BagMessage
+
+    _write(tmp_path / "bag")
+    r = BagReader(tmp_path / "bag")
+    meas = [x for x in r.messages(["/osl/measurement"])]
+    clock = [x for x in r.messages(["/clock"])]
+    ghost = BagMessage("/osl/measurement", meas[0].msgtype, meas[3].log_time_ns, 0, 0, b"not stored")
+    asked = [clock[7], meas[150], ghost, meas[2]]
+    got = r.locate_all(asked)
+    assert got == [r.locate(m) for m in asked] and got[2] is None and None not in (got[0], got[1], got[3]), got
+    assert [p.topic_number for p in (got[0], got[1], got[3])] == [8, 151, 3], got
+    places = r.where_all(asked)
+    assert places == [r.where(m) for m in asked] and "not found again" in places[2], places
 
 
 def _stored(f: Path, k: int) -> bytes:
@@ -119,7 +132,7 @@ def test_a_flipped_cdr_byte_is_skipped_by_sea_analyze_and_named_by_its_place(tmp
     summary.json now say which one it is and where (it was "1 undecodable" only)."""
     f = _write(tmp_path / "bag")
     at, c = _flip_in_payload(f, 150)
-    r = _analyze(str(tmp_path / "bag"), "--out", str(tmp_path / "an"), "--no-plots")
+    r = analyze(str(tmp_path / "bag"), "--out", str(tmp_path / "an"), "--no-plots")
     assert r.returncode == 0 and "Traceback" not in r.stderr, r.stderr[-2000:]
     s = json.loads((tmp_path / "an" / "summary.json").read_text())
     t = s["topics"]["/osl/measurement"]
@@ -135,7 +148,7 @@ def test_every_message_undecodable_is_refused_by_sea_analyze_naming_the_first(tm
     """Status 2 and one line: no /osl/measurement message can be used, and the first is named by its place."""
     f = _write(tmp_path / "bag", n=3)
     places = [_flip_in_payload(f, k) for k in range(3)]
-    r = _analyze(str(tmp_path / "bag"), "--out", str(tmp_path / "an"), "--no-plots")
+    r = analyze(str(tmp_path / "bag"), "--out", str(tmp_path / "an"), "--no-plots")
     assert r.returncode == 2, (r.returncode, r.stderr[-2000:])
     err = r.stderr.strip()
     at, c = places[0]
@@ -200,7 +213,7 @@ def test_a_damaged_record_before_any_message_is_named_by_its_byte(tmp_path: Path
         with pytest.raises(BagError) as e:
             BagReader(g)
         assert str(e.value).startswith(f"{g} is not a readable MCAP file: {what}") and expected in str(e.value), str(e.value)
-        r = _analyze(str(g), "--out", str(tmp_path / f"an{i}"))
+        r = analyze(str(g), "--out", str(tmp_path / f"an{i}"))
         assert r.returncode == 2 and r.stderr.strip() == f"sea_analyze: error: {e.value}", r.stderr
 
 
@@ -226,7 +239,7 @@ def test_a_damaged_chunk_or_record_later_is_named_by_its_byte(tmp_path: Path) ->
             crc = struct.unpack_from("<I", data, p + 9 + 24)[0]
             assert rec.reason.startswith(f"damaged chunk at byte {p} (chunk CRC mismatch: its records' CRC-32 is 0x") \
                 and f"expected the recorded 0x{crc:08x}" in rec.reason, rec.reason
-        r = _analyze(str(bad), "--out", str(tmp_path / f"an_{comp}"), "--no-plots")
+        r = analyze(str(bad), "--out", str(tmp_path / f"an_{comp}"), "--no-plots")
         assert r.returncode == 0 and f"TRUNCATED: {rec.reason}" in r.stdout, r.stdout[:2000]
 
     g = _write(tmp_path / "flat")                     # uncompressed: a message record's length inside a chunk
@@ -258,7 +271,7 @@ def test_a_cut_message_in_a_bag_without_a_sample_period_is_skipped(tmp_path: Pat
             w.write(cid, d if k != 10 else d[:6], 10**9 + k * DT)
     finally:
         w.close()
-    r = _analyze(str(tmp_path / "b"), "--out", str(tmp_path / "an"), "--no-plots")
+    r = analyze(str(tmp_path / "b"), "--out", str(tmp_path / "an"), "--no-plots")
     assert r.returncode == 0 and "Traceback" not in r.stderr, r.stderr[-2000:]
     s = json.loads((tmp_path / "an" / "summary.json").read_text())
     assert s["sample_period_ns"] == DT and s["topics"]["/osl/measurement"]["undecodable"] == 1, s["topics"]

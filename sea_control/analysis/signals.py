@@ -355,7 +355,7 @@ def extract(reader: BagReader, contract: Contract, dt_ns: int, keep_other: Tuple
             try:
                 c.push(m.data, m.log_time_ns, dt_ns)
             except (struct.error, ValueError, IndexError) as e:
-                raise reader.message_error(m, f"a message is not a valid sensor_msgs/msg/JointState ({e})",
+                raise reader.message_error(m, f"a message is not a valid sensor_msgs/msg/JointState ({error_text(e)})",
                                            "a little-endian CDR JointState") from None
             st.seq.append(0 if is_multi else m.sequence)
             st.recv.append(m.log_time_ns)
@@ -383,8 +383,9 @@ def extract(reader: BagReader, contract: Contract, dt_ns: int, keep_other: Tuple
             raise BagError(f"{name}: no message matches the contract's layout (expected joints {c.topic.joints} "
                            f"in this order; {exp}{got}){first}")
         sig[name] = c.freeze()
-    for name, st in stats.items():   # where the first skipped message is (a second pass over the file, only then)
-        if st.first_undecodable is not None:
-            lt, data, why = st.first_undecodable
-            st.undecodable_first = f"{reader.where(BagMessage(name, '', lt, 0, 0, data))} ({' '.join(why.split())})"
+    # where the first skipped message of each topic is (one more pass over the file, only then, for all topics)
+    bad = [(name, st) for name, st in stats.items() if st.first_undecodable is not None]
+    places = reader.where_all([BagMessage(name, "", st.first_undecodable[0], 0, 0, st.first_undecodable[1]) for name, st in bad])
+    for (name, st), place in zip(bad, places):
+        st.undecodable_first = f"{place} ({' '.join(st.first_undecodable[2].split())})"
     return sig, stats, other

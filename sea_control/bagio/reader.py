@@ -11,6 +11,7 @@ import yaml
 from mcap.exceptions import McapError
 from mcap.records import Channel, Chunk, Metadata, Schema
 
+from sea_control.bagio.positions import MessagePosition, PositionLookup
 from sea_control.bagio.common import (PARAMS_METADATA, BagError, _MSG_HDR, _U64, _chunk, _decompress, _record,
                                       error_text, record_at, record_name)
 
@@ -79,22 +80,6 @@ def truncation_text(rec: Mapping[str, Any]) -> Optional[str]:
     if rec.get("messages_unknown_channel"):
         text += f"; {rec['messages_unknown_channel']} messages lost with their channel definitions (in a damaged chunk)"
     return text
-
-
-class MessagePosition(NamedTuple):
-    """Where a message is in its MCAP file (:meth:`BagReader.locate`): its number in file order among
-    all messages and among its topic's (from 1), and the byte offset of its record: in the file, or,
-    in a chunk, in the chunk's decompressed records (``chunk_at``: the chunk record's byte offset)."""
-
-    number: int
-    topic_number: int
-    record_at: int
-    chunk_at: Optional[int]
-
-    @property
-    def payload_at(self) -> int:
-        """Byte offset of the serialised message (its first CDR byte) where :attr:`record_at` counts."""
-        return self.record_at + 9 + 22   # opcode + length, then channel id, sequence, log and publish time
 
 
 class BagMessage(NamedTuple):
@@ -166,7 +151,7 @@ def find_mcap(path: Path) -> Tuple[Path, Optional[Dict[str, Any]], str]:
     return files[0], meta, problem
 
 
-class BagReader:
+class BagReader(PositionLookup):
     """Stream a rosbag2 MCAP bag (directory or bare ``.mcap``), recovering a truncated file.
 
     Opening scans the file once for schemas, channels and parameter metadata
@@ -350,29 +335,6 @@ class BagReader:
         """Stream the messages (of ``topics`` if given) in file order: a damaged chunk is skipped, and a
         truncated or unframeable rest of the file ends the stream (see ``recovery``)."""
         return self._scan(set(topics) if topics is not None else None)
-
-    def locate(self, m: BagMessage) -> Optional[MessagePosition]:
-        """Where message ``m`` (its topic, log time and bytes, as :meth:`messages` yielded them) is in
-        the file: a second pass, made only for an error message; None if it is not found again."""
-        for cand, p in self._scan({m.topic}, positions=True):
-            if cand.log_time_ns == m.log_time_ns and cand.data == m.data:
-                return p
-        return None
-
-    def where(self, m: BagMessage) -> str:
-        """``message 12 of 6000 in FILE (6 of 3000 on TOPIC), log time T ns, its N serialised bytes at byte B
-        of the file`` (or ``of the decompressed chunk at byte C``): the place of ``m``, for an error about it."""
-        p = self.locate(m)
-        if p is None:
-            return f"a message of log time {m.log_time_ns} ns in {self.mcap_path} (not found again in the file)"
-        n_topic = self.topics[m.topic].count if m.topic in self.topics else "?"
-        at = "of the file" if p.chunk_at is None else f"of the decompressed chunk at byte {p.chunk_at}"
-        return (f"message {p.number} of {self.recovery.messages} in {self.mcap_path} ({p.topic_number} of {n_topic} on "
-                f"{m.topic}), log time {m.log_time_ns} ns, its {len(m.data)} serialised bytes at byte {p.payload_at} {at}")
-
-    def message_error(self, m: BagMessage, problem: str, expected: str) -> BagError:
-        """``TOPIC: problem: expected ...; WHERE`` (:meth:`where`) as a BagError, to raise."""
-        return BagError(f"{m.topic}: {problem}: expected {expected}; {self.where(m)}")
 
     def require(self, expected: Mapping[str, str], what: str = "this analysis") -> None:
         """Raise BagError naming every topic of ``expected`` ({name: type}) that is missing or has another type."""
