@@ -14,7 +14,9 @@ depends on: ``model``, ``trajectory``). That imports every node module, 1-3 s on
 which a node that lacks a shipped file's ``/**`` names (the recorder, ``nominal.*``) would pay
 at every start; so the names are also written out, :data:`~sea_control.nodes.node_param_names.NAMES`
 (``python -m sea_control.nodes.known_params`` writes the module again; test_param_messages.py
-checks that it is up to date), and the tables are built only for a name not there either.
+checks that it is up to date); the nodes read only that list (a ``/**`` typo built every table at
+each start until the session-19 review). A user's plant adapter's names (``plant_sim.adapter``) are
+in no list: plant_sim knows them as its own, the other nodes warn of them in a ``/**`` section.
 """
 from __future__ import annotations
 
@@ -70,10 +72,12 @@ def all_node_param_names() -> FrozenSet[str]:
 
 
 def _declared(name: str, own: Collection[str]) -> bool:
-    """True if ``name`` is ``own``, rclpy's, or some node's (the written-out names first, the tables if not there)."""
+    """True if ``name`` is ``own``, rclpy's, or some node's: the written-out names, which
+    test_param_messages keeps equal to :func:`all_node_param_names` (building every table would cost a
+    node 1-3 s at each start with a ``/**`` typo)."""
     from sea_control.nodes.node_param_names import NAMES
 
-    return name in own or is_ros_own(name) or name in NAMES or name in all_node_param_names()
+    return name in own or is_ros_own(name) or name in NAMES
 
 
 def unknown_shared(argv: Sequence[str], own: Collection[str]) -> List[Tuple[str, str]]:
@@ -95,8 +99,10 @@ def unknown_shared(argv: Sequence[str], own: Collection[str]) -> List[Tuple[str,
 
 def warn_unknown_shared(node: Any, argv: Sequence[str], own: Collection[str]) -> List[str]:
     """Log a warning on ``node`` for each name of :func:`unknown_shared`; the warnings."""
+    from sea_control.nodes.node_param_names import NAMES
+
     msgs = [f"params file {path}: /** sets {name}, which no sea_control node declares"
-            f"{did_you_mean(name, sorted(all_node_param_names()))}: ignored (a /** value applies to each node "
+            f"{did_you_mean(name, sorted(NAMES))}: ignored (a /** value applies to each node "
             "that declares the name; see NODE --help)" for path, name in unknown_shared(argv, own)]
     for m in msgs:
         node.get_logger().warning(m)
