@@ -15,6 +15,7 @@ from __future__ import annotations
 import itertools
 import os
 import selectors
+import signal
 import subprocess
 import sys
 import time
@@ -98,9 +99,28 @@ def spin_until(nodes: List[Any], cond: Callable[[], bool], timeout_s: float = 20
 
 def start_node(name: str, args: List[str]) -> subprocess.Popen:
     """``python -m sea_control.nodes.<name> --ros-args *args`` from the repository, stdout and stderr on one
-    text pipe (the environment of the test: the ``ros_domain`` fixture's domain)."""
+    text pipe (the environment of the test: the ``ros_domain`` fixture's domain), with Python's faulthandler
+    on, so that :func:`communicate_or_dump` can show where a process that does not stop is stuck."""
     return subprocess.Popen([PY, "-m", f"sea_control.nodes.{name}", "--ros-args"] + args, cwd=REPO,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env={**os.environ, "PYTHONFAULTHANDLER": "1"})
+
+
+def communicate_or_dump(p: subprocess.Popen, timeout: float, what: str) -> str:
+    """``p.communicate(timeout)``'s output; if ``p`` (started by :func:`start_node`) has not exited by then,
+    fail with what it printed and every thread's Python stack (SIGABRT: faulthandler's dump), not only
+    "timed out" (session 19: plant_sim once logged "lockstep start" and then nothing for 60 s, twice
+    under a loaded host, with no clue left where)."""
+    try:
+        return p.communicate(timeout=timeout)[0]
+    except subprocess.TimeoutExpired:
+        p.send_signal(signal.SIGABRT)
+        try:
+            out = p.communicate(timeout=20)[0]
+        except subprocess.TimeoutExpired:
+            p.kill()
+            out = p.communicate()[0]
+        pytest.fail(f"{what}: not exited within {timeout} s; its output, then its threads' stacks (SIGABRT):\n{out[-12000:]}")
 
 
 _EOF = "its output ended (end of file: it closed stdout or exited)"

@@ -12,7 +12,7 @@ from typing import Dict, List, Set, Tuple
 
 import pytest
 
-from conftest import start_node
+from conftest import communicate_or_dump, start_node
 
 
 OSL = ["plant_sim", "gait_trajectory", "fsf_controller", "dob"]
@@ -123,7 +123,7 @@ def test_lockstep_timeout_names_the_silent_node(tmp_path: Path, ros_domain: int)
     plant = start_node("plant_sim", ["--params-file", str(params), "-p", "lockstep.expect_nodes:=[gait_trajectory,dob]",
                                  "-p", "lockstep.timeout_s:=2.0"])
     try:
-        out = plant.communicate(timeout=60)[0]
+        out = communicate_or_dump(plant, 60, "plant_sim (lockstep.timeout_s 2 s)")
     finally:
         for p in others.values():
             p.send_signal(signal.SIGINT)
