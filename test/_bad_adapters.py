@@ -60,3 +60,55 @@ class WrongKeys(ExampleOSLAdapter):
 
 class ForTheOtherModel(ExampleOSLAdapter):
     model = "rfsea_linkage"
+
+
+# ---- faults at run time (after the start checks): test_plant_adapter.py's one-line status-3 cases ----------
+class MeasureRaisesMidRun(ExampleOSLAdapter):
+    """The encoder read fails at the 50th call (the start check's is the first)."""
+
+    calls = 0
+
+    def measure(self) -> Dict[str, float]:
+        self.calls += 1
+        if self.calls > 50:
+            raise OSError("USB read failed")
+        return super().measure()
+
+
+class MeasureNanMidRun(ExampleOSLAdapter):
+    """A NaN encoder value from the 50th call on."""
+
+    calls = 0
+
+    def measure(self) -> Dict[str, float]:
+        self.calls += 1
+        y = super().measure()
+        if self.calls > 50:
+            y["phi_a"] = math.nan
+        return y
+
+
+class StepRaisesMidRun(ExampleOSLAdapter):
+    """The driver write fails after 50 steps."""
+
+    def step(self, u: Mapping[str, float]) -> None:
+        if self.voltages_written >= 50:
+            raise OSError("USB write failed")
+        super().step(u)
+
+
+class SafeCommandRaises(ExampleOSLAdapter):
+    def safe_command(self, action: str, y: Mapping[str, float], gain: float, last: Mapping[str, float]) -> Dict[str, float]:
+        raise RuntimeError("no safe command")
+
+
+class SafeCommandNan(ExampleOSLAdapter):
+    def safe_command(self, action: str, y: Mapping[str, float], gain: float, last: Mapping[str, float]) -> Dict[str, float]:
+        return {"V_a": math.nan, "theta_j_cmd": 0.0}
+
+
+class SetParamsRaises(ExampleOSLAdapter):
+    """Its set_params fails with another exception than ParamError."""
+
+    def set_params(self, changes: Mapping[str, Any]) -> None:
+        raise ValueError("device busy")

@@ -166,3 +166,43 @@ def test_lockstep_run_through_the_graph_and_analysis(tmp_path: Path, ros_domain:
     assert s["experiment"] == "osl_frequency_response" and "metrics_unavailable" not in s, s.get("metrics_unavailable")
     assert s["metrics"]["frequencies_hz"] and s["coverage"]["complete"], (s["metrics"], s["coverage"])
     assert s["parameters"]["plant_sim"]["adapter"] == EXAMPLE
+
+
+#: (adapter, the reason the node gives at run time): a lone real-time plant_sim steps on the watchdog's command
+RUNTIME_BAD = [
+    ("MeasureRaisesMidRun", "sample 49: plant_sim.adapter = '_bad_adapters:MeasureRaisesMidRun': "
+                            "MeasureRaisesMidRun.measure() raised OSError: USB read failed"),
+    ("MeasureNanMidRun", "MeasureNanMidRun.measure() returned phi_a = nan: expected finite floats"),
+    ("StepRaisesMidRun", "sample 50: plant_sim.adapter = '_bad_adapters:StepRaisesMidRun': StepRaisesMidRun.step() "
+                         "raised OSError: USB write failed"),
+    ("SafeCommandRaises", "sample 0: plant_sim.adapter = '_bad_adapters:SafeCommandRaises': "
+                          "SafeCommandRaises.safe_command() raised RuntimeError: no safe command"),
+    ("SafeCommandNan", "SafeCommandNan.safe_command('zero_voltage', ...) returned V_a = nan: expected finite floats"),
+]
+
+
+@pytest.mark.parametrize("cls,reason", RUNTIME_BAD, ids=[b[0] for b in RUNTIME_BAD])
+def test_adapter_failing_mid_run_ends_the_run_with_one_line(ros_domain: int, test_dir_on_path: None, cls: str,
+                                                            reason: str) -> None:
+    """An exception or a non-finite value of a user's measure()/step()/safe_command() at run time: the run ends,
+    status 3, with one error line (was: a traceback and status 1; a NaN measurement was published and a NaN
+    watchdog command written to the driver)."""
+    p = start_node("plant_sim", ["-p", f"adapter:=_bad_adapters:{cls}", "-p", "mode:=realtime", "-p", "n_steps:=300"])
+    out = p.communicate(timeout=60)[0]
+    assert p.returncode == 3, out
+    lines = [ln for ln in out.splitlines() if reason in ln]
+    assert len(lines) == 1 and "[ERROR]" in lines[0], out
+    assert "Traceback" not in out, out
+
+
+def test_adapter_set_params_raising_another_exception_is_a_refusal(make_node) -> None:
+    """A user's set_params raising ValueError (not ParamError): the change is refused with its reason (was: the
+    ValueError out of set_parameters, through the executor: a traceback that ended the node)."""
+    from rclpy.parameter import Parameter
+
+    from sea_control.nodes.plant_sim import PlantSim
+
+    node = make_node(PlantSim, "-p", "adapter:=_bad_adapters:SetParamsRaises")
+    r = node.set_parameters([Parameter("hw.v_limit", value=12.5)])[0]
+    assert not r.successful and "SetParamsRaises.set_params({'hw.v_limit': 12.5}) raised ValueError: device busy" in r.reason, r.reason
+    assert node.values["hw.v_limit"] == 24.0

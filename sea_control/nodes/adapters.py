@@ -14,7 +14,7 @@ from __future__ import annotations
 import importlib
 import inspect
 import math
-from typing import Any, Dict, List, Mapping, Optional, Protocol, Sequence, Tuple, runtime_checkable
+from typing import Any, Callable, Dict, List, Mapping, Optional, Protocol, Sequence, Tuple, runtime_checkable
 
 from sea_control.nodes.plants import ADAPTERS
 from sea_control.params import ParamError, ParamSpec, ParamTable
@@ -79,6 +79,10 @@ class PlantAdapter(Protocol):
       node has validated range and cross-checks); raise ``ParamError`` to refuse, changing nothing.
     - ``truth()`` (optional): the true state, for ``publish_truth`` (simulation only). Hardware
       has none: leave it out and ``publish_truth`` is refused with that reason.
+
+    At run time an exception out of ``measure``, ``step`` or ``safe_command``, or a returned value that
+    is not a finite float, ends the run (status 3) with one line (:func:`runtime_calls`); nothing is
+    called on the adapter at the end of a run, so the driver keeps the last command written.
     """
 
     T_s: float
@@ -230,8 +234,15 @@ def apply_changes(cls: type, plant: Any, changes: Mapping[str, Any], values: Map
         raise ParamError(r)
     own = set(cls.table().names())
     ch = {k: v for k, v in changes.items() if k in own}
-    if ch:
+    if not ch:
+        return
+    try:
         plant.set_params(ch)
+    except ParamError:
+        raise
+    except Exception as e:  # a user's adapter: a refusal with its reason, not an exception out of the executor
+        raise ParamError(f"{_where(path)}: {cls.__name__}.set_params({ch}) raised {type(e).__name__}: {e}: expected "
+                         "ParamError to refuse a change") from None
 
 
 def section_for(model: str, path: str, section: Mapping[str, Any], user_set: Sequence[str] = ()) -> Dict[str, Any]:
@@ -247,3 +258,55 @@ def section_for(model: str, path: str, section: Mapping[str, Any], user_set: Seq
             raise ParamError(f"plant_sim.{k} is a parameter of the simulated {model} plant, not of the adapter "
                              f"{path}: expected one of {', '.join(t.names())} (or the node's own)")
     return {k: v for k, v in section.items() if k not in sim}
+
+
+def _finite_dict(got: Any, want: Sequence[str], what: str, path: str, subset: bool = False) -> Dict[str, float]:
+    """``got`` as a dict of finite floats with the keys ``want`` (``subset``: some of them), else ParamError."""
+    if not isinstance(got, Mapping) or not (set(got) <= set(want) if subset else set(got) == set(want)):
+        desc = "keys " + ", ".join(map(str, got)) if isinstance(got, Mapping) else "a " + type(got).__name__
+        raise ParamError(f"{_where(path)}: {what} returned {desc}: expected a dict of {'some of ' if subset else ''}"
+                         f"{', '.join(want)}")
+    out: Dict[str, float] = {}
+    for k in got:
+        try:
+            out[k] = float(got[k])
+        except (TypeError, ValueError):
+            out[k] = math.nan
+        if not math.isfinite(out[k]):
+            raise ParamError(f"{_where(path)}: {what} returned {k} = {got[k]!r}: expected finite floats")
+    return out
+
+
+def runtime_calls(plant: Any, model: str, contract: Any, path: str) -> Tuple[Callable[[], Dict[str, float]],
+                                                                          Callable[[Mapping[str, float]], None],
+                                                                          Callable[..., Dict[str, float]]]:
+    """``(measure, step, safe_command)`` as the node calls them each sample. The built-in plant's bound methods
+    (``path == ""``: unchanged, no per-sample cost); a user's wrapped so that whatever goes wrong at run time
+    (an exception, a measurement or watchdog command not finite or of other keys) is a
+    :class:`~sea_control.params.ParamError` with one line: the node ends the run (status 3) with it, and no
+    non-finite value reaches the topics or the driver."""
+    if not path:
+        return plant.measure, plant.step, plant.safe_command
+    name = type(plant).__name__
+    meas = measurement_symbols(model, contract)
+    cmds = [s for n in ADAPTERS[model].commands for s in contract.topic(n).symbols()]
+
+    def call(what: str, f: Callable[..., Any], *args: Any) -> Any:
+        try:
+            return f(*args)
+        except ParamError:
+            raise
+        except Exception as e:
+            raise ParamError(f"{_where(path)}: {name}.{what}() raised {type(e).__name__}: {e}") from None
+
+    def measure() -> Dict[str, float]:
+        return _finite_dict(call("measure", plant.measure), meas, f"{name}.measure()", path)
+
+    def step(u: Mapping[str, float]) -> None:
+        call("step", plant.step, u)
+
+    def safe_command(action: str, y: Mapping[str, float], gain: float, last: Mapping[str, float]) -> Dict[str, float]:
+        return _finite_dict(call("safe_command", plant.safe_command, action, y, gain, last), cmds,
+                            f"{name}.safe_command({action!r}, ...)", path, subset=True)
+
+    return measure, step, safe_command

@@ -43,7 +43,7 @@ from typing import Any, Callable, Dict, List, Optional
 
 from sea_control.contract import msg_class, sample_stamp_ns
 from sea_control.jsonsafe import strict
-from sea_control.nodes.adapters import ADAPTER_SPEC, adapter_for, apply_changes, make_adapter
+from sea_control.nodes.adapters import ADAPTER_SPEC, adapter_for, apply_changes, make_adapter, runtime_calls
 from sea_control.nodes.base import SeaNode, request_stop, wall
 from sea_control.nodes.runner import run_node
 from sea_control.nodes.cdr import stamp_of
@@ -71,6 +71,7 @@ class PlantSim(SeaNode):
         from rosgraph_msgs.msg import Clock
 
         self.plant = make_adapter(self.adapter_cls, v, self.model, self.contract, self.adapter)
+        self._measure, self._step, self._safe = runtime_calls(self.plant, self.model, self.contract, self.adapter)
         self.T_s = self.plant.T_s
         self.k = 0
         self.n_steps = int(v["n_steps"])
@@ -128,7 +129,10 @@ class PlantSim(SeaNode):
     def _publish_sample(self) -> None:
         stamp = sample_stamp_ns(self.k, self.T_s)
         if self.mode == "lockstep" or not self.y or self.k != self._y_k:
-            self.y = self.plant.measure()
+            try:
+                self.y = self._measure()
+            except ParamError as e:  # a user's adapter failed (nodes/adapters.py: runtime_calls)
+                return self._fail(e)
             self._y_k = self.k
         self.meas_pub.publish(self.meas_codec.encode(self.y, stamp))
         self.t_pub = wall()
@@ -221,15 +225,19 @@ class PlantSim(SeaNode):
             return
         self._publish_sample()
 
-    def _step_plant(self, u: Dict[str, float]) -> bool:
-        """One plant step; False (and the run ended, status 3, with the reason) if the simulation diverged."""
+    def _step_plant(self, u: Optional[Dict[str, float]]) -> bool:
+        """One plant step (``u`` None: the adapter's safe_command); False (the run ended, status 3) if it failed."""
         try:
-            self.plant.step(u)
-        except ParamError as e:  # sea_sim raises it when the state leaves the finite, physical range
-            self.get_logger().error(str(e))
-            self._finish(3)
-            return False
+            self._step(u if u is not None else self._safe(str(self.values["watchdog.action"]), self.y,
+                                                           float(self.values["watchdog.damping_v_s_per_rad"]), self.last_u))
+        except ParamError as e:  # sea_sim raises it when the state leaves the finite, physical range; a user's adapter
+            return self._fail(e)
         return True
+
+    def _fail(self, e: ParamError) -> bool:  # the plant failed at run time: the run ends (status 3), one line
+        self.get_logger().error(f"sample {self.k}: {e}")
+        self._finish(3)
+        return False
 
     def silent_node(self) -> str:
         """The node that got its inputs for sample k but did not publish, then those not running
@@ -265,6 +273,8 @@ class PlantSim(SeaNode):
                 return
             self._publish_sample()
             self._t_prime = now
+            if self.done:  # the adapter's first published measure() failed
+                return
             if expect:
                 self.get_logger().info("real-time priming: waiting for the commands of sample 0")
                 return
@@ -308,7 +318,7 @@ class PlantSim(SeaNode):
                 u.update(lt[1])
         else:
             self.watchdog_steps += 1
-            u = self.plant.safe_command(str(self.values["watchdog.action"]), self.y, float(self.values["watchdog.damping_v_s_per_rad"]), self.last_u)
+            u = None  # _step_plant: the adapter's safe_command
             if self.k > 0:
                 self.fault("stale_input", f"command older than {self.values['watchdog.timeout_s']} s: watchdog {self.values['watchdog.action']}")
         if not self._step_plant(u):
