@@ -49,6 +49,8 @@ class ExampleOSLAdapter:
         self.v_limit = float(v["hw.v_limit"])
         self.saturated = False
         self.voltages_written = 0
+        self.last_written: Tuple[float, float] = (0.0, 0.0)
+        self.closed = False
 
     # ---- the "driver" (an ActPack would talk USB here) ----------------------------------
     def read_encoders(self) -> Tuple[float, float, float, float]:
@@ -58,8 +60,15 @@ class ExampleOSLAdapter:
 
     def write_voltage(self, V: float, rig_theta: float) -> None:
         """Write the knee motor voltage [V] (clipped to the driver limit) and the test rig's joint angle."""
+        if self.closed:
+            raise RuntimeError("the device is closed")
         self._dev.step(max(-self.v_limit, min(self.v_limit, V)), rig_theta)
         self.voltages_written += 1
+        self.last_written = (V, rig_theta)
+
+    def close(self) -> None:
+        """Release the device (the node calls it as it stops, after one safe command)."""
+        self.closed = True
 
     # ---- the adapter interface ------------------------------------------------------------
     def measure(self) -> Dict[str, float]:

@@ -103,6 +103,36 @@ def test_write_params_takes_the_adapters_table(tmp_path: Path, test_dir_on_path:
     assert {"nominal.T_s", "nominal.N", "nominal.K_s"} <= set(ps) and not [k for k in ps if k.startswith(("mismatch.", "friction."))], ps
 
 
+@pytest.mark.parametrize("action,sampled,V_expected", [("zero_voltage", True, 0.0), ("damping", True, -0.5 * 40.0),
+                                                        ("damping", False, 0.0)], ids=["zero", "damping", "before-sample-0"])
+def test_the_node_stops_the_adapter_safely(make_node, action: str, sampled: bool, V_expected: float) -> None:
+    """However the run ends, plant_sim's shutdown steps the adapter once with its safe command (zero_voltage
+    before any sample, as damping needs a rate) and closes it: the driver does not keep the last command.
+    (Until session 19 nothing was called on the adapter at the end.)"""
+    from sea_control.nodes.plant_sim import PlantSim
+
+    node = make_node(PlantSim, "-p", f"adapter:={EXAMPLE}", "-p", f"watchdog.action:={action}",
+                     "-p", "watchdog.damping_v_s_per_rad:=0.5")
+    if sampled:
+        node.y = {"phi_a": 0.0, "phi_j": 0.0, "phi_a_dot": 40.0, "phi_j_dot": 0.0}
+        node.plant.step({"V_a": 9.0, "theta_j_cmd": 0.1})
+        node.last_u = {"V_a": 9.0, "theta_j_cmd": 0.1}
+    node.shutdown()
+    assert node.plant.closed and node.plant.last_written == (pytest.approx(V_expected), 0.1 if sampled else 0.0), \
+        node.plant.last_written
+
+
+def test_a_failing_stop_is_one_error_line(make_node, capfd: pytest.CaptureFixture) -> None:
+    """A device that fails at the stop (here: closed already) is said, the other half still tried."""
+    from sea_control.nodes.plant_sim import PlantSim
+
+    node = make_node(PlantSim, "-p", f"adapter:={EXAMPLE}")
+    node.plant.close()
+    node.shutdown()
+    err = capfd.readouterr().err
+    assert "the safe command at stop failed" in err and "RuntimeError: the device is closed" in err, err
+
+
 def test_runtime_change_of_the_adapters_parameter_reaches_it(make_node) -> None:
     """A real PlantSim node on the example adapter: its table replaces the simulated plant's; hw.v_limit set at
     run time reaches the adapter; range, read-only, the adapter's own refusal and publish_truth are refused."""
@@ -190,7 +220,8 @@ def test_adapter_failing_mid_run_ends_the_run_with_one_line(ros_domain: int, tes
     p = start_node("plant_sim", ["-p", f"adapter:=_bad_adapters:{cls}", "-p", "mode:=realtime", "-p", "n_steps:=300"])
     out = p.communicate(timeout=60)[0]
     assert p.returncode == 3, out
-    lines = [ln for ln in out.splitlines() if reason in ln]
+    # (a broken safe_command fails once more at the stop, where the node tries it again: its own line)
+    lines = [ln for ln in out.splitlines() if reason in ln and "the safe command at stop failed" not in ln]
     assert len(lines) == 1 and "[ERROR]" in lines[0], out
     assert "Traceback" not in out, out
 

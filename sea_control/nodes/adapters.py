@@ -80,9 +80,13 @@ class PlantAdapter(Protocol):
     - ``truth()`` (optional): the true state, for ``publish_truth`` (simulation only). Hardware
       has none: leave it out and ``publish_truth`` is refused with that reason.
 
+    - ``close()`` (optional): when the node stops, however the run ended (``n_steps``, a failure, a
+      timeout, a signal), it first steps once with ``safe_command(watchdog.action, ...)``
+      (``zero_voltage`` before the first sample), so that the driver does not hold the last command,
+      then calls ``close()``: release the device (:func:`stop_adapter`).
+
     At run time an exception out of ``measure``, ``step`` or ``safe_command``, or a returned value that
-    is not a finite float, ends the run (status 3) with one line (:func:`runtime_calls`); nothing is
-    called on the adapter at the end of a run, so the driver keeps the last command written.
+    is not a finite float, ends the run (status 3) with one line (:func:`runtime_calls`).
     """
 
     T_s: float
@@ -310,3 +314,30 @@ def runtime_calls(plant: Any, model: str, contract: Any, path: str) -> Tuple[Cal
                             f"{name}.safe_command({action!r}, ...)", path, subset=True)
 
     return measure, step, safe_command
+
+
+def stop_adapter(plant: Any, path: str, step: Callable[[Mapping[str, float]], None], safe: Callable[..., Dict[str, float]],
+                 values: Mapping[str, Any], y: Mapping[str, float], last: Mapping[str, float]) -> Optional[str]:
+    """A user's adapter as its node stops: one step with its safe command, then its optional ``close()``.
+
+    ``step`` / ``safe``: the :func:`runtime_calls` wrappers; ``y``: the last measurement (empty before
+    the first sample: ``zero_voltage`` then, as ``damping`` needs a rate); ``last``: the last fresh
+    command. Nothing for the built-in plants (``path == ""``). Returns the one-line reason of what
+    failed (both are tried), or None.
+    """
+    if not path:
+        return None
+    errors: List[str] = []
+    action = str(values["watchdog.action"]) if y else "zero_voltage"
+    try:
+        step(safe(action, y, float(values["watchdog.damping_v_s_per_rad"]), last))
+    except ParamError as e:
+        errors.append(f"the safe command at stop failed: {e}")
+    close = getattr(plant, "close", None)
+    if callable(close):
+        try:
+            close()
+        except Exception as e:
+            errors.append(f"{_where(path)}: {type(plant).__name__}.close() raised {type(e).__name__}: {e}")
+    return "; ".join(errors) or None
+

@@ -20,6 +20,8 @@ from collections import deque
 from dataclasses import dataclass, field
 from typing import Deque, Dict, List, Tuple
 
+from sea_control.contract import sample_stamp_ns
+
 #: compute_error: a core refused a sample (e.g. a measurement the linkage cannot close); nothing was published for it.
 #: bad_input: a message that does not decode to the contract's layout (field lengths, joint names and their order),
 #:   or a publisher of another message type on an input topic (SeaNode.watch_input_types)
@@ -113,3 +115,45 @@ def to_status_values(stats: LoopStats, faults: Faults) -> List[Tuple[str, str]]:
     out = [(k, repr(float(v)) if isinstance(v, float) else str(v)) for k, v in stats.summary().items()]
     out += [(f"fault.{k}", str(v)) for k, v in faults.counts.items()]
     return out
+
+
+class MissLedger:
+    """Real time: plant_sim's missed steps, each classified once its fate is known.
+
+    A step k+1 that found no command of sample k is *noted* (when y_k went out, which commands had
+    come); when the late commands all come, it is ``window_short`` if the graph took no longer than
+    T_s from y_k (tick k+1 came less than a period after y_k went out), else ``chain_slow``; one still
+    missing 4 samples later is ``never_came`` (a node dropped sample k).
+
+    >>> m = MissLedger(T_s=0.01)
+    >>> m.note(0, t_pub=0.0, got=[False, True]); m.late(0, 0, t_arr=0.005); m.kind["window_short"]
+    1
+    >>> for k in range(6):
+    ...     m.note(k * 10_000_000, t_pub=0.0, got=[False])
+    >>> m.kind["never_came"]
+    1
+    """
+
+    def __init__(self, T_s: float) -> None:
+        self.T_s = T_s
+        self.kind: Dict[str, int] = {"window_short": 0, "chain_slow": 0, "never_came": 0}
+        self._missed: Dict[int, Tuple[float, List[bool]]] = {}
+
+    def note(self, stamp: int, t_pub: float, got: List[bool]) -> None:
+        """Sample ``stamp`` [ns] missed its step; ``got``: per command topic, whether it had come."""
+        horizon = stamp - 4 * sample_stamp_ns(1, self.T_s)
+        for s in [s for s in self._missed if s < horizon]:
+            del self._missed[s]
+            self.kind["never_came"] += 1
+        self._missed[stamp] = (t_pub, got)
+
+    def late(self, i: int, stamp: int, t_arr: float) -> None:
+        """Command topic ``i`` of sample ``stamp`` came at ``t_arr`` [s, wall]; nothing if that sample is not noted."""
+        if stamp not in self._missed:
+            return
+        t_pub, got = self._missed[stamp]
+        got[i] = True
+        if all(got):
+            del self._missed[stamp]
+            self.kind["window_short" if t_arr - t_pub <= self.T_s else "chain_slow"] += 1
+

@@ -43,10 +43,11 @@ from typing import Any, Callable, Dict, List, Optional
 
 from sea_control.contract import msg_class, sample_stamp_ns
 from sea_control.jsonsafe import strict
-from sea_control.nodes.adapters import ADAPTER_SPEC, adapter_for, apply_changes, make_adapter, runtime_calls
+from sea_control.nodes.adapters import ADAPTER_SPEC, adapter_for, apply_changes, make_adapter, runtime_calls, stop_adapter
 from sea_control.nodes.base import SeaNode, request_stop, wall
 from sea_control.nodes.runner import run_node
 from sea_control.nodes.cdr import stamp_of
+from sea_control.nodes.diag import MissLedger
 from sea_control.nodes.match_gate import SubscriberGate, missing_subscribers
 from sea_control.nodes.plants import ADAPTERS, NODE_CHECKS, finite, node_specs
 from sea_control.nodes.sampling import codec
@@ -96,9 +97,7 @@ class PlantSim(SeaNode):
         self.t_progress = wall()
         self.fresh = 0
         self.watchdog_steps = 0
-        # real time: the missed steps, by what the late command shows (see _classify_late)
-        self.miss_kind = {"window_short": 0, "chain_slow": 0, "never_came": 0}
-        self._missed: Dict[int, tuple] = {}
+        self.misses = MissLedger(self.T_s)  # real time: the missed steps, by what the late command shows
         self._t_start: Optional[float] = None
         self._t_ready: Optional[float] = None  # lockstep: when the graph was first seen complete
         self._start_watch = StartWatch(wall())  # before sample 0: when what it waits for last changed
@@ -153,8 +152,7 @@ class PlantSim(SeaNode):
             self.fault("non_finite_input", f"{self.cmd_topics[i].name} stamp {stamp}: {', '.join(bad)} not finite")
             return
         self.latest[i] = (stamp, vals, t_arr)
-        if self._missed and stamp in self._missed:
-            self._classify_late(i, stamp, t_arr)
+        self.misses.late(i, stamp, t_arr)
         if self.mode == "lockstep" and self.started and not self.done:
             self.cmd[i][stamp] = vals
             self._try_step()
@@ -307,7 +305,7 @@ class PlantSim(SeaNode):
             self.stats.record(now - self._t_tick, max(lt[2] for lt in self.latest) - self.t_pub)
         else:
             self.stats.record(now - self._t_tick, None)
-            self._note_miss(prev)
+            self.misses.note(prev, self.t_pub, [lt is not None and lt[0] == prev for lt in self.latest])
         self._t_tick = now
         # a command computed from the previous sample is never stale (after the settle it is old but current)
         age_ok = all(lt is not None and (lt[0] == prev or now - lt[2] <= float(self.values["watchdog.timeout_s"]))
@@ -331,23 +329,6 @@ class PlantSim(SeaNode):
             return
         self._publish_sample()
 
-    def _note_miss(self, stamp: int) -> None:
-        """Step k+1 found no command of sample k: keep (y_k published, which commands came) until all have."""
-        for s in [s for s in self._missed if s < stamp - 4 * sample_stamp_ns(1, self.T_s)]:
-            del self._missed[s]
-            self.miss_kind["never_came"] += 1
-        self._missed[stamp] = (self.t_pub, [lt is not None and lt[0] == stamp for lt in self.latest])
-
-    def _classify_late(self, i: int, stamp: int, t_arr: float) -> None:
-        """Command topic ``i`` of a missed sample came after all. Once all have:
-        ``window_short`` if the graph took no longer than T_s from y_k (tick k+1 came less
-        than a period after y_k went out), else ``chain_slow``."""
-        t_pub, got = self._missed[stamp]
-        got[i] = True
-        if all(got):
-            del self._missed[stamp]
-            self.miss_kind["window_short" if t_arr - t_pub <= self.T_s else "chain_slow"] += 1
-
     def summary(self) -> Dict[str, Any]:
         """Run summary (also logged as one ``summary: {json}`` line at the end)."""
         st = self.stats.summary()
@@ -357,7 +338,7 @@ class PlantSim(SeaNode):
                 "real_time_ratio": (self.k * self.T_s / wall_s) if wall_s > 0 else float("nan"),
                 "fresh_fraction": (self.fresh / steps if self.mode == "realtime" else 1.0) if self.k else None,
                 "watchdog_steps": self.watchdog_steps, "scheduler": self.scheduler,
-                **({"missed_" + k: n for k, n in self.miss_kind.items()} if self.mode == "realtime" else {}),
+                **({"missed_" + k: n for k, n in self.misses.kind.items()} if self.mode == "realtime" else {}),
                 **{k: v for k, v in st.items() if k != "samples"},
                 "faults": dict(self.faults.counts)}
 
@@ -376,6 +357,9 @@ class PlantSim(SeaNode):
         samples die with its process: the recorder, behind the graph, lost the last 1-157 of lockstep runs."""
         from rclpy.duration import Duration
 
+        err = stop_adapter(self.plant, self.adapter, self._step, self._safe, self.values, self.y, self.last_u)
+        if err:  # a user's adapter: stepped once with its safe command, then closed (nodes/adapters.py)
+            self.get_logger().error(err)
         if not self.done:  # stopped by a signal: the run is cut short anyway
             return
         t0, timeout = wall(), float(self.values["lockstep.ack_timeout_s"])
