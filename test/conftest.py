@@ -101,9 +101,29 @@ def start_node(name: str, args: List[str]) -> subprocess.Popen:
     """``python -m sea_control.nodes.<name> --ros-args *args`` from the repository, stdout and stderr on one
     text pipe (the environment of the test: the ``ros_domain`` fixture's domain), with Python's faulthandler
     on, so that :func:`communicate_or_dump` can show where a process that does not stop is stuck."""
-    return subprocess.Popen([PY, "-m", f"sea_control.nodes.{name}", "--ros-args"] + args, cwd=REPO,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            env={**os.environ, "PYTHONFAULTHANDLER": "1"})
+    p = subprocess.Popen([PY, "-m", f"sea_control.nodes.{name}", "--ros-args"] + args, cwd=REPO,
+                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                         env={**os.environ, "PYTHONFAULTHANDLER": "1"})
+    _STARTED.append(p)
+    return p
+
+
+#: the processes of :func:`start_node` of the running test (killed after it, see _no_stray_nodes)
+_STARTED: List[subprocess.Popen] = []
+
+
+@pytest.fixture(autouse=True)
+def _no_stray_nodes() -> Iterator[None]:
+    """After each test, kill what :func:`start_node` started and the test left running (a failed assert
+    before its own clean-up): a stray node lives on in the test's ROS domain, and a later test that draws
+    the same domain sees it (session 19: a stray fsf_controller of a failed test_colcon kept a lockstep run
+    going that should have timed out, and a stray state_estimator's /diagnostics failed another test)."""
+    yield
+    while _STARTED:
+        p = _STARTED.pop()
+        if p.poll() is None:
+            p.kill()
+            p.communicate()
 
 
 def communicate_or_dump(p: subprocess.Popen, timeout: float, what: str) -> str:

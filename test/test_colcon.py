@@ -55,10 +55,16 @@ def test_colcon_build_installs_and_starts_every_node(tmp_path: Path, ros_domain:
             extra = ["-p", "lockstep.timeout_s:=120.0"]
         procs[n] = subprocess.Popen([str(lib / n), "--ros-args"] + extra, cwd=tmp_path, env=env,
                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    time.sleep(6.0)
-    for n, p in procs.items():
-        assert p.poll() is None, f"{n} exited early ({p.returncode}): {p.communicate()[0][-2000:]}"
-        p.send_signal(signal.SIGINT)
-    for n, p in procs.items():
-        out = p.communicate(timeout=20)[0]
-        assert p.returncode == 0, f"{n}: status {p.returncode}: {out[-2000:]}"
+    try:
+        time.sleep(6.0)
+        for n, p in procs.items():
+            assert p.poll() is None, f"{n} exited early ({p.returncode}): {p.communicate()[0][-2000:]}"
+            p.send_signal(signal.SIGINT)
+        for n, p in procs.items():
+            out = p.communicate(timeout=20)[0]
+            assert p.returncode == 0, f"{n}: status {p.returncode}: {out[-2000:]}"
+    finally:  # a failure above left the other nodes running, in this test's domain, into the next tests
+        for p in procs.values():    # (session 19: a stray state_estimator's /diagnostics failed test_nodes_faults)
+            if p.poll() is None:
+                p.kill()
+                p.communicate()
