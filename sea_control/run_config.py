@@ -182,11 +182,13 @@ MAPPERS = {"rfsea_mass_estimation": _map_rfsea}
 
 
 def _node_class(name: str) -> Any:
-    """The SeaNode class of node ``name`` (``sea_control.nodes.<name>``, its ``NODE_NAME``)."""
-    import importlib
+    """The SeaNode class of node ``name`` (:func:`sea_control.nodes.node_class`; every node but the recorder)."""
+    from sea_control.nodes import node_class
 
-    mod = importlib.import_module(f"sea_control.nodes.{name}")
-    return next(c for c in vars(mod).values() if isinstance(c, type) and c.__dict__.get("NODE_NAME") == name)
+    cls = node_class(name)
+    if cls is None:
+        raise ValueError(f"sea_control.nodes.{name} has no node class")
+    return cls
 
 
 def _node_own_names(section: str, run: Mapping[str, Any], adapter: str = "") -> set:

@@ -26,6 +26,15 @@ def _as_executable() -> bool:
     return a0 == "-m" or os.path.basename(a0) in EXECUTABLES   # "-m": runpy imports the packages of the module first
 
 
+def node_class(name: str) -> Optional[type]:
+    """The class of executable ``name`` (``sea_control.nodes.<name>``, the class whose ``NODE_NAME`` is
+    ``name``); None if the module has none at its top level (the recorder: its ``TABLE`` instead)."""
+    import importlib
+
+    mod = importlib.import_module(f"sea_control.nodes.{name}")
+    return next((c for c in vars(mod).values() if isinstance(c, type) and c.__dict__.get("NODE_NAME") == name), None)
+
+
 def early_signal() -> Optional[int]:
     """The first SIGINT/SIGTERM/SIGHUP caught before the node installed its own handlers, or None."""
     return _EARLY[0] if _EARLY else None

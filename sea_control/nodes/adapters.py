@@ -108,6 +108,17 @@ def _where(path: str) -> str:
     return f"plant_sim.adapter = {path!r}"
 
 
+def _call(path: str, label: str, f: Callable[..., Any], *args: Any, expected: str = "") -> Any:
+    """``f(*args)`` of a user's adapter: its ParamError as it is, any other exception a ParamError saying
+    ``label raised Type: reason`` (+ ``expected``), so that the node refuses or stops with one line."""
+    try:
+        return f(*args)
+    except ParamError:
+        raise
+    except Exception as e:
+        raise ParamError(f"{_where(path)}: {label} raised {type(e).__name__}: {e}{expected}") from None
+
+
 def load_class(path: str, model: str) -> type:
     """The adapter class at import path ``path`` (``package.module:ClassName``) for ``model``.
 
@@ -187,12 +198,7 @@ def make_adapter(cls: type, values: Mapping[str, Any], model: str, contract: Any
     if not path:
         return cls(values)
     name = cls.__name__
-    try:
-        obj = cls(values)
-    except ParamError:
-        raise
-    except Exception as e:
-        raise ParamError(f"{_where(path)}: {name}(values) raised {type(e).__name__}: {e}") from None
+    obj = _call(path, f"{name}(values)", cls, values)
     missing = [m for m in INSTANCE_MEMBERS if not hasattr(obj, m)]
     if missing:
         raise ParamError(f"{_where(path)}: {name} instance lacks {', '.join(missing)}: expected __init__ to set "
@@ -200,12 +206,11 @@ def make_adapter(cls: type, values: Mapping[str, Any], model: str, contract: Any
     T_s = obj.T_s
     if isinstance(T_s, bool) or not isinstance(T_s, (int, float)) or not math.isfinite(T_s) or T_s <= 0:
         raise ParamError(f"{_where(path)}: {name}.T_s = {T_s!r}: expected a positive finite sample period [s]")
-    from sea_control.nodes.plants import MAX_RUN_S
+    from sea_control.nodes.plants import run_length_reason
 
-    n = int(values.get("n_steps", 0))
-    if n * float(T_s) > MAX_RUN_S * (1 + 1e-12):
-        raise ParamError(f"plant_sim.n_steps = {n} samples is {n * float(T_s):g} s at {name}.T_s = {T_s:g} s: expected "
-                         f"at most {int(MAX_RUN_S / float(T_s))} ({MAX_RUN_S:g} s, as sea_run.duration_s)")
+    r = run_length_reason(int(values.get("n_steps", 0)), float(T_s), f"{name}.T_s")
+    if r:
+        raise ParamError(f"plant_sim.{r}")
     try:
         y = obj.measure()
     except Exception as e:
@@ -240,13 +245,8 @@ def apply_changes(cls: type, plant: Any, changes: Mapping[str, Any], values: Map
     ch = {k: v for k, v in changes.items() if k in own}
     if not ch:
         return
-    try:
-        plant.set_params(ch)
-    except ParamError:
-        raise
-    except Exception as e:  # a user's adapter: a refusal with its reason, not an exception out of the executor
-        raise ParamError(f"{_where(path)}: {cls.__name__}.set_params({ch}) raised {type(e).__name__}: {e}: expected "
-                         "ParamError to refuse a change") from None
+    # a user's adapter: a refusal with its reason, not an exception out of the executor
+    _call(path, f"{cls.__name__}.set_params({ch})", plant.set_params, ch, expected=": expected ParamError to refuse a change")
 
 
 def section_for(model: str, path: str, section: Mapping[str, Any], user_set: Sequence[str] = ()) -> Dict[str, Any]:
@@ -295,22 +295,14 @@ def runtime_calls(plant: Any, model: str, contract: Any, path: str) -> Tuple[Cal
     meas = measurement_symbols(model, contract)
     cmds = [s for n in ADAPTERS[model].commands for s in contract.topic(n).symbols()]
 
-    def call(what: str, f: Callable[..., Any], *args: Any) -> Any:
-        try:
-            return f(*args)
-        except ParamError:
-            raise
-        except Exception as e:
-            raise ParamError(f"{_where(path)}: {name}.{what}() raised {type(e).__name__}: {e}") from None
-
     def measure() -> Dict[str, float]:
-        return _finite_dict(call("measure", plant.measure), meas, f"{name}.measure()", path)
+        return _finite_dict(_call(path, f"{name}.measure()", plant.measure), meas, f"{name}.measure()", path)
 
     def step(u: Mapping[str, float]) -> None:
-        call("step", plant.step, u)
+        _call(path, f"{name}.step()", plant.step, u)
 
     def safe_command(action: str, y: Mapping[str, float], gain: float, last: Mapping[str, float]) -> Dict[str, float]:
-        return _finite_dict(call("safe_command", plant.safe_command, action, y, gain, last), cmds,
+        return _finite_dict(_call(path, f"{name}.safe_command()", plant.safe_command, action, y, gain, last), cmds,
                             f"{name}.safe_command({action!r}, ...)", path, subset=True)
 
     return measure, step, safe_command

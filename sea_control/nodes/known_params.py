@@ -29,12 +29,6 @@ from sea_control.nodes.param_guard import is_ros_own
 from sea_control.params import ParamError, did_you_mean, load_params_file
 
 
-def _node_class(name: str) -> Tuple[Any, Any]:
-    """``(module, class)`` of executable ``name``: the class whose ``NODE_NAME`` is ``name``, or None."""
-    mod = importlib.import_module(f"sea_control.nodes.{name}")
-    return mod, next((c for c in vars(mod).values() if isinstance(c, type) and c.__dict__.get("NODE_NAME") == name), None)
-
-
 def _table_names(cls: Any) -> set:
     """The names of every table node class ``cls`` builds, over all values of the switches it reads."""
     from sea_control.nodes.runner import offline_table
@@ -58,16 +52,16 @@ def _table_names(cls: Any) -> set:
 @functools.lru_cache(maxsize=1)
 def all_node_param_names() -> FrozenSet[str]:
     """Every parameter name some sea_control node declares (any model, trajectory), the common ones included."""
-    from sea_control.nodes import EXECUTABLES
+    from sea_control.nodes import EXECUTABLES, node_class
     from sea_control.nodes.base import COMMON_SPECS, SeaNode
 
     names = {s.name for s in COMMON_SPECS}
     for exe in EXECUTABLES:
-        mod, cls = _node_class(exe)
+        cls = node_class(exe)
         if isinstance(cls, type) and issubclass(cls, SeaNode):
             names |= _table_names(cls)
         else:  # the recorder: not a SeaNode, its module's TABLE
-            names |= set(mod.TABLE.names())
+            names |= set(importlib.import_module(f"sea_control.nodes.{exe}").TABLE.names())
     return frozenset(names)
 
 

@@ -152,10 +152,14 @@ def _run_length_ok(v: Mapping[str, Any]) -> Optional[str]:
     """
     if "nominal.T_s" not in v:  # a user's adapter without it: checked against its T_s at start (nodes/adapters.py)
         return None
-    n, T_s = int(v["n_steps"]), float(v["nominal.T_s"])
+    return run_length_reason(int(v["n_steps"]), float(v["nominal.T_s"]), "nominal.T_s")
+
+
+def run_length_reason(n: int, T_s: float, T_name: str) -> Optional[str]:
+    """Why ``n`` samples of ``T_s`` [s] (named ``T_name`` in the reason) are too long a run, or None."""
     if n * T_s <= MAX_RUN_S * (1 + 1e-12):
         return None
-    return (f"n_steps = {n} samples is {n * T_s:g} s at nominal.T_s = {T_s:g} s: expected at most "
+    return (f"n_steps = {n} samples is {n * T_s:g} s at {T_name} = {T_s:g} s: expected at most "
             f"{int(MAX_RUN_S / T_s)} ({MAX_RUN_S:g} s, as sea_run.duration_s)")
 
 
