@@ -82,6 +82,9 @@ def truncation_text(rec: Mapping[str, Any]) -> Optional[str]:
     return text
 
 
+#: what a damaged record raises while it is parsed (the file's end inside a record adds EOFError)
+_RECORD_ERRORS = (McapError, struct.error, StopIteration, ValueError, KeyError, UnicodeDecodeError)
+
 class BagMessage(NamedTuple):
     """One recorded message: topic, type, receive and source time [ns], DDS sequence number, CDR bytes."""
 
@@ -262,7 +265,7 @@ class BagReader(PositionLookup):
                                 elif op2 in (0x03, 0x04):
                                     self._meta_record(_record(data[o: bo + ln2]), schemas, count_only)
                                 o = bo + ln2
-                        except (McapError, struct.error, StopIteration, ValueError, KeyError, UnicodeDecodeError) as e:
+                        except _RECORD_ERRORS as e:
                             # a damaged record inside a chunk that has no CRC (0: not computed, valid MCAP): the rest
                             # of this chunk is lost, the records before were read, the next chunk is read on
                             rec.chunks_read -= 1
@@ -279,7 +282,7 @@ class BagReader(PositionLookup):
                     rec.bytes_read = f.tell()
                 if footer:
                     rec.bytes_read = rec.bytes_total
-            except (McapError, struct.error, EOFError, StopIteration, ValueError, KeyError, UnicodeDecodeError) as e:
+            except (*_RECORD_ERRORS, EOFError) as e:
                 where = record_at(op, pos)
                 if isinstance(e, EOFError):
                     where = f"{where} (the file has {rec.bytes_total} bytes)"
