@@ -87,7 +87,7 @@ def test_live_graph_matches_contract(tmp_path: Path, ros_domain: int, model: str
         for i, (n, p) in enumerate(procs.items()):
             sigs[n] = signal.SIGTERM if i % 2 else signal.SIGINT
             p.send_signal(sigs[n])
-        logs = {n: p.communicate(timeout=30)[0] for n, p in procs.items()}
+        logs = {n: communicate_or_dump(p, 30, f"{n} after {sigs[n].name}") for n, p in procs.items()}
     for n, p in procs.items():
         if p.returncode == 1 and "Timeout (0:00:10)!" in logs[n] and ("in _destroy" in logs[n] or "in shutdown" in logs[n]):
             # the Fast DDS teardown deadlock (test_teardown_watchdog.py), ended by the watchdog after the
